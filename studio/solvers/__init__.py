@@ -1,0 +1,1 @@
+"""Priority solvers: the iTaSC WDLS solver (and, later, QP solvers)."""

@@ -1,0 +1,56 @@
+"""One priority level of the iTaSC solver problem.
+
+All constraint-controllers of the same priority number are stacked into one level
+
+    A q̇ ≈ ẏ°d        with weights Wy = diag(wy)
+
+where ``A`` is (m × n) for m stacked outputs and n stacked robot joints, ``ydot`` is the
+desired output velocity ``ẏ°d`` (already including the feed-forward ``−B χ̂̇u`` term where
+uncertainty exists) and ``wy`` the diagonal of the effective output weights
+``Wy = Wy_global · Wy_local``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(slots=True)
+class PriorityLevel:
+    """A priority level ``A q̇ ≈ ydot`` with diagonal output weights ``wy``.
+
+    Args:
+        A: (m, n) task Jacobian of the level, maps joint velocities [rad/s, m/s] to output
+            velocities (SI units of the outputs per second).
+        ydot: (m,) desired output velocities ``ẏ°d``.
+        wy: (m,) diagonal of the output weight matrix ``Wy`` (≥ 0; 0 switches a row off).
+    """
+
+    A: FloatArray
+    ydot: FloatArray
+    wy: FloatArray
+
+    def __post_init__(self) -> None:
+        if self.A.ndim != 2:
+            raise ValueError(f"PriorityLevel: A must be a 2-D matrix, got shape {self.A.shape}")
+        m = self.A.shape[0]
+        if self.ydot.shape != (m,):
+            raise ValueError(
+                f"PriorityLevel: ydot must have shape ({m},) to match A {self.A.shape}, "
+                f"got {self.ydot.shape}"
+            )
+        if self.wy.shape != (m,):
+            raise ValueError(
+                f"PriorityLevel: wy must have shape ({m},) to match A {self.A.shape}, "
+                f"got {self.wy.shape}"
+            )
+
+    @property
+    def dimension(self) -> int:
+        """Number of stacked outputs m of this level."""
+        return int(self.A.shape[0])

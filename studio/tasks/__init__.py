@@ -1,0 +1,1 @@
+"""Tasks: virtual kinematic chains, constraint-controllers and trajectory generators."""
