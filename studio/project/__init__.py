@@ -1,0 +1,1 @@
+"""Projects: the project file format and building an application from it."""

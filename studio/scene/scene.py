@@ -1,0 +1,123 @@
+"""The scene: robots, objects, their poses in the world, and the object frames on them."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+import pinocchio as pin
+
+from studio.scene.frames import ObjectFrame
+from studio.scene.objects import SceneObject
+from studio.scene.robot import Robot
+from studio.spatial import FloatArray
+
+
+class Scene:
+    """Robots and objects placed in the world, and the object frames attached to them.
+
+    The joints of all robots are stacked in the order the robots were added:
+    ``q = [q_robot1, q_robot2, ...]``. :meth:`update` runs forward kinematics once per robot
+    and refreshes the pose and world Jacobian of every object frame.
+    """
+
+    def __init__(self) -> None:
+        self.robots: dict[str, Robot] = {}
+        self.objects: dict[str, SceneObject] = {}
+        self.object_frames: dict[str, ObjectFrame] = {}
+        self._joint_columns: dict[str, slice] = {}
+        self.n_joints = 0
+
+    # ----------------------------------------------------------------------------- building
+    def add_robot(self, robot: Robot) -> None:
+        """Add a robot; its joints are appended to the stacked joint vector."""
+        self._check_new_body(robot.name)
+        self.robots[robot.name] = robot
+        self._joint_columns[robot.name] = slice(self.n_joints, self.n_joints + robot.n_joints)
+        self.n_joints += robot.n_joints
+        for frame in self.object_frames.values():
+            frame.J_world_frame = np.zeros((6, self.n_joints))
+
+    def add_object(self, obj: SceneObject) -> None:
+        """Add an object (a body without controlled joints)."""
+        self._check_new_body(obj.name)
+        self.objects[obj.name] = obj
+
+    def add_object_frame(
+        self, name: str, segment: str, body: str, T_segment_frame: pin.SE3 | None = None
+    ) -> ObjectFrame:
+        """Attach object frame ``name`` to ``segment`` of robot or object ``body``.
+
+        The argument order follows the manual's ``addObjectFrame(name, segment, robot)``.
+        """
+        if name in self.object_frames:
+            raise ValueError(f"duplicate object frame {name!r}")
+        offset = pin.SE3.Identity() if T_segment_frame is None else T_segment_frame
+        frame = ObjectFrame(name, body, segment, offset)
+        if body in self.robots:
+            robot = self.robots[body]
+            frame.pin_frame_id = robot.add_frame(f"itasc/{name}", segment, offset)
+            frame.joint_columns = self._joint_columns[body]
+        elif body in self.objects:
+            obj = self.objects[body]
+            frame.T_world_frame = obj.segment_pose(segment) * offset
+        else:
+            raise ValueError(
+                f"object frame {name!r}: unknown robot or object {body!r}; the scene has "
+                + (", ".join([*self.robots, *self.objects]) or "no robots or objects yet")
+            )
+        frame.J_world_frame = np.zeros((6, self.n_joints))
+        self.object_frames[name] = frame
+        return frame
+
+    def _check_new_body(self, name: str) -> None:
+        if name in self.robots or name in self.objects:
+            raise ValueError(f"duplicate robot or object name {name!r}")
+        if not name:
+            raise ValueError("robots and objects need a non-empty name")
+
+    # ------------------------------------------------------------------------------ queries
+    def joint_columns(self, robot: str) -> slice:
+        """Columns (entries of ``q``) that belong to ``robot``."""
+        return self._joint_columns[robot]
+
+    def joint_names(self) -> list[str]:
+        """Qualified names ``Robot.joint`` of the stacked joints."""
+        return [f"{r.name}.{j}" for r in self.robots.values() for j in r.joint_names]
+
+    def stacked(self, attribute: str) -> FloatArray:
+        """Stack a per-joint attribute of all robots (``lower``, ``upper``, ``home``, ...)."""
+        parts: Iterable[FloatArray] = (getattr(r, attribute) for r in self.robots.values())
+        return np.concatenate([np.zeros(0), *parts])
+
+    def frame(self, name: str) -> ObjectFrame:
+        """The object frame ``name`` (clear error when unknown)."""
+        try:
+            return self.object_frames[name]
+        except KeyError:
+            known = ", ".join(self.object_frames) or "none yet"
+            raise ValueError(f"unknown object frame {name!r}; object frames: {known}") from None
+
+    def refresh_object_frame(self, name: str) -> None:
+        """Recompute a frame's placement after its offset or its object's pose changed."""
+        frame = self.frame(name)
+        if frame.on_robot:
+            self.robots[frame.body].set_frame_offset(
+                frame.pin_frame_id, frame.segment, frame.T_segment_frame
+            )
+        else:
+            obj = self.objects[frame.body]
+            frame.T_world_frame = obj.segment_pose(frame.segment) * frame.T_segment_frame
+
+    # --------------------------------------------------------------------------- control tick
+    def update(self, q: FloatArray) -> None:
+        """Forward kinematics of every robot at ``q`` and every object frame's pose/Jacobian."""
+        for name, robot in self.robots.items():
+            robot.update_kinematics(q[self._joint_columns[name]])
+        for frame in self.object_frames.values():
+            if frame.pin_frame_id >= 0:
+                robot = self.robots[frame.body]
+                frame.T_world_frame = robot.frame_pose(frame.pin_frame_id)
+                frame.J_world_frame[:, frame.joint_columns] = robot.frame_jacobian_world(
+                    frame.pin_frame_id
+                )

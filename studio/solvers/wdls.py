@@ -1,0 +1,325 @@
+"""The iTaSC 2.0 weighted damped least-squares (WDLS) priority solver.
+
+The solver of the iTaSC manual resolves the priority levels one after the other::
+
+    q̇_1 = A_1^{λ,#W1} ẏ°d_1
+    q̇_i = q̇_{i−1} + (A_i P_{i−1})^{λ,#Wi} (ẏ°d_i − A_i q̇_{i−1})
+    P_i = P_{i−1} − (A_i P_{i−1})^{#Wi} (A_i P_{i−1}),      P_0 = I
+
+where ``X^{λ,#W}`` is the weighted damped pseudo-inverse and the projector update uses the
+undamped one. With ``Wy = Lyᵀ Ly`` (``Ly = diag(√wy)``) and ``Wq = Lqᵀ Lq``
+(``Lq = diag(√wq)``) and the SVD ``Ly (A_i P) Lq⁻¹ = U S Vᵀ``, the damped step is
+``Lq⁻¹ V diag(σ/(σ² + λ²)) Uᵀ Ly (rhs)``.
+
+Implementation: everything is done in scaled joint coordinates ``z = Lq q̇``. There the
+level matrix is ``Ã_i = Ly_i A_i Lq⁻¹`` and the oblique q-space projector is
+``P = Lq⁻¹ P̃ Lq`` with an *orthogonal* projector ``P̃ = N Nᵀ``. The solver keeps the
+orthonormal basis ``N`` (n × r) of the remaining null space, so level ``i`` only decomposes
+the smaller matrix ``Ã_i N`` (m_i × r). With ``Ã_i N = U S Vᵀ`` (V of size r × r) the
+undamped projector update ``P̃ ← P̃ − N V_r V_rᵀ Nᵀ`` becomes ``N ← N V_⊥``, where ``V_r``
+are the right singular vectors whose σ lies above the rank tolerance and ``V_⊥`` the rest;
+it needs no division by σ. The step of level ``i`` is
+``z ← z + N V_r diag(σ/(σ² + λ²)) U_rᵀ Ly_i (ẏ°d_i − A_i q̇_{i−1})`` and finally
+``q̇ = Lq⁻¹ z``.
+
+Variable damping (Maciejewski–Klein) per level, with ``dλ = 1 / bound_max``::
+
+    λ = dλ/2                      if σmin ≤ dλ/2
+    λ = √(σmin (dλ − σmin))       if dλ/2 < σmin < dλ
+    λ = 0                         if σmin ≥ dλ
+
+``σmin`` is the smallest *structurally available* singular value of the level, i.e. the
+k-th one with ``k = min(active rows, remaining null-space dimension)``. Because the solver
+works on ``Ã_i N`` with the switched-off rows (``wy = 0``) removed, this is simply the last
+singular value of that matrix.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from typing import Literal
+
+import numpy as np
+from scipy.linalg import lapack
+
+from studio.solvers.base import PrioritySolver
+from studio.solvers.levels import FloatArray, PriorityLevel
+
+__all__ = ["DEFAULT_BOUND_MAX", "WDLSPrioritySolver", "variable_damping"]
+
+#: Default ``bound_max`` [rad/s] of the original iTaSC solver (from the KUKA LWR limits).
+DEFAULT_BOUND_MAX = 5.75
+
+_dgesvd = lapack.dgesvd
+
+
+def variable_damping(sigma_min: float, bound_max: float = DEFAULT_BOUND_MAX) -> float:
+    """Maciejewski–Klein damping factor λ for a level with smallest singular value σmin.
+
+    With ``dλ = 1 / bound_max``: ``λ = dλ/2`` if ``σmin ≤ dλ/2``, ``λ = 0`` if
+    ``σmin ≥ dλ``, otherwise ``λ = √(σmin (dλ − σmin))``. The function is continuous in
+    σmin. Since the damped gain ``σ/(σ² + λ²)`` never exceeds ``1/(2λ)``, ``λ ≥ dλ/2``
+    bounds the gain by ``bound_max``.
+
+    Args:
+        sigma_min: Smallest structurally available singular value of the (scaled) level
+            matrix ``Ly A P Lq⁻¹`` (≥ 0).
+        bound_max: Velocity bound [rad/s] that defines ``dλ = 1 / bound_max`` (> 0).
+
+    Returns:
+        The damping factor λ (≥ 0), in the units of σ.
+    """
+    d_lambda = 1.0 / bound_max
+    if sigma_min <= 0.5 * d_lambda:
+        return 0.5 * d_lambda
+    if sigma_min >= d_lambda:
+        return 0.0
+    return math.sqrt(sigma_min * (d_lambda - sigma_min))
+
+
+class WDLSPrioritySolver(PrioritySolver):
+    """Weighted damped least-squares priority solver of iTaSC 2.0 (no bounds).
+
+    Every level ``A_i q̇ ≈ ẏ°d_i`` is solved, in the null space of all higher levels, in the
+    weighted damped least-squares sense: it minimises
+    ``‖Ly_i (A_i q̇ − ẏ°d_i)‖² + λ_i² ‖Lq Δq̇_i‖²`` over the admissible step ``Δq̇_i``,
+    and among equally good steps the one of smallest ``‖Lq Δq̇_i‖`` (joint cost ``Wq``).
+    Lower levels never change the output of a higher level (up to the rank tolerance), also
+    when that level is damped.
+
+    Joint-velocity bounds are not supported (:attr:`supports_bounds` is ``False``); if they
+    are passed, a :class:`RuntimeWarning` is emitted once per solver instance and they are
+    ignored.
+
+    After each :meth:`solve` the following diagnostics are available (one entry per level in
+    the order given; a skipped level — no rows, all ``wy = 0`` or no null space left — has
+    ``λ = 0``, ``σmin = nan`` and rank 0):
+
+    Attributes:
+        last_damping: Damping factor λ used per level.
+        last_sigma_min: Smallest structurally available singular value of ``Ly A P Lq⁻¹``
+            per level.
+        last_rank: Numerical rank of ``Ly A P Lq⁻¹`` per level (number of null-space
+            dimensions the level consumed).
+    """
+
+    name = "wdls"
+    supports_bounds = False
+
+    def __init__(
+        self,
+        *,
+        bound_max: float = DEFAULT_BOUND_MAX,
+        damping: Literal["variable"] | float = "variable",
+        rank_tolerance: float = 1e-10,
+    ) -> None:
+        """Create the solver.
+
+        Args:
+            bound_max: Velocity bound [rad/s] of the variable damping, ``dλ = 1/bound_max``
+                (> 0). Unused with a fixed damping.
+            damping: ``"variable"`` for the Maciejewski–Klein damping per level (see
+                :func:`variable_damping`) or a fixed λ ≥ 0 for all levels (``0.0`` gives
+                the undamped weighted pseudo-inverse).
+            rank_tolerance: Relative rank tolerance: a singular value counts when
+                ``σ > rank_tolerance · max(1, σmax)`` (≥ 0). Directions below it are neither
+                used for the step nor removed from the null space.
+
+        Raises:
+            ValueError: On a non-positive ``bound_max``, a negative or unknown ``damping``
+                or a negative ``rank_tolerance``.
+        """
+        if not (math.isfinite(bound_max) and bound_max > 0.0):
+            raise ValueError(f"WDLSPrioritySolver: bound_max must be > 0, got {bound_max!r}")
+        fixed: float | None
+        if isinstance(damping, str):
+            if damping != "variable":
+                raise ValueError(
+                    f"WDLSPrioritySolver: damping must be 'variable' or a float ≥ 0, "
+                    f"got {damping!r}"
+                )
+            fixed = None
+        else:
+            fixed = float(damping)
+            if not (math.isfinite(fixed) and fixed >= 0.0):
+                raise ValueError(
+                    f"WDLSPrioritySolver: a fixed damping must be a finite float ≥ 0, "
+                    f"got {damping!r}"
+                )
+        if not (math.isfinite(rank_tolerance) and rank_tolerance >= 0.0):
+            raise ValueError(
+                f"WDLSPrioritySolver: rank_tolerance must be ≥ 0, got {rank_tolerance!r}"
+            )
+        self.bound_max: float = float(bound_max)
+        self.damping: Literal["variable"] | float = "variable" if fixed is None else fixed
+        self.rank_tolerance: float = float(rank_tolerance)
+        self._fixed_damping = fixed
+        self._half_d_lambda = 0.5 / self.bound_max
+        self._d_lambda = 1.0 / self.bound_max
+        self._warned_bounds = False
+        self.last_damping: list[float] = []
+        self.last_sigma_min: list[float] = []
+        self.last_rank: list[int] = []
+
+    def __repr__(self) -> str:
+        return (
+            f"WDLSPrioritySolver(bound_max={self.bound_max!r}, damping={self.damping!r}, "
+            f"rank_tolerance={self.rank_tolerance!r})"
+        )
+
+    def _damping_for(self, sigma_min: float) -> float:
+        """λ for a level with smallest structurally available singular value ``sigma_min``."""
+        if self._fixed_damping is not None:
+            return self._fixed_damping
+        if sigma_min <= self._half_d_lambda:
+            return self._half_d_lambda
+        if sigma_min >= self._d_lambda:
+            return 0.0
+        return math.sqrt(sigma_min * (self._d_lambda - sigma_min))
+
+    def solve(
+        self,
+        levels: Sequence[PriorityLevel],
+        *,
+        wq: FloatArray | None = None,
+        lower: FloatArray | None = None,
+        upper: FloatArray | None = None,
+    ) -> FloatArray:
+        """Return the joint velocities ``q̇`` (n,) [rad/s, m/s] for the priority levels.
+
+        Args:
+            levels: Priority levels, ``levels[0]`` highest; all with the same n columns.
+            wq: (n,) diagonal of the joint cost weights ``Wq`` (> 0, larger = joint used
+                less); default all ones.
+            lower: Ignored (this solver cannot enforce bounds; a warning is emitted once).
+            upper: Ignored, as ``lower``.
+
+        Returns:
+            The joint velocities ``q̇`` (n,).
+
+        Raises:
+            ValueError: If the levels disagree on n, a level's ``ydot``/``wy`` does not match
+                its ``A``, some ``wy < 0``, ``wq`` has the wrong shape or is not finite and
+                positive, or there are no levels and no ``wq`` to tell n.
+        """
+        # ---- validation (cheap: shape tuples and a few vector reductions) -------------
+        if levels:
+            n = int(levels[0].A.shape[1]) if levels[0].A.ndim == 2 else -1
+        elif wq is not None:
+            n = int(wq.shape[0]) if wq.ndim == 1 else -1
+        else:
+            raise ValueError("WDLSPrioritySolver.solve: no levels and no wq, n is unknown")
+        for i, level in enumerate(levels):
+            A = level.A
+            if A.ndim != 2 or A.shape[1] != n:
+                raise ValueError(
+                    f"WDLSPrioritySolver.solve: level {i} A has shape {A.shape}, expected "
+                    f"(m, {n}) like level 0"
+                )
+            m = A.shape[0]
+            if level.ydot.shape != (m,) or level.wy.shape != (m,):
+                raise ValueError(
+                    f"WDLSPrioritySolver.solve: level {i} ydot {level.ydot.shape} and wy "
+                    f"{level.wy.shape} must both have shape ({m},) to match A {A.shape}"
+                )
+            if m and not level.wy.min() >= 0.0:  # also catches NaN
+                raise ValueError(
+                    f"WDLSPrioritySolver.solve: level {i} wy must be ≥ 0, got {level.wy}"
+                )
+        inv_lq: FloatArray | None
+        if wq is None:
+            inv_lq = None
+        else:
+            if wq.shape != (n,):
+                raise ValueError(
+                    f"WDLSPrioritySolver.solve: wq must have shape ({n},), got {wq.shape}"
+                )
+            if n and not (wq.min() > 0.0 and wq.max() < math.inf):  # also catches NaN
+                raise ValueError(f"WDLSPrioritySolver.solve: wq must be finite and > 0, got {wq}")
+            inv_lq = wq**-0.5  # Lq⁻¹ = diag(1/√wq)
+
+        if (lower is not None or upper is not None) and not self._warned_bounds:
+            self._warned_bounds = True
+            warnings.warn(
+                "WDLSPrioritySolver ignores the joint-velocity bounds (lower/upper); use a "
+                "QP priority solver (e.g. 'weighted_qp') to enforce them",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+
+        damping_log: list[float] = []
+        sigma_log: list[float] = []
+        rank_log: list[int] = []
+        self.last_damping = damping_log
+        self.last_sigma_min = sigma_log
+        self.last_rank = rank_log
+
+        z: FloatArray | None = None  # scaled joint velocities Lq q̇ (None: still zero)
+        N: FloatArray | None = None  # orthonormal null-space basis (None: identity)
+        r = n  # remaining null-space dimension
+        nan = math.nan
+        tol = self.rank_tolerance
+
+        last = len(levels) - 1
+        for i, level in enumerate(levels):
+            A = level.A
+            wy = level.wy
+            ydot = level.ydot
+            # wy ≥ 0 was validated, so non-zero means active.
+            m_active = int(np.count_nonzero(wy)) if r else 0
+            if m_active == 0:  # no rows, all switched off, or no null space left
+                damping_log.append(0.0)
+                sigma_log.append(nan)
+                rank_log.append(0)
+                continue
+            if m_active < A.shape[0]:
+                active = wy > 0.0
+                A = A[active]
+                wy = wy[active]
+                ydot = ydot[active]
+
+            # Ã = Ly A Lq⁻¹ and the scaled residual Ly (ẏ°d − A q̇) = Ly ẏ°d − Ã z.
+            ly = np.sqrt(wy)
+            At = ly[:, None] * A
+            if inv_lq is not None:
+                At *= inv_lq
+            rhs = ly * ydot
+            if z is not None:
+                rhs -= At @ z
+            B = At if N is None else At @ N  # (m_active, r)
+
+            # All r right singular vectors are needed to update N, except after the last level.
+            full = 1 if (m_active < r and i != last) else 0
+            U, s, Vt, info = _dgesvd(B, compute_uv=1, full_matrices=full)
+            if info != 0:  # LAPACK did not converge (or refused the input): NumPy fallback
+                U, s, Vt = np.linalg.svd(B, full_matrices=bool(full))
+
+            # s holds the min(m_active, r) structurally available σ, sorted descending.
+            k = s.shape[0]
+            sigma_min = float(s[k - 1])
+            lam = self._damping_for(sigma_min)
+            threshold = tol * max(1.0, float(s[0]))
+            rank = k if sigma_min > threshold else int(np.count_nonzero(s > threshold))
+            damping_log.append(lam)
+            sigma_log.append(sigma_min)
+            rank_log.append(rank)
+            if rank == 0:
+                continue
+
+            s_r = s[:rank] if rank < k else s
+            gain = 1.0 / s_r if lam == 0.0 else s_r / (s_r * s_r + lam * lam)
+            # Step in null-space coordinates: V_r diag(gain) U_rᵀ rhs.
+            w = Vt[:rank].T @ (gain * (U[:, :rank].T @ rhs))
+            step = w if N is None else N @ w
+            z = step if z is None else z + step
+            r -= rank
+            if i != last:
+                N = Vt[rank:].T if N is None else N @ Vt[rank:].T
+
+        if z is None:
+            return np.zeros(n)
+        if inv_lq is not None:
+            return z * inv_lq
+        return z

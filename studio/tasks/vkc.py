@@ -1,0 +1,352 @@
+"""Virtual kinematic chains (VKCs): the feature coordinates ``χf`` between two object frames.
+
+A VKC is an ordered list of 1-DOF virtual joints from object frame ``o1`` to object frame
+``o2``; the joint values are the feature coordinates ``χf``. The chain is held as a small
+pinocchio model whose "world" is ``o1``, so its pose ``T_o1_o2(χf)`` and its Jacobian come
+from pinocchio.
+
+Conventions (all exact, all tested against finite differences):
+
+* ``Jf`` (6 × nf) is the chain Jacobian in the *tip* (o2) frame, pinocchio ``LOCAL``:
+  ``T(χf + δχ) ≈ T(χf) · exp(Jf δχ)``.
+* ``J_rel`` (6 × n) maps the stacked robot joint velocities ``q̇`` to the body twist of o2
+  relative to o1, expressed in o2: ``J_rel = Ad(T_o2_world) (J_world_o2 − J_world_o1)``
+  with pinocchio ``WORLD`` Jacobians. In the notes' notation ``J_rel = −Jq``, the second
+  robot's Jacobian entering with the opposite sign of the first.
+* Loop closure ``T(χf) = T_o1_o2(q)`` differentiated gives ``Jf χ̇f = J_rel q̇``, hence the
+  prediction ``χ̇f = Jf⁻¹ J_rel q̇`` (= ``−Jf⁻¹ Jq q̇`` of the notes), and
+  ``H = Jf⁻¹ J_rel`` (nf × n) is what the scene needs for ``A = Cq + Cf H``.
+* Correction: Newton iterations ``χf ← χf + Jf⁻¹ log6(T(χf)⁻¹ T_o1_o2)``, warm-started
+  from the prediction, until the pose error norm ``‖log6(T(χf)⁻¹ T_o1_o2)‖`` is below the
+  tolerance (default 1e-10).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg.lapack import dgesv
+
+from studio.scene.frames import ObjectFrame
+from studio.spatial import FloatArray
+
+JointKind = Literal["translation", "rotation"]
+AXES: dict[str, tuple[float, float, float]] = {
+    "x": (1.0, 0.0, 0.0),
+    "y": (0.0, 1.0, 0.0),
+    "z": (0.0, 0.0, 1.0),
+    "-x": (-1.0, 0.0, 0.0),
+    "-y": (0.0, -1.0, 0.0),
+    "-z": (0.0, 0.0, -1.0),
+}
+
+
+@dataclass(frozen=True)
+class VirtualJoint:
+    """One 1-DOF virtual joint of a chain.
+
+    Attributes:
+        name: the feature coordinate's name (``x``, ``theta``, ``d``).
+        kind: ``translation`` (value in m) or ``rotation`` (value in rad).
+        axis: ``x``, ``y``, ``z``, ``-x``, ``-y`` or ``-z`` of the joint's frame.
+        T_before: fixed offset from the previous joint's frame (or o1) to this joint.
+    """
+
+    name: str
+    kind: JointKind
+    axis: str = "z"
+    T_before: pin.SE3 = field(default_factory=pin.SE3.Identity)
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("translation", "rotation"):
+            raise ValueError(
+                f"virtual joint {self.name!r}: kind must be 'translation' or 'rotation', "
+                f"got {self.kind!r}"
+            )
+        if self.axis not in AXES:
+            raise ValueError(
+                f"virtual joint {self.name!r}: axis must be one of {', '.join(AXES)}, "
+                f"got {self.axis!r}"
+            )
+
+    @property
+    def angular(self) -> bool:
+        """Whether the coordinate is an angle (its errors are wrapped)."""
+        return self.kind == "rotation"
+
+    def pinocchio_joint(self) -> pin.JointModel:
+        """The pinocchio joint model of this virtual joint."""
+        aligned = {
+            ("translation", "x"): pin.JointModelPX,
+            ("translation", "y"): pin.JointModelPY,
+            ("translation", "z"): pin.JointModelPZ,
+            ("rotation", "x"): pin.JointModelRX,
+            ("rotation", "y"): pin.JointModelRY,
+            ("rotation", "z"): pin.JointModelRZ,
+        }
+        if (self.kind, self.axis) in aligned:
+            return aligned[(self.kind, self.axis)]()
+        axis = np.array(AXES[self.axis])
+        if self.kind == "translation":
+            return pin.JointModelPrismaticUnaligned(axis)
+        return pin.JointModelRevoluteUnaligned(axis)
+
+
+InitialGuess = Callable[[pin.SE3], FloatArray]
+
+
+@dataclass(frozen=True)
+class ChainDefinition:
+    """The structure of a VKC: its virtual joints from o1 to o2.
+
+    Attributes:
+        name: the chain's type name (``cartesian``, ``laser_on_plane``, or a user's).
+        joints: the virtual joints in order from o1 to o2 (at least 6).
+        T_tip: fixed offset from the last joint's frame to o2.
+        description: what the feature coordinates mean, for menus and docs.
+        initial_guess: optional closed-form ``χf`` for a relative pose ``T_o1_o2`` used to
+            close the loop the first time (otherwise Levenberg–Marquardt from zeros).
+    """
+
+    name: str
+    joints: tuple[VirtualJoint, ...]
+    T_tip: pin.SE3 = field(default_factory=pin.SE3.Identity)
+    description: str = ""
+    initial_guess: InitialGuess | None = None
+
+    def __post_init__(self) -> None:
+        if len(self.joints) < 6:
+            raise ValueError(
+                f"chain {self.name!r} has {len(self.joints)} virtual joints; a VKC needs at least "
+                "6 so that it can reach every relative pose"
+            )
+        names = [joint.name for joint in self.joints]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise ValueError(f"chain {self.name!r}: duplicate feature coordinate {duplicates}")
+
+    @property
+    def feature_names(self) -> list[str]:
+        """Names of the feature coordinates, in chain order."""
+        return [joint.name for joint in self.joints]
+
+    @property
+    def angular(self) -> FloatArray:
+        """Boolean mask (as 0/1 floats) of the angular feature coordinates."""
+        return np.array([1.0 if joint.angular else 0.0 for joint in self.joints])
+
+    def build_model(self) -> tuple[pin.Model, int]:
+        """A pinocchio model of the chain (universe = o1) and the id of its tip frame (o2)."""
+        model = pin.Model()
+        model.name = self.name
+        parent = 0
+        for joint in self.joints:
+            parent = model.addJoint(parent, joint.pinocchio_joint(), joint.T_before, joint.name)
+        tip = model.addFrame(pin.Frame("o2", parent, 0, self.T_tip, pin.OP_FRAME), False)
+        model.lowerPositionLimit[:] = -np.inf
+        model.upperPositionLimit[:] = np.inf
+        return model, int(tip)
+
+
+class LoopClosureError(RuntimeError):
+    """The loop of a VKC could not be closed from its initial guess."""
+
+
+class VirtualKinematicChain:
+    """A VKC between object frames ``o1`` and ``o2`` with prediction and loop closure.
+
+    After :meth:`update` the chain holds (see the module docstring for the conventions):
+    ``feature_coordinates`` (χf), ``Jf``, ``Jf_inv``, ``J_rel``, ``H = Jf⁻¹ J_rel``,
+    ``residual`` (pose error norm after correction), ``iterations`` (Newton iterations of
+    the last correction), ``rcond`` (a cheap conditioning estimate of ``Jf``) and
+    ``near_singular``.
+
+    Args:
+        name: the VKC's name (``VKC_TraceLine``).
+        o1, o2: the object frames the chain runs between.
+        chain: the chain's structure.
+        n_joints: number of stacked robot joints of the scene.
+        tolerance: pose error norm at which the correction stops.
+        max_iterations: Newton iterations per tick at most.
+        singular_rcond: ``rcond`` below which the chain counts as near a singularity; ``Jf⁻¹``
+            is then damped so that the engine keeps running.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        o1: ObjectFrame,
+        o2: ObjectFrame,
+        chain: ChainDefinition,
+        n_joints: int,
+        *,
+        tolerance: float = 1e-10,
+        max_iterations: int = 10,
+        singular_rcond: float = 1e-6,
+        initial: Sequence[float] | None = None,
+    ) -> None:
+        self.name = name
+        self.o1 = o1
+        self.o2 = o2
+        self.chain = chain
+        self.tolerance = tolerance
+        self.max_iterations = max_iterations
+        self.singular_rcond = singular_rcond
+        self.feature_names = chain.feature_names
+        self.n_features = len(chain.joints)
+        self.angular = chain.angular
+        self._model, self._tip = chain.build_model()
+        self._data = self._model.createData()
+        self._eye6 = np.eye(6)
+        self.feature_coordinates: FloatArray = (
+            np.zeros(self.n_features) if initial is None else np.array(initial, dtype=float)
+        )
+        if self.feature_coordinates.shape != (self.n_features,):
+            raise ValueError(
+                f"VKC {name!r}: initial feature coordinates need {self.n_features} values "
+                f"({', '.join(self.feature_names)})"
+            )
+        self._initial_given = initial is not None
+        self.feature_velocities: FloatArray = np.zeros(self.n_features)
+        self.Jf: FloatArray = np.zeros((6, self.n_features))
+        self.Jf_inv: FloatArray = np.zeros((self.n_features, 6))
+        self.J_rel: FloatArray = np.zeros((6, n_joints))
+        self.H: FloatArray = np.zeros((self.n_features, n_joints))
+        self.T_o1_o2 = pin.SE3.Identity()
+        self.residual = 0.0
+        self.iterations = 0
+        self.rcond = 1.0
+        self.near_singular = False
+        self.initialized = False
+
+    # ------------------------------------------------------------------------ chain model
+    def pose(self, chi: FloatArray) -> pin.SE3:
+        """``T_o1_o2`` of the chain at feature coordinates ``chi``."""
+        pin.forwardKinematics(self._model, self._data, chi)
+        return pin.updateFramePlacement(self._model, self._data, self._tip).copy()
+
+    def jacobian(self, chi: FloatArray) -> FloatArray:
+        """``Jf`` (6 × nf) at ``chi``, in the tip (o2) frame."""
+        pin.computeJointJacobians(self._model, self._data, chi)
+        pin.updateFramePlacement(self._model, self._data, self._tip)
+        return np.asarray(pin.getFrameJacobian(self._model, self._data, self._tip, pin.LOCAL))
+
+    def closure_error(self, chi: FloatArray, T_o1_o2: pin.SE3) -> FloatArray:
+        """Body twist ``log6(T(χf)⁻¹ T_o1_o2)`` (6,) that separates the chain from the loop."""
+        pin.forwardKinematics(self._model, self._data, chi)
+        T_chain = pin.updateFramePlacement(self._model, self._data, self._tip)
+        return np.asarray(pin.log6(T_chain.actInv(T_o1_o2)).vector)
+
+    # ------------------------------------------------------------------------ control tick
+    def relative_pose(self) -> pin.SE3:
+        """``T_o1_o2 = T_world_o1⁻¹ T_world_o2`` from the object frames' current poses."""
+        return self.o1.T_world_frame.actInv(self.o2.T_world_frame)
+
+    def initialize(self) -> None:
+        """Close the loop from scratch (first tick, or after the scene changed).
+
+        Uses the chain's closed-form guess (or the given initial values, or zeros) and
+        Levenberg–Marquardt iterations with the Jacobian recomputed each step.
+
+        Raises:
+            LoopClosureError: the loop does not close (residual stays above 1e-8).
+        """
+        T_target = self.relative_pose()
+        if self.chain.initial_guess is not None and not self._initial_given:
+            self.feature_coordinates = np.asarray(
+                self.chain.initial_guess(T_target), dtype=float
+            ).copy()
+        chi = self.feature_coordinates.copy()
+        damping = 1e-3
+        error = self.closure_error(chi, T_target)
+        norm = float(np.linalg.norm(error))
+        for _ in range(200):
+            if norm < self.tolerance:
+                break
+            J = self.jacobian(chi)
+            step = np.linalg.solve(J.T @ J + damping * np.eye(self.n_features), J.T @ error)
+            largest = float(np.max(np.abs(step)))
+            if largest > 0.5:
+                step *= 0.5 / largest
+            candidate = chi + step
+            candidate_error = self.closure_error(candidate, T_target)
+            candidate_norm = float(np.linalg.norm(candidate_error))
+            if candidate_norm < norm:
+                chi, error, norm = candidate, candidate_error, candidate_norm
+                damping = max(damping * 0.3, 1e-12)
+            else:
+                damping = min(damping * 10.0, 1e6)
+        if norm > 1e-8:
+            raise LoopClosureError(
+                f"VKC {self.name!r} ({self.chain.name}): the loop between {self.o1.name!r} and "
+                f"{self.o2.name!r} does not close (pose error {norm:.3g}); give initial "
+                f"feature coordinates ({', '.join(self.feature_names)}) near the solution"
+            )
+        self.feature_coordinates = chi
+        self.feature_velocities[:] = 0.0
+        self.T_o1_o2 = T_target
+        self._refresh_jacobians()
+        self.residual = norm
+        self.iterations = 0
+        self.initialized = True
+
+    def update(self, dt: float) -> None:
+        """Prediction and correction of ``χf`` for this tick, then ``Jf``, ``J_rel``, ``H``.
+
+        Prediction integrates the feature velocities ``χ̇f = H q̇`` of the previous tick
+        (set by :meth:`set_joint_velocities`); correction runs Newton iterations with the
+        previous tick's ``Jf⁻¹`` (a quasi-Newton step: the prediction is already within
+        O(dt²) of the solution), switching to a fresh Jacobian if convergence stalls.
+        """
+        if not self.initialized:
+            self.initialize()
+            return
+        T_target = self.relative_pose()
+        self.T_o1_o2 = T_target
+        chi = self.feature_coordinates + dt * self.feature_velocities
+        Jf_inv = self.Jf_inv
+        iterations = 0
+        norm = np.inf
+        while True:
+            error = self.closure_error(chi, T_target)
+            norm = float(np.sqrt(error @ error))
+            if norm < self.tolerance or iterations >= self.max_iterations:
+                break
+            if iterations == 3:  # slow convergence: use the true Newton step from here on
+                Jf_inv = np.asarray(np.linalg.pinv(self.jacobian(chi)), dtype=float)
+            chi = chi + Jf_inv @ error
+            iterations += 1
+        self.feature_coordinates = chi
+        self.iterations = iterations
+        self.residual = norm
+        self._refresh_jacobians()
+
+    def set_joint_velocities(self, qdot: FloatArray) -> None:
+        """Store the applied ``q̇`` as feature velocities ``χ̇f = H q̇`` for the next prediction."""
+        self.feature_velocities = self.H @ qdot
+
+    def _refresh_jacobians(self) -> None:
+        chi = self.feature_coordinates
+        Jf = self.jacobian(chi)
+        self.Jf = Jf
+        if self.n_features == 6:
+            lu, _piv, Jf_inv, info = dgesv(Jf, self._eye6)
+        else:  # redundant chain: minimum-norm right inverse Jfᵀ (Jf Jfᵀ)⁻¹
+            lu, _piv, inner_inv, info = dgesv(Jf @ Jf.T, self._eye6)
+            Jf_inv = Jf.T @ inner_inv
+        pivots = np.abs(np.diag(lu))
+        self.rcond = float(pivots.min() / pivots.max()) if info == 0 and pivots.max() > 0 else 0.0
+        self.near_singular = self.rcond < self.singular_rcond
+        if self.near_singular:
+            damping = 1e-3
+            Jf_inv = np.linalg.solve(Jf.T @ Jf + damping**2 * np.eye(self.n_features), Jf.T)
+        self.Jf_inv = np.asarray(Jf_inv, dtype=float)
+        T_o2_world = self.o2.T_world_frame.inverse()
+        self.J_rel = T_o2_world.toActionMatrix() @ (
+            self.o2.J_world_frame - self.o1.J_world_frame
+        )
+        self.H = Jf_inv @ self.J_rel
