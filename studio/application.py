@@ -79,11 +79,14 @@ class ConfigurationError(ValueError):
 
 @dataclass(slots=True)
 class _LevelSlot:
-    """Where one CC's rows live in its priority level's buffers."""
+    """Where one CC's rows live in its priority level's buffers (views, made once)."""
 
     cc: ConstraintController
     level: int
     rows: slice
+    A: FloatArray
+    ydot: FloatArray
+    wy: FloatArray
 
 
 class Application:
@@ -351,10 +354,13 @@ class Application:
         for level_index, priority in enumerate(priorities):
             members = [cc for cc in self.ccs.values() if cc.priority == priority]
             m = sum(cc.dimension for cc in members)
-            self.levels.append(PriorityLevel(np.zeros((m, n)), np.zeros(m), np.zeros(m)))
+            level = PriorityLevel(np.zeros((m, n)), np.zeros(m), np.zeros(m))
+            self.levels.append(level)
             row = 0
             for cc in members:
-                self._slots.append(_LevelSlot(cc, level_index, slice(row, row + cc.dimension)))
+                rows = slice(row, row + cc.dimension)
+                views = (level.A[rows], level.ydot[rows], level.wy[rows])
+                self._slots.append(_LevelSlot(cc, level_index, rows, *views))
                 row += cc.dimension
         self._stage = Stage.CONFIGURED
         scene.update(self.robots.q)
@@ -383,18 +389,16 @@ class Application:
         # 3. tasks: VKC prediction + correction, CCs
         for vkc in self.vkcs.values():
             vkc.update(dt)
-        levels = self.levels
+        multiply = np.multiply
         for slot in self._slots:
             cc = slot.cc
             cc.update(t, q)
-            level = levels[slot.level]
-            rows = slot.rows
-            # 4. the scene assembles A, ẏ°d and Wy per priority level
-            cc.write_jacobian(level.A[rows])
-            level.ydot[rows] = cc.ydot_desired
-            level.wy[rows] = cc.wy_global * cc.wy_local
+            # 4. the scene assembles A, ẏ°d and Wy per priority level (into the level buffers)
+            cc.write_jacobian(slot.A)
+            slot.ydot[:] = cc.ydot_desired
+            multiply(cc.wy_local, cc.wy_global, out=slot.wy)
         # 5. solver, robots, and the twist for the next prediction
-        qdot_desired = solver.solve(levels, wq=self.joint_weights)
+        qdot_desired = solver.solve(self.levels, wq=self.joint_weights)
         self.qdot_desired = qdot_desired
         qdot = robots.step(qdot_desired, dt)
         for vkc in self.vkcs.values():

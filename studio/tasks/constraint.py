@@ -15,6 +15,7 @@ the output equation with ``χ̇f = H q̇`` from the VKC gives the CC's rows of t
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -171,10 +172,12 @@ class ConstraintController:
     # ------------------------------------------------------------------------- control tick
     def measure(self, q: FloatArray) -> FloatArray:
         """Outputs ``y = Cf χf + Cq q`` at the current state."""
-        y = self.Cq @ q if self._uses_joints else np.zeros(self.dimension)
         if self._uses_features and self.vkc is not None:
-            y = y + self.Cf @ self.vkc.feature_coordinates
-        return y
+            y: FloatArray = self.Cf @ self.vkc.feature_coordinates
+            if self._uses_joints:
+                y += self.Cq @ q
+            return y
+        return np.asarray(self.Cq @ q, dtype=float)
 
     def update(self, t: float, q: FloatArray) -> None:
         """Outputs, desired values and the control law ``ẏ°d`` at time ``t`` [s]."""
@@ -186,7 +189,7 @@ class ConstraintController:
                 self._held = HoldPosition(self.y)
             self.yd, self.yd_dot = self._held.sample(0.0)
         error = self.yd - self.y
-        if self._has_angles:
+        if self._has_angles and np.abs(error).max() > math.pi:
             error = error + self.angular * (wrap_angle(error) - error)
         self.error = error
         if self.max_error is not None:

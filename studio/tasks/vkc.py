@@ -23,6 +23,7 @@ Conventions (all exact, all tested against finite differences):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -215,6 +216,7 @@ class VirtualKinematicChain:
         self.Jf: FloatArray = np.zeros((6, self.n_features))
         self.Jf_inv: FloatArray = np.zeros((self.n_features, 6))
         self.J_rel: FloatArray = np.zeros((6, n_joints))
+        self._zero_twist: FloatArray = np.zeros((6, n_joints))
         self.H: FloatArray = np.zeros((self.n_features, n_joints))
         self.T_o1_o2 = pin.SE3.Identity()
         self.residual = 0.0
@@ -265,7 +267,7 @@ class VirtualKinematicChain:
         error = self.closure_error(chi, T_target)
         norm = float(np.linalg.norm(error))
         for _ in range(200):
-            if norm < self.tolerance:
+            if norm < 1e-3 * self.tolerance or damping >= 1e6:
                 break
             J = self.jacobian(chi)
             step = np.linalg.solve(J.T @ J + damping * np.eye(self.n_features), J.T @ error)
@@ -298,55 +300,75 @@ class VirtualKinematicChain:
         """Prediction and correction of ``χf`` for this tick, then ``Jf``, ``J_rel``, ``H``.
 
         Prediction integrates the feature velocities ``χ̇f = H q̇`` of the previous tick
-        (set by :meth:`set_joint_velocities`); correction runs Newton iterations with the
-        previous tick's ``Jf⁻¹`` (a quasi-Newton step: the prediction is already within
-        O(dt²) of the solution), switching to a fresh Jacobian if convergence stalls.
+        (set by :meth:`set_joint_velocities`); correction runs Newton iterations
+        ``χf ← χf + Jf(χf)⁻¹ log6(T(χf)⁻¹ T_o1_o2)`` from that prediction (already within
+        O(dt²) of the solution, so one iteration is the rule). Each iteration evaluates the
+        chain and its Jacobian in one pinocchio pass; the last one's Jacobian is reused.
         """
         if not self.initialized:
             self.initialize()
             return
-        T_target = self.relative_pose()
+        model, data, tip = self._model, self._data, self._tip
+        T_target = self.o1.T_world_frame.actInv(self.o2.T_world_frame)
         self.T_o1_o2 = T_target
         chi = self.feature_coordinates + dt * self.feature_velocities
-        Jf_inv = self.Jf_inv
         iterations = 0
-        norm = np.inf
+        square = self.n_features == 6
         while True:
-            error = self.closure_error(chi, T_target)
-            norm = float(np.sqrt(error @ error))
+            pin.computeJointJacobians(model, data, chi)
+            T_chain = pin.updateFramePlacement(model, data, tip)
+            error = pin.log6(T_chain.actInv(T_target)).vector
+            norm = math.sqrt(error @ error)
             if norm < self.tolerance or iterations >= self.max_iterations:
                 break
-            if iterations == 3:  # slow convergence: use the true Newton step from here on
-                Jf_inv = np.asarray(np.linalg.pinv(self.jacobian(chi)), dtype=float)
-            chi = chi + Jf_inv @ error
+            J = pin.getFrameJacobian(model, data, tip, pin.LOCAL)
+            info = 1
+            if square:
+                _lu, _piv, step, info = dgesv(J, error)
+            if info != 0:  # singular or redundant chain: least-squares / minimum-norm step
+                step = np.linalg.lstsq(J, error, rcond=None)[0]
+            chi = chi + step
             iterations += 1
         self.feature_coordinates = chi
         self.iterations = iterations
         self.residual = norm
-        self._refresh_jacobians()
+        self._refresh_jacobians(
+            np.asarray(pin.getFrameJacobian(model, data, tip, pin.LOCAL))
+        )
 
     def set_joint_velocities(self, qdot: FloatArray) -> None:
         """Store the applied ``q̇`` as feature velocities ``χ̇f = H q̇`` for the next prediction."""
         self.feature_velocities = self.H @ qdot
 
-    def _refresh_jacobians(self) -> None:
-        chi = self.feature_coordinates
-        Jf = self.jacobian(chi)
+    def _refresh_jacobians(self, Jf: FloatArray | None = None) -> None:
+        """``Jf`` (given, or computed at ``χf``), ``Jf⁻¹``, ``J_rel`` and ``H = Jf⁻¹ J_rel``."""
+        if Jf is None:
+            Jf = self.jacobian(self.feature_coordinates)
         self.Jf = Jf
         if self.n_features == 6:
             lu, _piv, Jf_inv, info = dgesv(Jf, self._eye6)
         else:  # redundant chain: minimum-norm right inverse Jfᵀ (Jf Jfᵀ)⁻¹
             lu, _piv, inner_inv, info = dgesv(Jf @ Jf.T, self._eye6)
             Jf_inv = Jf.T @ inner_inv
-        pivots = np.abs(np.diag(lu))
-        self.rcond = float(pivots.min() / pivots.max()) if info == 0 and pivots.max() > 0 else 0.0
-        self.near_singular = self.rcond < self.singular_rcond
-        if self.near_singular:
+        pivots = np.abs(lu.diagonal())
+        largest = pivots.max()
+        self.rcond = float(pivots.min() / largest) if info == 0 and largest > 0 else 0.0
+        if self.rcond < self.singular_rcond:
+            # near a chain singularity: damped least squares keeps Jf⁻¹ bounded
+            self.near_singular = True
             damping = 1e-3
             Jf_inv = np.linalg.solve(Jf.T @ Jf + damping**2 * np.eye(self.n_features), Jf.T)
-        self.Jf_inv = np.asarray(Jf_inv, dtype=float)
-        T_o2_world = self.o2.T_world_frame.inverse()
-        self.J_rel = T_o2_world.toActionMatrix() @ (
-            self.o2.J_world_frame - self.o1.J_world_frame
-        )
+        else:
+            self.near_singular = False
+        self.Jf_inv = Jf_inv
+        o1, o2 = self.o1, self.o2
+        if o2.on_robot and o1.on_robot:
+            J_twist = o2.J_world_frame - o1.J_world_frame
+        elif o2.on_robot:
+            J_twist = o2.J_world_frame
+        elif o1.on_robot:
+            J_twist = -o1.J_world_frame
+        else:
+            J_twist = self._zero_twist
+        self.J_rel = o2.T_world_frame.toActionMatrixInverse() @ J_twist
         self.H = Jf_inv @ self.J_rel

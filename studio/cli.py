@@ -1,0 +1,132 @@
+"""The ``itasc-studio`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from studio.project.io import ProjectError, build_application, load_project
+
+DEFAULT_PROJECT = Path(__file__).resolve().parent.parent / "projects" / "trace_line"
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def _command_run(args: argparse.Namespace) -> int:
+    from studio.run import format_summary, run_application, terminal_progress, write_series
+
+    project_dir = Path(args.project)
+    spec = load_project(project_dir)
+    app = build_application(spec, project_dir, rate_hz=args.rate)
+    show_progress = args.duration * app.rate_hz >= 5000 and not args.quiet
+    result = run_application(
+        app,
+        args.duration,
+        project_name=spec.name,
+        series_rate_hz=args.series_rate if args.series else None,
+        progress=terminal_progress() if show_progress else None,
+    )
+    if args.out:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(result.report, indent=2) + "\n", encoding="utf-8")
+    if args.series:
+        write_series(Path(args.series), result)
+    print(format_summary(result.report))
+    if args.out:
+        print(f"report written to {args.out}")
+    return 0 if result.report["finite"] else 1
+
+
+def _command_validate(args: argparse.Namespace) -> int:
+    project_dir = Path(args.project)
+    spec = load_project(project_dir)
+    app = build_application(spec, project_dir)
+    print(
+        f"{project_dir}: valid ({len(app.scene.robots)} robots, {len(app.scene.objects)} objects, "
+        f"{len(app.scene.object_frames)} object frames, {len(app.vkcs)} VKCs, "
+        f"{len(app.ccs)} constraint-controllers, solver {app.solver_name})"
+    )
+    return 0
+
+
+def _command_bench(args: argparse.Namespace) -> int:
+    from studio.bench import format_benchmarks, run_benchmarks
+
+    results = run_benchmarks(quick=args.quick)
+    print(format_benchmarks(results))
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+        print(f"figures written to {args.json}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``itasc-studio`` and its sub-commands."""
+    parser = argparse.ArgumentParser(
+        prog="itasc-studio",
+        description="iTaSC Studio: instantaneous Task Specification using Constraints.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = commands.add_parser(
+        "run",
+        help="run a project headless, faster than real time, and report",
+        description="Run a project headless, faster than real time, print a summary and "
+        "optionally write a JSON report and a CSV time series.",
+    )
+    run.add_argument("project", nargs="?", default=str(DEFAULT_PROJECT), metavar="PROJECT_DIR")
+    run.add_argument("--duration", type=_positive_float, default=10.0, metavar="S",
+                     help="simulated time [s] (default 10)")
+    run.add_argument("--rate", type=_positive_float, default=None, metavar="HZ",
+                     help="control rate [Hz] (default: the project's, usually 500)")
+    run.add_argument("--out", metavar="F.json", help="write the JSON report here")
+    run.add_argument("--series", metavar="F.csv", help="write a time series (CSV) here")
+    run.add_argument("--series-rate", type=_positive_float, default=100.0, metavar="HZ",
+                     help="sampling rate of the time series (default 100 Hz)")
+    run.add_argument("--quiet", action="store_true", help="no progress output")
+    run.set_defaults(handler=_command_run)
+
+    validate = commands.add_parser(
+        "validate",
+        help="check a project and report its errors",
+        description="Load and configure a project; print its errors, or a one-line summary.",
+    )
+    validate.add_argument("project", metavar="PROJECT_DIR")
+    validate.set_defaults(handler=_command_validate)
+
+    bench = commands.add_parser(
+        "bench",
+        help="measure tick and solver times",
+        description="Measure the median and p99 time of the control tick and the solver.",
+    )
+    bench.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    bench.add_argument("--quick", action="store_true", help="fewer samples (for smoke tests)")
+    bench.set_defaults(handler=_command_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``itasc-studio`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        code: int = args.handler(args)
+    except ProjectError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
