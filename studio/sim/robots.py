@@ -35,17 +35,20 @@ class SimulatedRobots:
 
     def step(self, qdot_command: FloatArray, dt: float) -> FloatArray:
         """Apply ``q̇d`` for ``dt`` [s]; returns the joint velocity actually applied."""
-        qdot = np.minimum(np.maximum(qdot_command, -self.velocity_limit), self.velocity_limit)
-        self.velocity_saturations += qdot != qdot_command
+        qdot = qdot_command
+        over = np.abs(qdot) > self.velocity_limit
+        if over.any():
+            self.velocity_saturations += over
+            qdot = np.clip(qdot, -self.velocity_limit, self.velocity_limit)
         q_next = self.q + dt * qdot
-        q_clipped = np.minimum(np.maximum(q_next, self.lower), self.upper)
-        at_limit = q_clipped != q_next
-        if at_limit.any():
-            self.position_saturations += at_limit
-            qdot = (q_clipped - self.q) / dt
-        self.q = q_clipped
-        self.qdot = qdot
-        return np.asarray(qdot, dtype=float)
+        outside = (q_next < self.lower) | (q_next > self.upper)
+        if outside.any():
+            self.position_saturations += outside
+            q_next = np.clip(q_next, self.lower, self.upper)
+            qdot = (q_next - self.q) / dt
+        self.q = q_next
+        self.qdot = np.asarray(qdot, dtype=float)
+        return self.qdot
 
     @property
     def total_saturations(self) -> int:
