@@ -125,7 +125,8 @@ class Application:
         self.qdot_desired: FloatArray = np.zeros(0)
 
     # ================================================================= configuration calls
-    def _enter_stage(self, stage: Stage, what: str) -> None:
+    def _check_stage(self, stage: Stage, what: str) -> None:
+        """Raise unless a call of ``stage`` may come now (the stage advances on success)."""
         if self._stage == Stage.CONFIGURED:
             raise ConfigurationError(
                 f"cannot {what}: the application is configured already (build a new one)"
@@ -135,7 +136,9 @@ class Application:
                 f"cannot {what} after {_STAGE_WORDS[self._stage]} were added: the order is "
                 "robots → object frames → VKCs → constraint-controllers → solver"
             )
-        self._stage = stage
+
+    def _advance(self, stage: Stage) -> None:
+        self._stage = max(self._stage, stage)
 
     def add_robot(
         self,
@@ -151,9 +154,14 @@ class Application:
         As in iTaSC 2.0 an object is a robot without joints: a ready object's name as
         ``model`` adds an object. ``q`` sets the initial joint positions [rad, m].
         """
-        self._enter_stage(Stage.ROBOTS, f"add robot {name!r}")
+        self._check_stage(Stage.ROBOTS, f"add robot {name!r}")
         self._check_unused(name)
         body: Robot | SceneObject
+        if isinstance(model, Robot | SceneObject) and model.name != name:
+            raise ConfigurationError(
+                f"add_robot({name!r}, ...): the given model is named {model.name!r}; "
+                "use the same name"
+            )
         try:
             if isinstance(model, Robot | SceneObject):
                 body = model
@@ -181,6 +189,7 @@ class Application:
             self.scene.add_robot(body)
         else:
             self.scene.add_object(body)
+        self._advance(Stage.ROBOTS)
         return body
 
     def add_object(
@@ -201,11 +210,12 @@ class Application:
         self, name: str, segment: str, body: str, T_segment_frame: pin.SE3 | None = None
     ) -> None:
         """Attach object frame ``name`` to ``segment`` of ``body`` (a robot or object)."""
-        self._enter_stage(Stage.OBJECT_FRAMES, f"add object frame {name!r}")
+        self._check_stage(Stage.OBJECT_FRAMES, f"add object frame {name!r}")
         try:
             self.scene.add_object_frame(name, segment, body, T_segment_frame)
         except ValueError as error:
             raise ConfigurationError(str(error)) from error
+        self._advance(Stage.OBJECT_FRAMES)
 
     def add_virtual_kinematic_chain(
         self,
@@ -218,7 +228,7 @@ class Application:
         **chain_parameters: float,
     ) -> VirtualKinematicChain:
         """Add a VKC between object frames ``o1`` and ``o2`` (a ready chain or your own)."""
-        self._enter_stage(Stage.VKCS, f"add VKC {name!r}")
+        self._check_stage(Stage.VKCS, f"add VKC {name!r}")
         self._check_unused(name)
         try:
             o1_frame = self.scene.frame(o1)
@@ -235,6 +245,7 @@ class Application:
         except ValueError as error:
             raise ConfigurationError(str(error)) from error
         self.vkcs[name] = vkc
+        self._advance(Stage.VKCS)
         return vkc
 
     def add_constraint_controller(
@@ -257,7 +268,7 @@ class Application:
         ``outputs`` defaults to all feature coordinates of the VKC. A CC on joints only
         passes ``None`` for ``o1``, ``o2`` and ``vkc``.
         """
-        self._enter_stage(Stage.CCS, f"add constraint-controller {name!r}")
+        self._check_stage(Stage.CCS, f"add constraint-controller {name!r}")
         self._check_unused(name)
         chain = None
         if vkc is not None:
@@ -292,11 +303,12 @@ class Application:
         except ValueError as error:
             raise ConfigurationError(str(error)) from error
         self.ccs[name] = cc
+        self._advance(Stage.CCS)
         return cc
 
     def add_solver(self, name: str = "Solver", kind: str = "wdls", **options: Any) -> None:
         """Choose the solver (``wdls``); options go to the solver's constructor."""
-        self._enter_stage(Stage.SOLVER, f"add solver {name!r}")
+        self._check_stage(Stage.SOLVER, f"add solver {name!r}")
         if self.solver is not None:
             raise ConfigurationError(f"a solver ({self.solver_name!r}) was added already")
         if kind not in SOLVERS:
@@ -306,6 +318,7 @@ class Application:
         except TypeError as error:
             raise ConfigurationError(f"solver {kind!r}: {error}") from error
         self.solver_name = name
+        self._advance(Stage.SOLVER)
 
     def _check_unused(self, name: str) -> None:
         if not name:
@@ -362,12 +375,12 @@ class Application:
                 views = (level.A[rows], level.ydot[rows], level.wy[rows])
                 self._slots.append(_LevelSlot(cc, level_index, rows, *views))
                 row += cc.dimension
-        self._stage = Stage.CONFIGURED
         scene.update(self.robots.q)
         for vkc in self.vkcs.values():
-            vkc.initialize()
+            vkc.initialize()  # may raise LoopClosureError: then nothing counts as configured
         for cc in self.ccs.values():
             cc.trajectory_start_time = self.time
+        self._stage = Stage.CONFIGURED
 
     @property
     def configured(self) -> bool:

@@ -47,8 +47,9 @@ class SimulatedRobots:
             q_next = np.clip(q_next, self.lower, self.upper)
             qdot = (q_next - self.q) / dt
         self.q = q_next
-        self.qdot = np.asarray(qdot, dtype=float)
-        return self.qdot
+        applied: FloatArray = np.asarray(qdot, dtype=float)
+        self.qdot = applied
+        return applied
 
     @property
     def total_saturations(self) -> int:

@@ -53,6 +53,14 @@ __all__ = ["DEFAULT_BOUND_MAX", "WDLSPrioritySolver", "variable_damping"]
 DEFAULT_BOUND_MAX = 5.75
 
 _dgesvd = lapack.dgesvd
+_dot = np.dot
+_sqrt = np.sqrt
+_INF = math.inf
+_NAN = math.nan
+#: Range of ``b·b`` in which the closed-form SVD of a single column ``b`` is used (no under-
+#: or overflow of the squares; outside it LAPACK's scaled computation is used).
+_BB_MIN = 1e-280
+_BB_MAX = 1e280
 
 
 def variable_damping(sigma_min: float, bound_max: float = DEFAULT_BOUND_MAX) -> float:
@@ -169,16 +177,6 @@ class WDLSPrioritySolver(PrioritySolver):
             f"rank_tolerance={self.rank_tolerance!r})"
         )
 
-    def _damping_for(self, sigma_min: float) -> float:
-        """λ for a level with smallest structurally available singular value ``sigma_min``."""
-        if self._fixed_damping is not None:
-            return self._fixed_damping
-        if sigma_min <= self._half_d_lambda:
-            return self._half_d_lambda
-        if sigma_min >= self._d_lambda:
-            return 0.0
-        return math.sqrt(sigma_min * (self._d_lambda - sigma_min))
-
     def solve(
         self,
         levels: Sequence[PriorityLevel],
@@ -204,42 +202,196 @@ class WDLSPrioritySolver(PrioritySolver):
                 its ``A``, some ``wy < 0``, ``wq`` has the wrong shape or is not finite and
                 positive, or there are no levels and no ``wq`` to tell n.
         """
-        # ---- validation (cheap: shape tuples and a few vector reductions) -------------
+        # This runs inside the control tick, where the per-call overhead of Python and of
+        # NumPy on tiny arrays costs as much as the LAPACK call itself. So the levels are
+        # validated inside the solving loop with shape-tuple comparisons and one pass over
+        # wy as Python floats; only when that finds a problem, _level_error() recomputes
+        # the exact message of the first invalid level (the same as a separate validation
+        # pass before solving would give). Diagnostics are published only after success.
         if levels:
-            n = int(levels[0].A.shape[1]) if levels[0].A.ndim == 2 else -1
+            shape = levels[0].A.shape
+            n = shape[1] if len(shape) == 2 else -1
         elif wq is not None:
-            n = int(wq.shape[0]) if wq.ndim == 1 else -1
+            n = wq.shape[0] if wq.ndim == 1 else -1
         else:
             raise ValueError("WDLSPrioritySolver.solve: no levels and no wq, n is unknown")
-        for i, level in enumerate(levels):
-            A = level.A
-            if A.ndim != 2 or A.shape[1] != n:
-                raise ValueError(
-                    f"WDLSPrioritySolver.solve: level {i} A has shape {A.shape}, expected "
-                    f"(m, {n}) like level 0"
-                )
-            m = A.shape[0]
-            if level.ydot.shape != (m,) or level.wy.shape != (m,):
-                raise ValueError(
-                    f"WDLSPrioritySolver.solve: level {i} ydot {level.ydot.shape} and wy "
-                    f"{level.wy.shape} must both have shape ({m},) to match A {A.shape}"
-                )
-            if m and not level.wy.min() >= 0.0:  # also catches NaN
-                raise ValueError(
-                    f"WDLSPrioritySolver.solve: level {i} wy must be ≥ 0, got {level.wy}"
-                )
-        inv_lq: FloatArray | None
-        if wq is None:
-            inv_lq = None
-        else:
-            if wq.shape != (n,):
-                raise ValueError(
-                    f"WDLSPrioritySolver.solve: wq must have shape ({n},), got {wq.shape}"
-                )
-            if n and not (wq.min() > 0.0 and wq.max() < math.inf):  # also catches NaN
-                raise ValueError(f"WDLSPrioritySolver.solve: wq must be finite and > 0, got {wq}")
+        inv_lq: FloatArray | None = None
+        if wq is not None:
+            wq_error = _wq_error(wq, n)
+            if wq_error is not None:
+                raise ValueError(_level_error(levels, n) or wq_error)
             inv_lq = wq**-0.5  # Lq⁻¹ = diag(1/√wq)
 
+        damping_log: list[float] = []
+        sigma_log: list[float] = []
+        rank_log: list[int] = []
+
+        # The loop works directly in q-space: ``q = Lq⁻¹ z`` and ``M = Lq⁻¹ N``, so
+        # ``Ã N = (Ly A) M``, ``Ã z = (Ly A) q`` and the step ``N w`` becomes ``M w``.
+        q: FloatArray | None = None  # joint velocities so far (None: still zero)
+        M: FloatArray | None = None  # Lq⁻¹ N, n × r (None: N is the identity, M = Lq⁻¹)
+        r = n  # remaining null-space dimension
+        tol = self.rank_tolerance
+        fixed = self._fixed_damping
+        half_d_lambda = self._half_d_lambda
+        d_lambda = self._d_lambda
+        dot = _dot
+        last = len(levels) - 1
+
+        for i, level in enumerate(levels):
+            A = level.A
+            ydot = level.ydot
+            wy = level.wy
+            shape = A.shape
+            if (
+                len(shape) != 2
+                or shape[1] != n
+                or ydot.shape != shape[:1]
+                or wy.shape != shape[:1]
+            ):
+                raise ValueError(_level_error(levels, n))
+            m = shape[0]
+            if m:
+                wy_list = wy.tolist()
+                total = sum(wy_list)  # NaN iff some wy is NaN (given min(wy) ≥ 0)
+                if not (min(wy_list) >= 0.0 and total == total):
+                    raise ValueError(_level_error(levels, n))
+                m_active = m - wy_list.count(0.0) if r else 0
+            else:
+                m_active = 0
+            if m_active == 0:  # no rows, all switched off, or no null space left
+                damping_log.append(0.0)
+                sigma_log.append(_NAN)
+                rank_log.append(0)
+                continue
+            unit = False  # all wy = 1: Ly A = A and Ly ẏ°d = ẏ°d need no arithmetic
+            if m_active < m:
+                active = wy > 0.0
+                A = A[active]
+                wy = wy[active]
+                ydot = ydot[active]
+            elif wy_list.count(1.0) == m:
+                unit = True
+
+            # Ly A, the scaled residual Ly (ẏ°d − A q̇) and B = Ã N = (Ly A) M (m_active × r).
+            # LAPACK may overwrite B unless it is the caller's A (own_b False).
+            own_b = True
+            if unit:
+                LA = A
+                rhs = ydot if q is None else ydot - dot(A, q)
+            else:
+                ly = _sqrt(wy)
+                LA = ly[:, None] * A
+                rhs = ly * ydot
+                if q is not None:
+                    rhs -= dot(LA, q)
+            if M is not None:
+                B = dot(LA, M)
+            elif inv_lq is None:
+                B = LA
+                own_b = not unit
+            elif unit:
+                B = LA * inv_lq
+            else:
+                LA *= inv_lq  # q is still None here, so LA is not needed any more
+                B = LA
+
+            b: FloatArray | None = None
+            if r == 1 and M is not None:
+                # One null-space direction left: B is a column b with the SVD σ = ‖b‖,
+                # u = b/σ, v = ±1; used where b·b can neither under- nor overflow.
+                b = B.ravel()
+                bb = float(dot(b, b))
+                if _BB_MIN < bb < _BB_MAX:
+                    k = 1
+                    sigma_min = sigma_max = math.sqrt(bb)
+                else:
+                    b = None
+            if b is None:
+                # Bᵀ = V S Uᵀ; Bᵀ is Fortran-ordered, so with own_b LAPACK works in place.
+                # All r right singular vectors of B are needed to update N, except after
+                # the last level.
+                full = 1 if (m_active < r and i != last) else 0
+                V, s, Ut, info = _dgesvd(
+                    B.T, compute_uv=1, full_matrices=full, overwrite_a=own_b
+                )
+                if info != 0:  # LAPACK did not converge (or refused the input): NumPy fallback
+                    LA = A if unit else _sqrt(wy)[:, None] * A  # B may be overwritten
+                    if M is not None:
+                        B = dot(LA, M)
+                    elif inv_lq is not None:
+                        B = LA * inv_lq
+                    else:
+                        B = LA
+                    V, s, Ut = np.linalg.svd(B.T, full_matrices=bool(full))
+                # s holds the min(m_active, r) structurally available σ, sorted descending.
+                k = s.shape[0]
+                sigma_min = float(s[k - 1])
+                sigma_max = float(s[0])
+
+            # Damping (as variable_damping) and rank.
+            if fixed is not None:
+                lam = fixed
+            elif sigma_min <= half_d_lambda:
+                lam = half_d_lambda
+            elif sigma_min >= d_lambda:
+                lam = 0.0
+            else:
+                lam = math.sqrt(sigma_min * (d_lambda - sigma_min))
+            threshold = tol * (sigma_max if sigma_max > 1.0 else 1.0)
+            if sigma_min > threshold:
+                rank = k
+            else:
+                rank = 0 if b is not None else int(np.count_nonzero(s > threshold))
+            damping_log.append(lam)
+            sigma_log.append(sigma_min)
+            rank_log.append(rank)
+            if rank == 0:
+                continue
+
+            if b is not None:
+                # V_r diag(σ/(σ²+λ²)) U_rᵀ rhs = (b·rhs) / (σ² + λ²); nothing is left of N.
+                assert M is not None
+                step = M[:, 0] * (float(dot(b, rhs)) / (bb + lam * lam))
+                q = step if q is None else q + step
+                r = 0
+                continue
+
+            # x = diag(σ/(σ²+λ²)) U_rᵀ rhs; the step in null-space coordinates is V_r x.
+            if rank == k:
+                x = dot(Ut, rhs)
+                s_r = s
+            else:
+                x = dot(Ut[:rank], rhs)
+                s_r = s[:rank]
+            if lam == 0.0:
+                x /= s_r
+            else:
+                x *= s_r / (s_r * s_r + lam * lam)
+            x = dot(V, x) if V.shape[1] == rank else dot(V[:, :rank], x)
+            if M is not None:
+                step = dot(M, x)
+            elif inv_lq is not None:
+                step = x * inv_lq
+            else:
+                step = x
+            if q is None:
+                q = step
+            else:
+                q += step
+            r -= rank
+            if r and i != last:
+                V_perp = V[:, rank:]
+                if M is not None:
+                    M = dot(M, V_perp)
+                elif inv_lq is not None:
+                    M = V_perp * inv_lq[:, None]
+                else:
+                    M = V_perp
+
+        self.last_damping = damping_log
+        self.last_sigma_min = sigma_log
+        self.last_rank = rank_log
         if (lower is not None or upper is not None) and not self._warned_bounds:
             self._warned_bounds = True
             warnings.warn(
@@ -248,78 +400,38 @@ class WDLSPrioritySolver(PrioritySolver):
                 RuntimeWarning,
                 stacklevel=2,
             )
-
-        damping_log: list[float] = []
-        sigma_log: list[float] = []
-        rank_log: list[int] = []
-        self.last_damping = damping_log
-        self.last_sigma_min = sigma_log
-        self.last_rank = rank_log
-
-        z: FloatArray | None = None  # scaled joint velocities Lq q̇ (None: still zero)
-        N: FloatArray | None = None  # orthonormal null-space basis (None: identity)
-        r = n  # remaining null-space dimension
-        nan = math.nan
-        tol = self.rank_tolerance
-
-        last = len(levels) - 1
-        for i, level in enumerate(levels):
-            A = level.A
-            wy = level.wy
-            ydot = level.ydot
-            # wy ≥ 0 was validated, so non-zero means active.
-            m_active = int(np.count_nonzero(wy)) if r else 0
-            if m_active == 0:  # no rows, all switched off, or no null space left
-                damping_log.append(0.0)
-                sigma_log.append(nan)
-                rank_log.append(0)
-                continue
-            if m_active < A.shape[0]:
-                active = wy > 0.0
-                A = A[active]
-                wy = wy[active]
-                ydot = ydot[active]
-
-            # Ã = Ly A Lq⁻¹ and the scaled residual Ly (ẏ°d − A q̇) = Ly ẏ°d − Ã z.
-            ly = np.sqrt(wy)
-            At = ly[:, None] * A
-            if inv_lq is not None:
-                At *= inv_lq
-            rhs = ly * ydot
-            if z is not None:
-                rhs -= At @ z
-            B = At if N is None else At @ N  # (m_active, r)
-
-            # All r right singular vectors are needed to update N, except after the last level.
-            full = 1 if (m_active < r and i != last) else 0
-            U, s, Vt, info = _dgesvd(B, compute_uv=1, full_matrices=full)
-            if info != 0:  # LAPACK did not converge (or refused the input): NumPy fallback
-                U, s, Vt = np.linalg.svd(B, full_matrices=bool(full))
-
-            # s holds the min(m_active, r) structurally available σ, sorted descending.
-            k = s.shape[0]
-            sigma_min = float(s[k - 1])
-            lam = self._damping_for(sigma_min)
-            threshold = tol * max(1.0, float(s[0]))
-            rank = k if sigma_min > threshold else int(np.count_nonzero(s > threshold))
-            damping_log.append(lam)
-            sigma_log.append(sigma_min)
-            rank_log.append(rank)
-            if rank == 0:
-                continue
-
-            s_r = s[:rank] if rank < k else s
-            gain = 1.0 / s_r if lam == 0.0 else s_r / (s_r * s_r + lam * lam)
-            # Step in null-space coordinates: V_r diag(gain) U_rᵀ rhs.
-            w = Vt[:rank].T @ (gain * (U[:, :rank].T @ rhs))
-            step = w if N is None else N @ w
-            z = step if z is None else z + step
-            r -= rank
-            if i != last:
-                N = Vt[rank:].T if N is None else N @ Vt[rank:].T
-
-        if z is None:
+        if q is None:
             return np.zeros(n)
-        if inv_lq is not None:
-            return z * inv_lq
-        return z
+        return q
+
+
+def _level_error(levels: Sequence[PriorityLevel], n: int) -> str | None:
+    """Message for the first invalid level (n columns expected), ``None`` if all are valid."""
+    for i, level in enumerate(levels):
+        A = level.A
+        if A.ndim != 2 or A.shape[1] != n:
+            return (
+                f"WDLSPrioritySolver.solve: level {i} A has shape {A.shape}, expected "
+                f"(m, {n}) like level 0"
+            )
+        m = A.shape[0]
+        if level.ydot.shape != (m,) or level.wy.shape != (m,):
+            return (
+                f"WDLSPrioritySolver.solve: level {i} ydot {level.ydot.shape} and wy "
+                f"{level.wy.shape} must both have shape ({m},) to match A {A.shape}"
+            )
+        if m and not level.wy.min() >= 0.0:  # also catches NaN
+            return f"WDLSPrioritySolver.solve: level {i} wy must be ≥ 0, got {level.wy}"
+    return None
+
+
+def _wq_error(wq: FloatArray, n: int) -> str | None:
+    """Message if ``wq`` is not an (n,) array of finite positive weights, else ``None``."""
+    if wq.shape != (n,):
+        return f"WDLSPrioritySolver.solve: wq must have shape ({n},), got {wq.shape}"
+    if n:
+        wq_list = wq.tolist()
+        total = sum(wq_list)  # NaN iff some wq is NaN (given min(wq) > 0)
+        if not (min(wq_list) > 0.0 and max(wq_list) < _INF and total == total):
+            return f"WDLSPrioritySolver.solve: wq must be finite and > 0, got {wq}"
+    return None

@@ -203,6 +203,8 @@ class VirtualKinematicChain:
         self._model, self._tip = chain.build_model()
         self._data = self._model.createData()
         self._eye6 = np.eye(6)
+        #: μ² I of the damped least-squares inverse used near chain singularities (μ = 1e-3)
+        self._singular_damping = 1e-6 * np.eye(self.n_features)
         self.feature_coordinates: FloatArray = (
             np.zeros(self.n_features) if initial is None else np.array(initial, dtype=float)
         )
@@ -323,10 +325,12 @@ class VirtualKinematicChain:
                 break
             J = pin.getFrameJacobian(model, data, tip, pin.LOCAL)
             info = 1
-            if square:
+            if square and not self.near_singular:
                 _lu, _piv, step, info = dgesv(J, error)
-            if info != 0:  # singular or redundant chain: least-squares / minimum-norm step
-                step = np.linalg.lstsq(J, error, rcond=None)[0]
+            if info != 0:
+                # near a singularity, or a redundant chain: damped least-squares step, so
+                # that feature coordinates do not jump where Jf loses rank
+                step = np.linalg.solve(J.T @ J + self._singular_damping, J.T @ error)
             chi = chi + step
             iterations += 1
         self.feature_coordinates = chi
@@ -356,8 +360,7 @@ class VirtualKinematicChain:
         if self.rcond < self.singular_rcond:
             # near a chain singularity: damped least squares keeps Jf⁻¹ bounded
             self.near_singular = True
-            damping = 1e-3
-            Jf_inv = np.linalg.solve(Jf.T @ Jf + damping**2 * np.eye(self.n_features), Jf.T)
+            Jf_inv = np.linalg.solve(Jf.T @ Jf + self._singular_damping, Jf.T)
         else:
             self.near_singular = False
         self.Jf_inv = Jf_inv

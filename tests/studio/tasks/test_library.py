@@ -99,7 +99,10 @@ def test_chain_jacobian_matches_finite_differences(name: str) -> None:
     for _ in range(5):
         chi = sample_chi(name, rng)
         np.testing.assert_allclose(
-            vkc.jacobian(chi), finite_difference_jacobian(vkc, chi), atol=1e-6, rtol=0,
+            vkc.jacobian(chi),
+            finite_difference_jacobian(vkc, chi),
+            atol=1e-6,
+            rtol=0,
             err_msg=f"{name} at chi={chi}",
         )
 
@@ -140,8 +143,9 @@ def test_every_chain_has_six_named_coordinates() -> None:
     for name, factory in CHAINS.items():
         chain = factory()
         assert chain.feature_names == expected[name]
-        angular = [n not in ("x", "y", "z", "r", "radius", "distance", "h", "d")
-                   for n in expected[name]]
+        angular = [
+            n not in ("x", "y", "z", "r", "radius", "distance", "h", "d") for n in expected[name]
+        ]
         np.testing.assert_array_equal(chain.angular, np.array(angular, dtype=float))
 
 
@@ -278,9 +282,7 @@ def test_xyz_euler_angles_inverts_rx_ry_rz() -> None:
     rng = np.random.default_rng(8)
     for _ in range(20):
         a, b, c = rng.uniform(-3.0, 3.0), rng.uniform(-1.5, 1.5), rng.uniform(-3.0, 3.0)
-        np.testing.assert_allclose(
-            xyz_euler_angles(Rx(a) @ Ry(b) @ Rz(c)), [a, b, c], atol=1e-12
-        )
+        np.testing.assert_allclose(xyz_euler_angles(Rx(a) @ Ry(b) @ Rz(c)), [a, b, c], atol=1e-12)
 
 
 @pytest.mark.parametrize("factory", [cartesian, cylindrical], ids=["cartesian", "cylindrical"])

@@ -153,8 +153,14 @@ def test_negative_axes_move_the_opposite_way() -> None:
     joints = tuple(
         VirtualJoint(f"j{i}", kind, axis)  # type: ignore[arg-type]
         for i, (kind, axis) in enumerate(
-            [("translation", "-x"), ("translation", "-y"), ("translation", "-z"),
-             ("rotation", "-x"), ("rotation", "-y"), ("rotation", "-z")]
+            [
+                ("translation", "-x"),
+                ("translation", "-y"),
+                ("translation", "-z"),
+                ("rotation", "-x"),
+                ("rotation", "-y"),
+                ("rotation", "-z"),
+            ]
         )
     )
     vkc = VirtualKinematicChain("VKC", *frames(), ChainDefinition("neg", joints), 0)
@@ -256,7 +262,7 @@ def test_H_matches_finite_differences_of_the_closed_loop(name: str) -> None:
     """χ̇f = H q̇ with H = Jf⁻¹ Ad(T_o2_world)(J_o2 − J_o1), checked against the loop."""
     rng = np.random.default_rng(40 + ALL_CHAINS.index(name))
     n = 5
-    vkc, chi = placed_vkc(name, rng, n_joints=n)
+    vkc, _chi = placed_vkc(name, rng, n_joints=n)
     G1, G2 = rng.normal(size=(6, n)), rng.normal(size=(6, n))
     vkc.o1.J_world_frame[:] = G1
     vkc.o2.J_world_frame[:] = G2
@@ -273,9 +279,7 @@ def test_H_matches_finite_differences_of_the_closed_loop(name: str) -> None:
     assert vkc.H.shape == (vkc.n_features, n)
     np.testing.assert_allclose(vkc.H @ qdot, fd, atol=1e-6, rtol=0)
     # J_rel is the body twist of o2 relative to o1, in o2
-    np.testing.assert_allclose(
-        vkc.J_rel, T2.inverse().toActionMatrix() @ (G2 - G1), atol=1e-12
-    )
+    np.testing.assert_allclose(vkc.J_rel, T2.inverse().toActionMatrix() @ (G2 - G1), atol=1e-12)
     np.testing.assert_allclose(vkc.Jf, vkc.jacobian(vkc.feature_coordinates), atol=1e-15)
     np.testing.assert_allclose(vkc.Jf @ vkc.Jf_inv, np.eye(6), atol=1e-9)
 
@@ -342,7 +346,34 @@ def test_cartesian_near_gimbal_lock_keeps_running() -> None:
     assert vkc.near_singular
     assert vkc.rcond < vkc.singular_rcond
     assert np.all(np.isfinite(vkc.H))
+    vkc.set_joint_velocities(rng.normal(size=n))
+    vkc.update(DT)
+    assert vkc.near_singular
+    for value in (vkc.feature_coordinates, vkc.Jf_inv, vkc.H):
+        assert np.all(np.isfinite(value))
+    # damped: Jf⁻¹ stays bounded although Jf is (nearly) rank deficient
+    assert np.abs(vkc.Jf_inv).max() < 1e4
     _run_through(vkc, rng)
+
+
+def test_cartesian_through_gimbal_lock_keeps_running() -> None:
+    n = 2
+    o1, o2 = frames(n)
+    vkc = VirtualKinematicChain("VKC", o1, o2, cartesian(), n)
+    chi = np.array([0.2, -0.1, 0.3, 0.4, 0.0, -0.3])
+    for k, ry in enumerate(np.linspace(math.pi / 2 - 0.01, math.pi / 2 + 0.01, 41)):
+        chi[4] = ry
+        o2.T_world_frame = vkc.pose(chi)
+        vkc.update(DT)
+        for value in (vkc.feature_coordinates, vkc.Jf_inv, vkc.H, vkc.J_rel):
+            assert np.all(np.isfinite(value)), k
+        assert math.isfinite(vkc.residual)
+    # away from the singularity again, the loop is closed
+    chi[4] = math.pi / 2 + 0.2
+    o2.T_world_frame = vkc.pose(chi)
+    for _ in range(3):
+        vkc.update(DT)
+    assert vkc.residual < 1e-10
 
 
 def test_spherical_at_the_pole_keeps_running() -> None:
