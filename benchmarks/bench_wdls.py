@@ -1,11 +1,17 @@
-"""Timing of :class:`studio.solvers.wdls.WDLSPrioritySolver` (500 Hz tick budget: 2 ms).
+"""Timing of :class:`studio.solvers.wdls.WDLSPrioritySolver`.
 
-Run with ``.venv/bin/python benchmarks/bench_wdls.py``.
+The solver runs in every 500 Hz control tick, whose budget for it is 50 µs, on small
+matrices (n = 7 joints), so the per-call overhead matters as much as the LAPACK work.
+
+Run with ``.venv/bin/python benchmarks/bench_wdls.py [repeats]``; every case reports the best
+of ``repeats`` (default 7) timings of 20000 calls.
 """
 
 from __future__ import annotations
 
+import sys
 import timeit
+from collections.abc import Callable
 
 import numpy as np
 
@@ -19,24 +25,38 @@ def _level(rng: np.random.Generator, m: int, n: int) -> PriorityLevel:
     )
 
 
-def main() -> None:
+def _damped_level(rng: np.random.Generator, n: int) -> PriorityLevel:
+    """6 × n level with σmin = 0.05 < dλ/2: the variable damping is active."""
+    U, _ = np.linalg.qr(rng.standard_normal((6, 6)))
+    V, _ = np.linalg.qr(rng.standard_normal((n, 6)))
+    A = U @ np.diag([3.0, 2.0, 1.5, 1.0, 0.5, 0.05]) @ V.T
+    return PriorityLevel(A=A, ydot=rng.standard_normal(6), wy=rng.uniform(0.5, 2.0, 6))
+
+
+def main(repeats: int = 7) -> None:
     rng = np.random.default_rng(0)
     n = 7
     one = [_level(rng, 6, n)]
     two = [_level(rng, 6, n), _level(rng, 7, n)]
     wq = rng.uniform(0.5, 2.0, n)
+    unit = [PriorityLevel(A=one[0].A, ydot=one[0].ydot, wy=np.ones(6))]
+    damped = [_damped_level(rng, n)]
+    three = [_level(rng, 3, n), _level(rng, 2, n), _level(rng, 2, n)]
     solver = WDLSPrioritySolver()
-    cases = {
+    cases: dict[str, Callable[[], object]] = {
         "1 level 6x7": lambda: solver.solve(one),
         "1 level 6x7, wq": lambda: solver.solve(one, wq=wq),
         "2 levels 6+7 rows, n=7": lambda: solver.solve(two),
         "2 levels 6+7 rows, n=7, wq": lambda: solver.solve(two, wq=wq),
+        "1 level 6x7, all wy = 1": lambda: solver.solve(unit),
+        "1 level 6x7, damped": lambda: solver.solve(damped),
+        "3 levels 3+2+2 rows, n=7": lambda: solver.solve(three),
     }
     number = 20000
     for label, fn in cases.items():
-        best = min(timeit.repeat(fn, number=number, repeat=5)) / number
+        best = min(timeit.repeat(fn, number=number, repeat=repeats)) / number
         print(f"{label:32s} {best * 1e6:7.1f} µs")
 
 
 if __name__ == "__main__":
-    main()
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 7)

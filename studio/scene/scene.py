@@ -112,12 +112,20 @@ class Scene:
     # --------------------------------------------------------------------------- control tick
     def update(self, q: FloatArray) -> None:
         """Forward kinematics of every robot at ``q`` and every object frame's pose/Jacobian."""
-        for name, robot in self.robots.items():
-            robot.update_kinematics(q[self._joint_columns[name]])
+        # the same calls as Robot.update_kinematics / frame_pose / frame_jacobian_world,
+        # inlined: this runs every tick
+        robots = self.robots
+        for name, robot in robots.items():
+            q_robot = q[self._joint_columns[name]]
+            pin.computeJointJacobians(robot.model, robot.data, q_robot)
+            pin.updateFramePlacements(robot.model, robot.data)
+        world = pin.WORLD
         for frame in self.object_frames.values():
-            if frame.pin_frame_id >= 0:
-                robot = self.robots[frame.body]
-                frame.T_world_frame = robot.frame_pose(frame.pin_frame_id)
-                frame.J_world_frame[:, frame.joint_columns] = robot.frame_jacobian_world(
-                    frame.pin_frame_id
+            frame_id = frame.pin_frame_id
+            if frame_id >= 0:
+                robot = robots[frame.body]
+                data = robot.data
+                frame.T_world_frame = data.oMf[frame_id]
+                frame.J_world_frame[:, frame.joint_columns] = pin.getFrameJacobian(
+                    robot.model, data, frame_id, world
                 )

@@ -20,7 +20,18 @@ undamped projector update ``P̃ ← P̃ − N V_r V_rᵀ Nᵀ`` becomes ``N ← 
 are the right singular vectors whose σ lies above the rank tolerance and ``V_⊥`` the rest;
 it needs no division by σ. The step of level ``i`` is
 ``z ← z + N V_r diag(σ/(σ² + λ²)) U_rᵀ Ly_i (ẏ°d_i − A_i q̇_{i−1})`` and finally
-``q̇ = Lq⁻¹ z``.
+``q̇ = Lq⁻¹ z``. The code keeps ``M = Lq⁻¹ N`` and ``q̇`` itself instead of ``N`` and ``z``
+(``Ã_i N = (Ly_i A_i) M``, ``Ã_i z = (Ly_i A_i) q̇``, the step ``N w`` is ``M w``), which
+saves the rescaling of every level matrix and of the result.
+
+Performance: :meth:`WDLSPrioritySolver.solve` runs in every control tick on small matrices
+(typically n = 7), where the fixed cost of each Python statement and NumPy call is as large
+as the arithmetic. So it validates with shape tuples and one pass over ``wy`` as Python
+floats, decomposes the Fortran-ordered ``(Ã_i N)ᵀ`` in place with LAPACK ``dgesvd`` (the thin
+SVD unless the null-space basis must be updated), skips the scaling for unit weights,
+caches ``Lq⁻¹`` by the values of ``wq`` and solves a level with one null-space direction left
+(r = 1, e.g. the second level of a 7-joint arm whose first level is a 6-D pose) in closed
+form: there ``Ã_i N`` is a column ``b`` with the SVD ``σ = ‖b‖``.
 
 Variable damping (Maciejewski–Klein) per level, with ``dλ = 1 / bound_max``::
 
@@ -39,6 +50,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Sequence
+from operator import mul as _mul
 from typing import Literal
 
 import numpy as np
@@ -167,6 +179,7 @@ class WDLSPrioritySolver(PrioritySolver):
         self._half_d_lambda = 0.5 / self.bound_max
         self._d_lambda = 1.0 / self.bound_max
         self._warned_bounds = False
+        self._wq_cache: tuple[list[float], FloatArray] | None = None
         self.last_damping: list[float] = []
         self.last_sigma_min: list[float] = []
         self.last_rank: list[int] = []
@@ -202,12 +215,11 @@ class WDLSPrioritySolver(PrioritySolver):
                 its ``A``, some ``wy < 0``, ``wq`` has the wrong shape or is not finite and
                 positive, or there are no levels and no ``wq`` to tell n.
         """
-        # This runs inside the control tick, where the per-call overhead of Python and of
-        # NumPy on tiny arrays costs as much as the LAPACK call itself. So the levels are
-        # validated inside the solving loop with shape-tuple comparisons and one pass over
-        # wy as Python floats; only when that finds a problem, _level_error() recomputes
-        # the exact message of the first invalid level (the same as a separate validation
-        # pass before solving would give). Diagnostics are published only after success.
+        # Hot path (see the module docstring). The levels are validated inside the solving
+        # loop with shape-tuple comparisons and one pass over wy as Python floats; only when
+        # that finds a problem does _level_error() produce the message of the first invalid
+        # level, so the errors are those of a validation pass before solving (level errors
+        # before wq errors). Diagnostics and the bounds warning come only after success.
         if levels:
             shape = levels[0].A.shape
             n = shape[1] if len(shape) == 2 else -1
@@ -217,10 +229,20 @@ class WDLSPrioritySolver(PrioritySolver):
             raise ValueError("WDLSPrioritySolver.solve: no levels and no wq, n is unknown")
         inv_lq: FloatArray | None = None
         if wq is not None:
-            wq_error = _wq_error(wq, n)
-            if wq_error is not None:
-                raise ValueError(_level_error(levels, n) or wq_error)
-            inv_lq = wq**-0.5  # Lq⁻¹ = diag(1/√wq)
+            # Lq⁻¹ = diag(1/√wq), cached by the values of wq (which are usually constant).
+            if wq.shape != (n,):
+                raise ValueError(_level_error(levels, n) or _wq_error(wq, n))
+            wq_list: list[float] = wq.tolist()
+            cached = self._wq_cache
+            if cached is not None and cached[0] == wq_list:
+                inv_lq = cached[1]
+            else:
+                wq_error = _wq_error(wq, n)
+                if wq_error is not None:
+                    raise ValueError(_level_error(levels, n) or wq_error)
+                inv_lq = np.asarray(wq, dtype=np.float64) ** -0.5
+                inv_lq.flags.writeable = False
+                self._wq_cache = (wq_list, inv_lq)  # one attribute: replaced atomically
 
         damping_log: list[float] = []
         sigma_log: list[float] = []
@@ -243,14 +265,12 @@ class WDLSPrioritySolver(PrioritySolver):
             ydot = level.ydot
             wy = level.wy
             shape = A.shape
-            if (
-                len(shape) != 2
-                or shape[1] != n
-                or ydot.shape != shape[:1]
-                or wy.shape != shape[:1]
-            ):
+            if len(shape) != 2 or shape[1] != n:
                 raise ValueError(_level_error(levels, n))
             m = shape[0]
+            m_shape = (m,)
+            if ydot.shape != m_shape or wy.shape != m_shape:
+                raise ValueError(_level_error(levels, n))
             if m:
                 wy_list = wy.tolist()
                 total = sum(wy_list)  # NaN iff some wy is NaN (given min(wy) ≥ 0)
@@ -270,64 +290,65 @@ class WDLSPrioritySolver(PrioritySolver):
                 A = A[active]
                 wy = wy[active]
                 ydot = ydot[active]
+                wy_list = wy.tolist()
             elif wy_list.count(1.0) == m:
                 unit = True
 
-            # Ly A, the scaled residual Ly (ẏ°d − A q̇) and B = Ã N = (Ly A) M (m_active × r).
-            # LAPACK may overwrite B unless it is the caller's A (own_b False).
-            own_b = True
-            if unit:
-                LA = A
-                rhs = ydot if q is None else ydot - dot(A, q)
-            else:
-                ly = _sqrt(wy)
-                LA = ly[:, None] * A
-                rhs = ly * ydot
-                if q is not None:
-                    rhs -= dot(LA, q)
-            if M is not None:
-                B = dot(LA, M)
-            elif inv_lq is None:
-                B = LA
-                own_b = not unit
-            elif unit:
-                B = LA * inv_lq
-            else:
-                LA *= inv_lq  # q is still None here, so LA is not needed any more
-                B = LA
-
-            b: FloatArray | None = None
+            rank_one = False
             if r == 1 and M is not None:
-                # One null-space direction left: B is a column b with the SVD σ = ‖b‖,
-                # u = b/σ, v = ±1; used where b·b can neither under- nor overflow.
-                b = B.ravel()
-                bb = float(dot(b, b))
+                # One null-space direction m_dir is left: B = Ly A m_dir is a column b with
+                # the SVD σ = ‖b‖, u = b/σ, v = ±1, so only weighted inner products are
+                # needed: σ² = Σ wy c² and σ uᵀ rhs = Σ wy c (ẏ°d − A q̇) with c = A m_dir.
+                # They are summed as Python floats (cheaper for a few rows than NumPy, and
+                # an overflow gives inf instead of a warning); where σ² under- or overflows,
+                # LAPACK's scaled computation below is used instead.
+                m_dir = M[:, 0]
+                c_list = dot(A, m_dir).tolist()
+                wc_list = c_list if unit else list(map(_mul, wy_list, c_list))
+                bb = sum(map(_mul, wc_list, c_list))
                 if _BB_MIN < bb < _BB_MAX:
+                    rank_one = True
                     k = 1
                     sigma_min = sigma_max = math.sqrt(bb)
+            if not rank_one:
+                # Bᵀ = (Ly A M)ᵀ (r × m_active) in Fortran order, so that LAPACK can work in
+                # place (own_bt False: Bᵀ is a view of the caller's A and must be copied).
+                own_bt = True
+                if unit:
+                    LAt = A.T
+                    rhs = ydot if q is None else ydot - dot(A, q)
                 else:
-                    b = None
-            if b is None:
-                # Bᵀ = V S Uᵀ; Bᵀ is Fortran-ordered, so with own_b LAPACK works in place.
-                # All r right singular vectors of B are needed to update N, except after
-                # the last level.
+                    ly = _sqrt(wy)
+                    LAt = A.T * ly  # (Ly A)ᵀ
+                    rhs = ly * ydot  # Ly (ẏ°d − A q̇)
+                    if q is not None:
+                        rhs -= dot(q, LAt)
+                if M is not None:
+                    Bt = dot(LAt.T, M).T
+                elif inv_lq is None:
+                    Bt = LAt
+                    own_bt = not unit
+                elif unit:
+                    Bt = LAt * inv_lq[:, None]
+                else:
+                    LAt *= inv_lq[:, None]  # q is still None, so LAt is not needed any more
+                    Bt = LAt
+                # Bᵀ = V S Uᵀ. All r right singular vectors of B are needed to update N,
+                # except after the last level.
                 full = 1 if (m_active < r and i != last) else 0
-                V, s, Ut, info = _dgesvd(
-                    B.T, compute_uv=1, full_matrices=full, overwrite_a=own_b
-                )
+                V, s, Ut, info = _dgesvd(Bt, compute_uv=1, full_matrices=full, overwrite_a=own_bt)
                 if info != 0:  # LAPACK did not converge (or refused the input): NumPy fallback
-                    LA = A if unit else _sqrt(wy)[:, None] * A  # B may be overwritten
+                    B = A if unit else _sqrt(wy)[:, None] * A  # Bt may have been overwritten
                     if M is not None:
-                        B = dot(LA, M)
+                        B = dot(B, M)
                     elif inv_lq is not None:
-                        B = LA * inv_lq
-                    else:
-                        B = LA
+                        B = B * inv_lq
                     V, s, Ut = np.linalg.svd(B.T, full_matrices=bool(full))
                 # s holds the min(m_active, r) structurally available σ, sorted descending.
-                k = s.shape[0]
-                sigma_min = float(s[k - 1])
-                sigma_max = float(s[0])
+                s_list = s.tolist()
+                k = len(s_list)
+                sigma_min = s_list[-1]
+                sigma_max = s_list[0]
 
             # Damping (as variable_damping) and rank.
             if fixed is not None:
@@ -342,18 +363,19 @@ class WDLSPrioritySolver(PrioritySolver):
             if sigma_min > threshold:
                 rank = k
             else:
-                rank = 0 if b is not None else int(np.count_nonzero(s > threshold))
+                rank = 0 if rank_one else int(np.count_nonzero(s > threshold))
             damping_log.append(lam)
             sigma_log.append(sigma_min)
             rank_log.append(rank)
             if rank == 0:
                 continue
 
-            if b is not None:
-                # V_r diag(σ/(σ²+λ²)) U_rᵀ rhs = (b·rhs) / (σ² + λ²); nothing is left of N.
-                assert M is not None
-                step = M[:, 0] * (float(dot(b, rhs)) / (bb + lam * lam))
-                q = step if q is None else q + step
+            if rank_one:
+                # Step m_dir v σ/(σ²+λ²) uᵀ rhs = m_dir Σ wy (A m_dir)(ẏ°d − A q̇) / (σ² + λ²);
+                # it uses up the null space.
+                assert q is not None  # M exists only after a step was taken
+                e_list = (ydot - dot(A, q)).tolist()
+                q += m_dir * (sum(map(_mul, wc_list, e_list)) / (bb + lam * lam))
                 r = 0
                 continue
 

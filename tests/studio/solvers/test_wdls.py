@@ -573,3 +573,168 @@ def test_diagnostics_are_reset_every_call() -> None:
     assert len(solver.last_damping) == len(solver.last_sigma_min) == len(solver.last_rank) == 1
     assert all(isinstance(r, int) for r in solver.last_rank)
     assert all(isinstance(v, float) for v in solver.last_damping + solver.last_sigma_min)
+
+
+# --------------------------------------------------------------------------------------
+# Fast paths of the implementation (closed-form r = 1 level, unit weights, wq cache)
+# --------------------------------------------------------------------------------------
+def pose_then_task(rng: np.random.Generator, m2: int, *, scale: float = 1.0) -> list[PriorityLevel]:
+    """A 6-row level and an m2-row level for n = 7: the second level has r = 1 left."""
+    second = random_level(rng, m2, 7)
+    second.A = scale * second.A
+    return [random_level(rng, 6, 7), second]
+
+
+@pytest.mark.parametrize("damping", ["variable", 0.0, 0.3])
+@pytest.mark.parametrize("with_wq", [False, True])
+@pytest.mark.parametrize("seed", range(8))
+def test_one_direction_left_closed_form_matches_lapack(
+    monkeypatch: pytest.MonkeyPatch, damping: str | float, with_wq: bool, seed: int
+) -> None:
+    rng = np.random.default_rng(200 + seed)
+    m2 = int(rng.integers(1, 8))
+    levels = pose_then_task(rng, m2)
+    if seed % 2:  # make the remaining direction weak, so that the level is damped
+        levels[1] = PriorityLevel(A=1e-2 * levels[1].A, ydot=levels[1].ydot, wy=levels[1].wy)
+    if seed % 4 == 3 and m2 > 1:  # a switched-off row in the r = 1 level
+        wy = levels[1].wy.copy()
+        wy[0] = 0.0
+        levels[1] = PriorityLevel(A=levels[1].A, ydot=levels[1].ydot, wy=wy)
+    wq = rng.uniform(0.2, 5.0, 7) if with_wq else None
+    solver = WDLSPrioritySolver(damping=damping)  # type: ignore[arg-type]
+    fast = solver.solve(levels, wq=wq)
+    diagnostics = (solver.last_damping, solver.last_sigma_min, solver.last_rank)
+    monkeypatch.setattr(wdls_module, "_BB_MAX", 0.0)  # disables the closed form
+    lapack_solver = WDLSPrioritySolver(damping=damping)  # type: ignore[arg-type]
+    reference = lapack_solver.solve(levels, wq=wq)
+    np.testing.assert_allclose(fast, reference, rtol=1e-12, atol=1e-12)
+    assert diagnostics[2] == lapack_solver.last_rank == [6, 1]
+    np.testing.assert_allclose(diagnostics[0], lapack_solver.last_damping, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(diagnostics[1], lapack_solver.last_sigma_min, rtol=1e-12)
+    if damping == 0.0:
+        np.testing.assert_allclose(
+            fast, hierarchical_reference(levels, np.ones(7) if wq is None else wq), atol=1e-9
+        )
+
+
+@pytest.mark.parametrize("scale", [1e160, 1e-150])
+def test_one_direction_left_with_extreme_scale(scale: float) -> None:
+    """Where σ² would over- or underflow, the solver uses LAPACK's scaled SVD."""
+    rng = np.random.default_rng(31)
+    levels = pose_then_task(rng, 3, scale=scale)
+    solver = undamped()
+    qdot = solver.solve(levels)
+    null_dir = null_space(np.sqrt(levels[0].wy)[:, None] * levels[0].A)[:, 0]
+    ly2 = np.sqrt(levels[1].wy)
+    b = (ly2[:, None] * levels[1].A) @ null_dir
+    b_max = float(np.max(np.abs(b)))
+    expected_sigma = b_max * float(np.linalg.norm(b / b_max))  # ‖b‖ without overflow
+    assert solver.last_sigma_min[1] == pytest.approx(expected_sigma, rel=1e-9)
+    assert np.all(np.isfinite(qdot))
+    if scale > 1.0:
+        assert solver.last_rank == [6, 1]
+        np.testing.assert_allclose(qdot, hierarchical_reference(levels, np.ones(7)), atol=1e-9)
+    else:  # σ is far below the rank tolerance: the level is rank 0 and changes nothing
+        assert solver.last_rank == [6, 0]
+        np.testing.assert_array_equal(qdot, solver.solve(levels[:1]))
+
+
+@pytest.mark.parametrize("with_wq", [False, True])
+@pytest.mark.parametrize("seed", range(6))
+def test_unit_weights_match_the_general_path(with_wq: bool, seed: int) -> None:
+    rng = np.random.default_rng(300 + seed)
+    n = 7
+    dims = [int(rng.integers(1, 9)) for _ in range(3)]
+    unit = [random_level(rng, m, n, weights=False) for m in dims]
+    wq = rng.uniform(0.2, 5.0, n) if with_wq else None
+    copies = [(lv.A.copy(), lv.ydot.copy(), lv.wy.copy()) for lv in unit]
+    solver = undamped()
+    qdot = solver.solve(unit, wq=wq)
+    ranks = list(solver.last_rank)
+    # All inputs untouched (LAPACK must not work in place on the caller's A) ...
+    for lv, (A, ydot, wy) in zip(unit, copies, strict=True):
+        np.testing.assert_array_equal(lv.A, A)
+        np.testing.assert_array_equal(lv.ydot, ydot)
+        np.testing.assert_array_equal(lv.wy, wy)
+    # ... and the same result as through the general (weighted) arithmetic.
+    np.testing.assert_allclose(
+        qdot, hierarchical_reference(unit, np.ones(n) if wq is None else wq), atol=1e-8
+    )
+    almost = [PriorityLevel(A=lv.A, ydot=lv.ydot, wy=np.nextafter(lv.wy, 2.0)) for lv in unit]
+    np.testing.assert_allclose(solver.solve(almost, wq=wq), qdot, atol=1e-12)
+    assert solver.last_rank == ranks
+    fortran = [PriorityLevel(A=np.asfortranarray(lv.A), ydot=lv.ydot, wy=lv.wy) for lv in unit]
+    np.testing.assert_allclose(solver.solve(fortran, wq=wq), qdot, atol=1e-12)
+    for lv, (A, _, _) in zip(fortran, copies, strict=True):
+        np.testing.assert_array_equal(lv.A, A)
+
+
+def test_wq_cache_follows_the_values_not_the_array() -> None:
+    rng = np.random.default_rng(41)
+    levels = [random_level(rng, 3, 7), random_level(rng, 2, 7)]
+    wq = rng.uniform(0.5, 2.0, 7)
+    solver = WDLSPrioritySolver()
+    first = solver.solve(levels, wq=wq)
+    np.testing.assert_array_equal(solver.solve(levels, wq=wq.copy()), first)
+    wq[2] = 50.0  # changed in place: same object, new values
+    changed = solver.solve(levels, wq=wq)
+    np.testing.assert_array_equal(changed, WDLSPrioritySolver().solve(levels, wq=wq))
+    assert np.linalg.norm(changed - first) > 1e-3
+    wq[4] = 0.0  # and an invalid value is still rejected
+    with pytest.raises(ValueError, match="wq must be finite and > 0"):
+        solver.solve(levels, wq=wq)
+    np.testing.assert_array_equal(solver.solve(levels), WDLSPrioritySolver().solve(levels))
+    # The result is a fresh writeable array, never the cached Lq⁻¹ or an input.
+    result = solver.solve(levels, wq=np.ones(7))
+    expected = result.copy()
+    assert result.flags.writeable
+    result += 1.0
+    np.testing.assert_array_equal(solver.solve(levels, wq=np.ones(7)), expected)
+
+
+def test_invalid_input_is_rejected_before_any_state_change() -> None:
+    rng = np.random.default_rng(43)
+    good = random_level(rng, 3, 5)
+    solver = WDLSPrioritySolver()
+    solver.solve([good, random_level(rng, 2, 5)])
+    diagnostics = (solver.last_damping, solver.last_sigma_min, solver.last_rank)
+    bad_wy = PriorityLevel(A=np.ones((2, 5)), ydot=np.ones(2), wy=np.array([1.0, -1.0]))
+    # The level error wins over the wq error, as with a validation pass before solving.
+    with pytest.raises(ValueError, match="level 1 wy must be ≥ 0"):
+        solver.solve([good, bad_wy], wq=np.ones(4), lower=-np.ones(5))
+    with pytest.raises(ValueError, match="wq must have shape"):
+        solver.solve([good], wq=np.ones(4), lower=-np.ones(5))
+    # A later invalid level is found even when the null space is already used up.
+    full = random_level(rng, 5, 5)
+    with pytest.raises(ValueError, match="level 1 wy must be ≥ 0"):
+        solver.solve([full, bad_wy])
+    assert (solver.last_damping, solver.last_sigma_min, solver.last_rank) == diagnostics
+    # No bounds warning was used up by the failed calls.
+    with pytest.warns(RuntimeWarning, match="QP"):
+        solver.solve([good], lower=-np.ones(5))
+
+
+@pytest.mark.parametrize("weights", [False, True])
+@pytest.mark.parametrize("with_wq", [False, True])
+def test_lapack_fallback_rebuilds_an_overwritten_input(
+    monkeypatch: pytest.MonkeyPatch, weights: bool, with_wq: bool
+) -> None:
+    rng = np.random.default_rng(44)
+    levels = [random_level(rng, 3, 7, weights=weights), random_level(rng, 9, 7, weights=weights)]
+    wq = rng.uniform(0.5, 2.0, 7) if with_wq else None
+    copies = [lv.A.copy() for lv in levels]
+    reference = WDLSPrioritySolver().solve(levels, wq=wq)
+    calls: list[bool] = []
+
+    def failing(a: FloatArray, **kwargs: object) -> tuple[FloatArray, FloatArray, FloatArray, int]:
+        calls.append(bool(kwargs.get("overwrite_a")))
+        if calls[-1]:
+            a[...] = np.nan  # LAPACK may leave garbage in an input it may overwrite
+        return np.zeros((1, 1)), np.zeros(1), np.zeros((1, 1)), 1
+
+    monkeypatch.setattr(wdls_module, "_dgesvd", failing)
+    qdot = WDLSPrioritySolver().solve(levels, wq=wq)
+    assert len(calls) == 2
+    np.testing.assert_allclose(qdot, reference, atol=1e-10)
+    for lv, A in zip(levels, copies, strict=True):
+        np.testing.assert_array_equal(lv.A, A)
