@@ -72,6 +72,24 @@ def _command_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Modules that add sub-commands to ``itasc-studio`` through ``register(subparsers)``: the
+#: web back end lives outside the engine package and plugs its ``serve`` command in here.
+COMMAND_MODULES: tuple[str, ...] = ("backend.cli",)
+
+
+def _register_extensions(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    import importlib
+
+    for module_name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as error:
+            if error.name != module_name:
+                raise
+            continue
+        module.register(commands)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``itasc-studio`` and its sub-commands."""
     parser = argparse.ArgumentParser(
@@ -114,6 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     bench.add_argument("--quick", action="store_true", help="fewer samples (for smoke tests)")
     bench.set_defaults(handler=_command_bench)
+    _register_extensions(commands)
     return parser
 
 

@@ -4,7 +4,7 @@ All constraint-controllers of the same priority number are stacked into one leve
 
     A q̇ ≈ ẏ°d        with weights Wy = diag(wy)
 
-where ``A`` is (m × n) for m stacked outputs and n stacked robot joints, ``ydot`` is the
+(or, for inequality rows, ``ẏmin ≤ A q̇ ≤ ẏmax``) where ``A`` is (m × n) for m stacked outputs and n stacked robot joints, ``ydot`` is the
 desired output velocity ``ẏ°d`` (already including the feed-forward ``−B χ̂̇u`` term where
 uncertainty exists) and ``wy`` the diagonal of the effective output weights
 ``Wy = Wy_global · Wy_local``.
@@ -34,6 +34,13 @@ class PriorityLevel:
     A: FloatArray
     ydot: FloatArray
     wy: FloatArray
+    #: Rows that are inequalities ``ydot_min ≤ (A q̇)_i ≤ ydot_max`` instead of equalities
+    #: (their ``ydot`` entry is ignored). None: every row is an equality.
+    inequality: NDArray[np.bool_] | None = None
+    #: Lower bounds of the inequality rows (m,) [−inf: none]; entries of equality rows unused.
+    ydot_min: FloatArray | None = None
+    #: Upper bounds of the inequality rows (m,) [+inf: none]; entries of equality rows unused.
+    ydot_max: FloatArray | None = None
 
     def __post_init__(self) -> None:
         if self.A.ndim != 2:
@@ -49,6 +56,23 @@ class PriorityLevel:
                 f"PriorityLevel: wy must have shape ({m},) to match A {self.A.shape}, "
                 f"got {self.wy.shape}"
             )
+
+        if self.inequality is not None:
+            for name, array in (
+                ("inequality", self.inequality),
+                ("ydot_min", self.ydot_min),
+                ("ydot_max", self.ydot_max),
+            ):
+                if array is None or array.shape != (m,):
+                    raise ValueError(
+                        f"PriorityLevel: {name} must have shape ({m},) when inequality rows "
+                        "are given"
+                    )
+
+    @property
+    def has_inequalities(self) -> bool:
+        """Whether any row of the level is an inequality."""
+        return self.inequality is not None and bool(self.inequality.any())
 
     @property
     def dimension(self) -> int:
