@@ -5,9 +5,9 @@ All constraint-controllers of the same priority number are stacked into one leve
     A q̇ ≈ ẏ°d        with weights Wy = diag(wy)
 
 (or, for inequality rows, ``ẏmin ≤ A q̇ ≤ ẏmax``) where ``A`` is (m × n) for m stacked
-outputs and n stacked robot joints, ``ydot`` is the desired output velocity ``ẏ°d`` (already including the feed-forward ``−B χ̂̇u`` term where
-uncertainty exists) and ``wy`` the diagonal of the effective output weights
-``Wy = Wy_global · Wy_local``.
+outputs and n stacked robot joints, ``ydot`` is the desired output velocity ``ẏ°d``
+(already including the feed-forward ``−B χ̂̇u`` term where uncertainty exists) and ``wy``
+the diagonal of the effective output weights ``Wy = Wy_global · Wy_local``.
 """
 
 from __future__ import annotations
