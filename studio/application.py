@@ -21,14 +21,16 @@ One tick (deterministic order):
 2. scene: ``T_o1_o2`` of every VKC;
 3. tasks: VKC prediction and loop closure, CC outputs, trajectories and ``ẏ°d``;
 4. scene: per priority level ``A = Cq + Cf Jf⁻¹ J_rel``, ``ẏ°d`` and ``Wy``;
-5. solver → ``q̇d``; the simulated robots apply it; the VKCs keep ``χ̇f = H q̇`` for the
-   next prediction.
+5. solver → ``q̇d`` (the QP solvers also get the joint limits as velocity bounds); the
+   simulated robots apply it; the VKCs keep ``χ̇f = H q̇`` for the next prediction.
+
+Objects with a known motion are moved (and the frames on them refreshed) before step 1.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
 from typing import Any
@@ -36,20 +38,28 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from studio.scene.motion import MovingObject
 from studio.scene.objects import READY_OBJECTS, SceneObject, make_ready_object
 from studio.scene.robot import Robot
 from studio.scene.scene import Scene
 from studio.sim.robots import SimulatedRobots
 from studio.solvers.base import PrioritySolver
+from studio.solvers.cascade_qp import CascadeQPSolver
 from studio.solvers.levels import PriorityLevel
+from studio.solvers.limits import JointLimits
 from studio.solvers.wdls import WDLSPrioritySolver
+from studio.solvers.weighted_qp import WeightedQPSolver
 from studio.spatial import FloatArray
 from studio.tasks.constraint import ConstraintController
 from studio.tasks.library import make_chain
 from studio.tasks.trajectories import TrajectoryGenerator
 from studio.tasks.vkc import ChainDefinition, VirtualKinematicChain
 
-SOLVERS: dict[str, type[PrioritySolver]] = {"wdls": WDLSPrioritySolver}
+SOLVERS: dict[str, type[PrioritySolver]] = {
+    "wdls": WDLSPrioritySolver,
+    "weighted_qp": WeightedQPSolver,
+    "cascade_qp": CascadeQPSolver,
+}
 
 
 class Stage(IntEnum):
@@ -87,6 +97,38 @@ class _LevelSlot:
     A: FloatArray
     ydot: FloatArray
     wy: FloatArray
+    #: views of the level's inequality bounds (None: the CC has no range outputs)
+    ydot_min: FloatArray | None = None
+    ydot_max: FloatArray | None = None
+
+
+@dataclass
+class JointLimitOverride:
+    """Changes of one joint's limits (None: as for all joints). ``enabled=False`` drops the
+    joint's position limits; its velocity limit stays (``velocity=inf`` drops that too).
+    """
+
+    enabled: bool | None = None
+    margin: float | None = None
+    gain: float | None = None
+    lower: float | None = None
+    upper: float | None = None
+    velocity: float | None = None
+
+
+@dataclass
+class JointLimitSettings:
+    """Joint limits the QP solvers enforce: position limits as velocity bounds
+    ``gain (lower + margin − q) ≤ q̇ ≤ gain (upper − margin − q)`` intersected with the
+    velocity limits; the URDF's limits unless overridden per joint (``Robot.joint`` or a
+    unique bare joint name). ``enabled=False`` passes no bounds at all. Solvers without
+    bounds (``wdls``) get none.
+    """
+
+    enabled: bool = True
+    margin: float = 0.02
+    gain: float = 10.0
+    overrides: dict[str, JointLimitOverride] = field(default_factory=dict)
 
 
 class Application:
@@ -123,6 +165,14 @@ class Application:
         self._initial_q: dict[str, FloatArray] = {}
         self._stage = Stage.ROBOTS
         self.qdot_desired: FloatArray = np.zeros(0)
+        self._motions: dict[str, TrajectoryGenerator] = {}
+        #: objects with a known motion (after configure)
+        self.moving_objects: list[MovingObject] = []
+        self.joint_limit_settings = JointLimitSettings()
+        #: the joint limits handed to the solver (None: the solver takes no bounds)
+        self.joint_limits: JointLimits | None = None
+        #: per level, per row: ``CC.output`` (to name what gave way in slack reports)
+        self.row_labels: list[list[str]] = []
 
     # ================================================================= configuration calls
     def _check_stage(self, stage: Stage, what: str) -> None:
@@ -148,11 +198,13 @@ class Application:
         T_world_base: pin.SE3 | None = None,
         q: Sequence[float] | None = None,
         parameters: dict[str, Any] | None = None,
+        motion: TrajectoryGenerator | None = None,
     ) -> Robot | SceneObject:
         """Add a robot (``panda``, ``ur5``, a URDF path) or an object (``table``, ``barrel``).
 
         As in iTaSC 2.0 an object is a robot without joints: a ready object's name as
-        ``model`` adds an object. ``q`` sets the initial joint positions [rad, m].
+        ``model`` adds an object. ``q`` sets the initial joint positions [rad, m]. An object
+        may have a known ``motion`` of its base position (see :mod:`studio.scene.motion`).
         """
         self._check_stage(Stage.ROBOTS, f"add robot {name!r}")
         self._check_unused(name)
@@ -177,6 +229,16 @@ class Application:
                 )
         except ValueError as error:
             raise ConfigurationError(str(error)) from error
+        if motion is not None:
+            if isinstance(body, Robot):
+                raise ConfigurationError(
+                    f"robot {name!r}: only objects can have a known motion (robots move by q)"
+                )
+            if motion.dimension != 3:
+                raise ConfigurationError(
+                    f"object {name!r}: a motion needs 3 outputs (x, y, z), got {motion.dimension}"
+                )
+            self._motions[name] = motion
         if isinstance(body, Robot):
             if q is not None:
                 q_array = np.asarray(q, dtype=float)
@@ -199,9 +261,12 @@ class Application:
         *,
         T_world_base: pin.SE3 | None = None,
         parameters: dict[str, Any] | None = None,
+        motion: TrajectoryGenerator | None = None,
     ) -> SceneObject:
-        """Add an object (a ready one by name, or a :class:`SceneObject`)."""
-        body = self.add_robot(name, model, T_world_base=T_world_base, parameters=parameters)
+        """Add an object (a ready one by name, or a :class:`SceneObject`), maybe moving."""
+        body = self.add_robot(
+            name, model, T_world_base=T_world_base, parameters=parameters, motion=motion
+        )
         if not isinstance(body, SceneObject):
             raise ConfigurationError(f"{model!r} is a robot model, not an object")
         return body
@@ -262,11 +327,14 @@ class Application:
         active: bool = False,
         trajectory: TrajectoryGenerator | None = None,
         max_error: float | Sequence[float] | None = None,
+        ranges: Mapping[str, tuple[float | None, float | None]] | None = None,
     ) -> ConstraintController:
         """Add a CC on ``vkc`` (between ``o1`` and ``o2``) at ``priority`` (1 = highest).
 
         ``outputs`` defaults to all feature coordinates of the VKC. A CC on joints only
-        passes ``None`` for ``o1``, ``o2`` and ``vkc``.
+        passes ``None`` for ``o1``, ``o2`` and ``vkc``. Outputs named in ``ranges``
+        (``{output: (ymin, ymax)}``, None = open side) are range outputs
+        ``ymin ≤ y ≤ ymax`` instead of equalities.
         """
         self._check_stage(Stage.CCS, f"add constraint-controller {name!r}")
         self._check_unused(name)
@@ -299,6 +367,7 @@ class Application:
                 active=active,
                 trajectory=trajectory,
                 max_error=max_error,
+                ranges=ranges,
             )
         except ValueError as error:
             raise ConfigurationError(str(error)) from error
@@ -306,8 +375,18 @@ class Application:
         self._advance(Stage.CCS)
         return cc
 
-    def add_solver(self, name: str = "Solver", kind: str = "wdls", **options: Any) -> None:
-        """Choose the solver (``wdls``); options go to the solver's constructor."""
+    def add_solver(
+        self,
+        name: str = "Solver",
+        kind: str = "wdls",
+        *,
+        joint_limits: JointLimitSettings | None = None,
+        **options: Any,
+    ) -> None:
+        """Choose the solver (``wdls``, ``weighted_qp``, ``cascade_qp``); options go to the
+        solver's constructor. ``joint_limits`` (default: on, margin 0.02, gain 10) is used
+        by solvers that take bounds (the QP solvers).
+        """
         self._check_stage(Stage.SOLVER, f"add solver {name!r}")
         if self.solver is not None:
             raise ConfigurationError(f"a solver ({self.solver_name!r}) was added already")
@@ -315,9 +394,11 @@ class Application:
             raise ConfigurationError(f"unknown solver {kind!r}; solvers: {', '.join(SOLVERS)}")
         try:
             self.solver = SOLVERS[kind](**options)
-        except TypeError as error:
+        except (TypeError, ValueError) as error:
             raise ConfigurationError(f"solver {kind!r}: {error}") from error
         self.solver_name = name
+        if joint_limits is not None:
+            self.joint_limit_settings = joint_limits
         self._advance(Stage.SOLVER)
 
     def _check_unused(self, name: str) -> None:
@@ -364,23 +445,105 @@ class Application:
         self.level_priorities = priorities
         self.levels = []
         self._slots = []
+        self.row_labels = []
         for level_index, priority in enumerate(priorities):
             members = [cc for cc in self.ccs.values() if cc.priority == priority]
             m = sum(cc.dimension for cc in members)
             level = PriorityLevel(np.zeros((m, n)), np.zeros(m), np.zeros(m))
+            if any(cc.has_ranges for cc in members):
+                # only levels with range outputs carry inequality rows (WDLS fast path)
+                level.inequality = np.zeros(m, dtype=bool)
+                level.ydot_min = np.full(m, -np.inf)
+                level.ydot_max = np.full(m, np.inf)
             self.levels.append(level)
+            labels: list[str] = []
             row = 0
             for cc in members:
                 rows = slice(row, row + cc.dimension)
-                views = (level.A[rows], level.ydot[rows], level.wy[rows])
-                self._slots.append(_LevelSlot(cc, level_index, rows, *views))
+                slot = _LevelSlot(cc, level_index, rows, level.A[rows], level.ydot[rows],
+                                  level.wy[rows])
+                if cc.has_ranges:
+                    assert level.inequality is not None
+                    assert level.ydot_min is not None and level.ydot_max is not None
+                    level.inequality[rows] = cc.is_range
+                    slot.ydot_min = level.ydot_min[rows]
+                    slot.ydot_max = level.ydot_max[rows]
+                self._slots.append(slot)
+                labels += [f"{cc.name}.{output}" for output in cc.output_names]
                 row += cc.dimension
+            self.row_labels.append(labels)
+        self.joint_limits = (
+            self._make_joint_limits() if self.solver.supports_bounds else None
+        )
+        self.moving_objects = [
+            MovingObject(
+                scene.objects[name],
+                motion,
+                [f for f in scene.object_frames.values() if f.body == name],
+            )
+            for name, motion in self._motions.items()
+        ]
+        for moving in self.moving_objects:
+            moving.move_to(self.time)
         scene.update(self.robots.q)
         for vkc in self.vkcs.values():
             vkc.initialize()  # may raise LoopClosureError: then nothing counts as configured
         for cc in self.ccs.values():
             cc.trajectory_start_time = self.time
         self._stage = Stage.CONFIGURED
+
+    def _make_joint_limits(self) -> JointLimits | None:
+        """The joint limits of the settings, per joint (overrides applied)."""
+        settings = self.joint_limit_settings
+        if not settings.enabled:
+            return None
+        scene = self.scene
+        names = scene.joint_names()
+        n = len(names)
+        lower = scene.stacked("lower").copy()
+        upper = scene.stacked("upper").copy()
+        velocity = scene.stacked("velocity_limit").copy()
+        margin = np.full(n, float(settings.margin))
+        gain = np.full(n, float(settings.gain))
+        enabled = np.ones(n, dtype=bool)
+        for joint, override in settings.overrides.items():
+            column = _joint_column(joint, names)
+            if column is None:
+                raise ConfigurationError(
+                    f"joint_limits: unknown joint {joint!r} (joints: {', '.join(names)})"
+                )
+            if override.lower is not None:
+                lower[column] = override.lower
+            if override.upper is not None:
+                upper[column] = override.upper
+            if override.velocity is not None:
+                velocity[column] = override.velocity
+            if override.margin is not None:
+                margin[column] = override.margin
+            if override.gain is not None:
+                gain[column] = override.gain
+            if override.enabled is not None:
+                enabled[column] = override.enabled
+            if lower[column] > upper[column]:
+                raise ConfigurationError(
+                    f"joint_limits: joint {joint!r} has lower {lower[column]} > upper "
+                    f"{upper[column]}"
+                )
+        try:
+            return JointLimits(
+                lower, upper, velocity, margin=margin, gain=gain, enabled=enabled
+            )
+        except ValueError as error:
+            raise ConfigurationError(f"joint_limits: {error}") from error
+
+    def slack_label(self, level: int, row: int, kind: str = "") -> str:
+        """Name the constraint behind a solver's slack entry (``CC.output`` or a joint)."""
+        if kind == "bound" or level < 0:
+            names = self.scene.joint_names()
+            return f"joint {names[row]}" if 0 <= row < len(names) else f"joint {row}"
+        if 0 <= level < len(self.row_labels) and 0 <= row < len(self.row_labels[level]):
+            return self.row_labels[level][row]
+        return f"level {level} row {row}"
 
     @property
     def configured(self) -> bool:
@@ -397,6 +560,9 @@ class Application:
         dt = self.dt
         t = self.time
         q = robots.q
+        # 0. objects with a known motion (the frames on them follow)
+        for moving in self.moving_objects:
+            moving.move_to(t)
         # 1-2. robots and scene
         self.scene.update(q)
         # 3. tasks: VKC prediction + correction, CCs
@@ -410,8 +576,19 @@ class Application:
             cc.write_jacobian(slot.A)
             slot.ydot[:] = cc.ydot_desired
             multiply(cc.wy_local, cc.wy_global, out=slot.wy)
-        # 5. solver, robots, and the twist for the next prediction
-        qdot_desired = solver.solve(self.levels, wq=self.joint_weights)
+            if slot.ydot_min is not None and slot.ydot_max is not None:
+                slot.ydot_min[:] = cc.ydot_min
+                slot.ydot_max[:] = cc.ydot_max
+        # 5. solver (with the joint limits as velocity bounds, if it takes bounds), robots,
+        # and the twist for the next prediction
+        limits = self.joint_limits
+        if limits is not None:
+            lower, upper = limits.velocity_bounds(q)
+            qdot_desired = solver.solve(
+                self.levels, wq=self.joint_weights, lower=lower, upper=upper
+            )
+        else:
+            qdot_desired = solver.solve(self.levels, wq=self.joint_weights)
         self.qdot_desired = qdot_desired
         qdot = robots.step(qdot_desired, dt)
         for vkc in self.vkcs.values():
@@ -419,6 +596,14 @@ class Application:
         self.steps += 1
         self.time = self.steps * dt
         return qdot
+
+
+def _joint_column(joint: str, joint_names: Sequence[str]) -> int | None:
+    """Column of a qualified (``Robot.joint``) or unique bare joint name."""
+    if joint in joint_names:
+        return list(joint_names).index(joint)
+    matches = [i for i, name in enumerate(joint_names) if name.split(".", 1)[-1] == joint]
+    return matches[0] if len(matches) == 1 else None
 
 
 def body_pose_setter(body: Robot | SceneObject, T_world_base: pin.SE3) -> None:

@@ -3,11 +3,18 @@
 Each case measures many single ticks (or solves) with ``time.perf_counter_ns`` after a
 warm-up and reports the median and the 99th percentile in microseconds. Figures depend on
 the machine and its load: compare them within one run, not across machines.
+
+Cases are named ``<project>/<solver>`` (full ticks) and ``<project>/<solver>:solver`` (the
+solver alone on the levels of one tick, with the joint-limit bounds for the QP solvers).
+Where the ``bench`` extra (pin-pink) is installed, the cases of
+:func:`studio.solvers.benchmarking.qp_benchmark_cases` (our QP solvers against pink on the
+same problem) are added.
 """
 
 from __future__ import annotations
 
 import copy
+import importlib
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -38,39 +45,84 @@ def _measure(function: Callable[[], object], repeats: int, warmup: int) -> dict[
     }
 
 
-def bench_project_tick(project: str, *, ticks: int = 2500) -> dict[str, float]:
+#: (project, solver) pairs measured by :func:`run_benchmarks`, in this order.
+PROJECT_CASES: tuple[tuple[str, str], ...] = (
+    ("trace_line", "wdls"),
+    ("trace_line", "weighted_qp"),
+    ("trace_line", "cascade_qp"),
+    ("keep_distance", "wdls"),
+    ("keep_distance", "weighted_qp"),
+    ("keep_distance", "cascade_qp"),
+)
+
+
+def bench_project_tick(
+    project: str, *, ticks: int = 2500, solver: str | None = None
+) -> dict[str, float]:
     """Full control ticks of an example project (after 250 warm-up ticks)."""
-    app = open_project(PROJECTS / project)
+    app = open_project(PROJECTS / project, solver=solver)
     return _measure(app.tick, ticks, 250)
 
 
-def bench_solver_alone(project: str, *, solves: int = 5000) -> dict[str, float]:
+def bench_solver_alone(
+    project: str, *, solves: int = 5000, solver: str | None = None
+) -> dict[str, float]:
     """The project's solver on the priority levels of one of its ticks."""
-    app = open_project(PROJECTS / project)
+    app = open_project(PROJECTS / project, solver=solver)
     for _ in range(100):
         app.tick()
-    solver = app.solver
-    assert solver is not None
+    the_solver = app.solver
+    assert the_solver is not None and app.robots is not None
     levels = copy.deepcopy(app.levels)
     wq = app.joint_weights.copy()
-    return _measure(lambda: solver.solve(levels, wq=wq), solves, 500)
+    if app.joint_limits is not None:
+        lower, upper = app.joint_limits.velocity_bounds(app.robots.q)
+        lower, upper = lower.copy(), upper.copy()
+        return _measure(
+            lambda: the_solver.solve(levels, wq=wq, lower=lower, upper=upper), solves, 500
+        )
+    return _measure(lambda: the_solver.solve(levels, wq=wq), solves, 500)
+
+
+def _solver_comparison_cases(quick: bool) -> dict[str, dict[str, float]]:
+    """The QP-against-pink cases, or none when the benchmark extra is not installed."""
+    try:
+        module = importlib.import_module("studio.solvers.benchmarking")
+    except ImportError:
+        return {}
+    try:
+        cases: dict[str, dict[str, float]] = module.qp_benchmark_cases(quick=quick)
+    except ImportError:  # pink (the bench extra) missing
+        return {}
+    return cases
 
 
 def run_benchmarks(*, quick: bool = False) -> dict[str, Any]:
     """Run every case; returns ``{"cases": {"<project>/<solver>": {...}, ...}}``."""
     scale = 0.2 if quick else 1.0
     cases: dict[str, dict[str, float]] = {}
-    cases["trace_line/wdls"] = bench_project_tick("trace_line", ticks=int(2500 * scale))
-    cases["trace_line/wdls:solver"] = bench_solver_alone("trace_line", solves=int(5000 * scale))
+    for project, solver in PROJECT_CASES:
+        name = f"{project}/{solver}"
+        cases[name] = bench_project_tick(project, ticks=int(2500 * scale), solver=solver)
+        cases[f"{name}:solver"] = bench_solver_alone(
+            project, solves=int(5000 * scale), solver=solver
+        )
+    cases.update(_solver_comparison_cases(quick))
     return {"cases": cases}
 
 
 def format_benchmarks(results: dict[str, Any]) -> str:
     """The benchmark figures as a table."""
-    lines = [f"{'case':32s} {'median [us]':>12s} {'p99 [us]':>10s} {'samples':>8s}"]
+    lines = [f"{'case':40s} {'median [us]':>12s} {'p99 [us]':>10s} {'samples':>8s}"]
     for name, case in results["cases"].items():
+        extra = "".join(
+            f"  {key} {value:.3g}"
+            for key, value in case.items()
+            if key not in ("tick_us_median", "tick_us_p99", "samples")
+            and isinstance(value, int | float)
+        )
         lines.append(
-            f"{name:32s} {case['tick_us_median']:12.1f} {case['tick_us_p99']:10.1f} "
-            f"{case['samples']:8d}"
+            f"{name:40s} {case['tick_us_median']:12.1f} {case['tick_us_p99']:10.1f} "
+            f"{int(case.get('samples', 0)):8d}{extra}"
         )
     return "\n".join(lines)

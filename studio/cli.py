@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from studio.application import SOLVERS
+from studio.project import commands as project_commands
+from studio.project.errors import ProjectValidationError
 from studio.project.io import ProjectError, build_application, load_project
 
 DEFAULT_PROJECT = Path(__file__).resolve().parent.parent / "projects" / "trace_line"
@@ -23,20 +28,54 @@ def _positive_float(text: str) -> float:
     return value
 
 
+_EVENT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def _event(text: str) -> tuple[float, str]:
+    """``T:NAME`` of ``run --event``: a time ≥ 0 [s] and an event name (``3.5:e_next``)."""
+    time_text, colon, name = text.partition(":")
+    if not colon:
+        raise argparse.ArgumentTypeError(f"expected T:NAME (e.g. 3.5:e_next), got {text!r}")
+    try:
+        t = float(time_text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"the time of {text!r} is not a number (expected T:NAME, e.g. 3.5:e_next)"
+        ) from None
+    if not (math.isfinite(t) and t >= 0.0):
+        raise argparse.ArgumentTypeError(f"the time of {text!r} must be ≥ 0 s")
+    if not _EVENT_NAME.fullmatch(name):
+        raise argparse.ArgumentTypeError(
+            f"the event name of {text!r} must be a name like e_next (letters, digits, _)"
+        )
+    if name == "e_done":
+        raise argparse.ArgumentTypeError("e_done is local to an FSM and cannot be sent")
+    return t, name
+
+
 def _command_run(args: argparse.Namespace) -> int:
     from studio.run import format_summary, run_application, terminal_progress, write_series
+    from studio.skills.errors import SkillError
+    from studio.skills.project import load_project_skills
 
     project_dir = Path(args.project)
     spec = load_project(project_dir)
-    app = build_application(spec, project_dir, rate_hz=args.rate)
+    app = build_application(spec, project_dir, rate_hz=args.rate, solver=args.solver)
     show_progress = args.duration * app.rate_hz >= 5000 and not args.quiet
-    result = run_application(
-        app,
-        args.duration,
-        project_name=spec.name,
-        series_rate_hz=args.series_rate if args.series else None,
-        progress=terminal_progress() if show_progress else None,
-    )
+    try:
+        supervisor = load_project_skills(project_dir, app, folder=getattr(spec, "skills", None))
+        result = run_application(
+            app,
+            args.duration,
+            project_name=spec.name,
+            series_rate_hz=args.series_rate if args.series else None,
+            progress=terminal_progress() if show_progress else None,
+            skills=supervisor,
+            events=args.event,
+        )
+    except SkillError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
     if args.out:
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -47,18 +86,6 @@ def _command_run(args: argparse.Namespace) -> int:
     if args.out:
         print(f"report written to {args.out}")
     return 0 if result.report["finite"] else 1
-
-
-def _command_validate(args: argparse.Namespace) -> int:
-    project_dir = Path(args.project)
-    spec = load_project(project_dir)
-    app = build_application(spec, project_dir)
-    print(
-        f"{project_dir}: valid ({len(app.scene.robots)} robots, {len(app.scene.objects)} objects, "
-        f"{len(app.scene.object_frames)} object frames, {len(app.vkcs)} VKCs, "
-        f"{len(app.ccs)} constraint-controllers, solver {app.solver_name})"
-    )
-    return 0
 
 
 def _command_bench(args: argparse.Namespace) -> int:
@@ -113,16 +140,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--series", metavar="F.csv", help="write a time series (CSV) here")
     run.add_argument("--series-rate", type=_positive_float, default=100.0, metavar="HZ",
                      help="sampling rate of the time series (default 100 Hz)")
+    run.add_argument("--solver", default=None, metavar="NAME",
+                     help=f"solver instead of the project's ({', '.join(SOLVERS)})")
     run.add_argument("--quiet", action="store_true", help="no progress output")
+    run.add_argument("--event", type=_event, action="append", default=[], metavar="T:NAME",
+                     help="send the event NAME to the project's skills at time T [s] "
+                     "(repeatable), e.g. --event 3:e_next")
     run.set_defaults(handler=_command_run)
-
-    validate = commands.add_parser(
-        "validate",
-        help="check a project and report its errors",
-        description="Load and configure a project; print its errors, or a one-line summary.",
-    )
-    validate.add_argument("project", metavar="PROJECT_DIR")
-    validate.set_defaults(handler=_command_validate)
 
     bench = commands.add_parser(
         "bench",
@@ -132,6 +156,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     bench.add_argument("--quick", action="store_true", help="fewer samples (for smoke tests)")
     bench.set_defaults(handler=_command_bench)
+    project_commands.register(commands)  # validate, schema, export-task, import-task, import-lua
     _register_extensions(commands)
     return parser
 
@@ -141,6 +166,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         code: int = args.handler(args)
+    except ProjectValidationError as error:
+        for issue in error.issues:  # file:line:column: message, one per line
+            print(issue, file=sys.stderr)
+        print(f"error: {error.count} problem{'s' if error.count != 1 else ''} in the project",
+              file=sys.stderr)
+        return 1
     except ProjectError as error:
         print(f"error: {error}", file=sys.stderr)
         return 1

@@ -5,6 +5,22 @@ The report (a JSON-ready dict) holds, at least: ``project``, ``rate_hz``, ``dura
 ``rms_error``, ``max_error``, ``final_error``, ``active_s``}} (error = ‖yd − y‖ over the
 CC's outputs, SI units, angles wrapped, counted while the CC is active),
 ``loop_closure_residual_max``, ``limit_saturations``, ``fsm_trace`` and ``events``.
+
+With skills (a :class:`~studio.skills.Supervisor`, see :mod:`studio.skills.project`) the run
+configures and starts the FSMs, and each control tick is ``app.tick()`` while the iTaSC FSM
+is Running (otherwise the robots stand still) followed by ``supervisor.step(app.time)``;
+events given as ``(T, NAME)`` are sent just before the first step at a time ≥ T, so that
+step handles them. ``fsm_trace`` (every state change) and ``events`` (every event raised,
+with its time and source) then come from the supervisor, ``tick_us`` includes the
+supervisor step, and ``skills_us`` {``median``, ``p99``, ``max``} is the step alone.
+
+It also names the ``solver``, says whether ``joint_limits`` were enforced (QP solvers), has
+per range output ``ranges`` {``CC.output``: {``range``, ``y_min``, ``y_max``,
+``outside_max``, ``outside_ticks``}} (the observed extremes of the output and how far and how
+often it was outside its range, beyond 1e-6) and ``slacks`` {constraint: {``ticks``,
+``max``}}: every constraint that gave way in the solver (its slack report) by more than
+1e-6, named ``CC.output`` or ``joint Robot.joint``, with the number of ticks and the largest
+amount.
 """
 
 from __future__ import annotations
@@ -13,7 +29,7 @@ import csv
 import math
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -21,6 +37,9 @@ from typing import Any, TextIO
 import numpy as np
 
 from studio.application import Application
+from studio.skills.levels import EventRecord, Supervisor
+from studio.skills.project import ProjectSkills, stand_still
+from studio.solvers.reports import SlackEntry, SolveReport
 
 ProgressCallback = Callable[[int, int, float], None]
 
@@ -32,6 +51,36 @@ class _TaskStatistics:
     maximum: float = 0.0
     final: float = 0.0
     active_ticks: int = 0
+
+
+@dataclass
+class _RangeStatistics:
+    cc_index: int
+    row: int
+    low: float
+    high: float
+    y_min: float = math.inf
+    y_max: float = -math.inf
+    outside_max: float = 0.0
+    outside_ticks: int = 0
+
+
+#: Tolerance [s] of "an event's time has come" (ticks are at multiples of dt).
+EVENT_TIME_TOLERANCE = 1e-9
+
+#: Distance outside a range [SI units] that counts as outside in the report.
+RANGE_TOLERANCE = 1e-6
+#: A solver's slack entry counts as "gave way" in the report above this amount (the
+#: solvers' own threshold is at their numerical accuracy; the QP bounds hold to 1e-6).
+SLACK_TOLERANCE = 1e-6
+
+
+def _slack_entries(solver: object) -> list[SlackEntry]:
+    """The constraints that gave way in the solver's last solve (none for WDLS)."""
+    report = getattr(solver, "last_report", None)
+    if isinstance(report, SolveReport):
+        return report.slacks
+    return []
 
 
 @dataclass
@@ -57,6 +106,8 @@ def run_application(
     project_name: str = "",
     series_rate_hz: float | None = None,
     progress: ProgressCallback | None = None,
+    skills: Supervisor | None = None,
+    events: Sequence[tuple[float, str]] = (),
 ) -> RunResult:
     """Tick ``app`` for ``duration_s`` of simulated time as fast as possible.
 
@@ -66,20 +117,46 @@ def run_application(
         project_name: the name written into the report.
         series_rate_hz: if given, record a time series at this rate (≤ the tick rate).
         progress: called as ``progress(step, steps, wall_s)`` about every 2 % of the run.
+        skills: the project's supervisor (not yet configured), or None: the CCs' ``active``
+            flags of the project decide alone.
+        events: ``(T, NAME)`` pairs: send ``NAME`` to the skills at time ``T`` [s]
+            (``itasc-studio run --event T:NAME``); without skills they are only logged.
 
     Returns:
         The report and the optional time series.
+
+    Raises:
+        SkillError: the skills failed to configure, start or step.
     """
     if not app.configured:
         app.configure()
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ValueError(f"duration must be a positive number of seconds, got {duration_s}")
+    pending = sorted(((float(t), str(name)) for t, name in events), key=lambda e: e[0])
+    for t, name in pending:
+        if not (math.isfinite(t) and t >= 0.0) or not name:
+            raise ValueError(f"invalid event {t}:{name!r} (time ≥ 0 s and a name)")
+    session = ProjectSkills(app, skills) if skills is not None else None
+    if session is not None:
+        session.start()
     robots = app.robots
     assert robots is not None
     steps = max(1, round(duration_s * app.rate_hz))
     ccs = list(app.ccs.values())
     vkcs = list(app.vkcs.values())
     task_stats = {cc.name: _TaskStatistics(cc.priority) for cc in ccs}
+    range_stats = {
+        f"{cc.name}.{output}": _RangeStatistics(
+            index, row, float(cc.ymin[row]), float(cc.ymax[row])
+        )
+        for index, cc in enumerate(ccs)
+        for row, output in enumerate(cc.output_names)
+        if cc.kinds[row] == "range"
+    }
+    ranged = list(range_stats.values())
+    slack_ticks: dict[str, int] = {}
+    slack_max: dict[str, float] = {}
+    solver = app.solver
     chain_stats = {vkc.name: _ChainStatistics() for vkc in vkcs}
     tick_ns = np.zeros(steps, dtype=np.int64)
     series_every = 0
@@ -90,10 +167,23 @@ def run_application(
         header = ["t", *(f"q:{j}" for j in app.scene.joint_names())]
         header += [f"qdot:{j}" for j in app.scene.joint_names()]
         for cc in ccs:
-            header += [f"{cc.name}:error"]
+            header += [f"{cc.name}:error", f"{cc.name}:wy_global"]
             header += [f"{cc.name}:y:{o}" for o in cc.output_names]
             header += [f"{cc.name}:yd:{o}" for o in cc.output_names]
     warnings: list[str] = []
+    logged_events: list[EventRecord] = []
+    if session is not None:
+        unknown = sorted({name for _, name in pending} - session.known_events)
+        if unknown:
+            warnings.append(
+                f"no skill waits for the event(s) {', '.join(unknown)}: they change nothing"
+            )
+    elif pending:
+        warnings.append("the project has no skills: --event events are only logged")
+        logged_events = [EventRecord(t, name, "cli") for t, name in pending]
+        pending = []
+    next_event = 0
+    skills_ns = np.zeros(steps if session is not None else 0, dtype=np.int64)
     progress_every = max(1, steps // 50)
     perf_counter_ns = time.perf_counter_ns
     wall_start = time.perf_counter()
@@ -101,7 +191,8 @@ def run_application(
     step = 0
     for step in range(steps):
         started = perf_counter_ns()
-        qdot = app.tick()
+        ticking = session is None or session.supervisor.running
+        qdot = app.tick() if ticking else stand_still(app)
         tick_ns[step] = perf_counter_ns() - started
         for cc in ccs:
             if cc.wy_global > 0.0:
@@ -111,6 +202,21 @@ def run_application(
                 stats.maximum = max(stats.maximum, error)
                 stats.final = error
                 stats.active_ticks += 1
+        for ranged_output in ranged:
+            cc = ccs[ranged_output.cc_index]
+            y = float(cc.y[ranged_output.row])
+            ranged_output.y_min = min(ranged_output.y_min, y)
+            ranged_output.y_max = max(ranged_output.y_max, y)
+            outside = abs(float(cc.error[ranged_output.row]))
+            if outside > RANGE_TOLERANCE:
+                ranged_output.outside_ticks += 1
+                ranged_output.outside_max = max(ranged_output.outside_max, outside)
+        for slack in _slack_entries(solver):
+            if slack.amount <= SLACK_TOLERANCE:
+                continue
+            label = app.slack_label(slack.level, slack.row, slack.kind)
+            slack_ticks[label] = slack_ticks.get(label, 0) + 1
+            slack_max[label] = max(slack_max.get(label, 0.0), slack.amount)
         for vkc in vkcs:
             chain = chain_stats[vkc.name]
             chain.residual_max = max(chain.residual_max, vkc.residual)
@@ -119,8 +225,21 @@ def run_application(
         if series_every and step % series_every == 0:
             row = [app.time - app.dt, *robots.q.tolist(), *qdot.tolist()]
             for cc in ccs:
-                row += [float(np.linalg.norm(cc.error)), *cc.y.tolist(), *cc.yd.tolist()]
+                row += [float(np.linalg.norm(cc.error)), cc.wy_global, *cc.y.tolist(),
+                        *cc.yd.tolist()]
             series.append(row)
+        if session is not None:
+            # the sub-FSM part of the iTaSC Running state, after the algorithm coordination
+            while next_event < len(pending) and (
+                pending[next_event][0] <= app.time + EVENT_TIME_TOLERANCE
+            ):
+                session.post_event(pending[next_event][1], "cli")
+                next_event += 1
+            step_started = perf_counter_ns()
+            session.supervisor.step(app.time)
+            step_ns = perf_counter_ns() - step_started
+            skills_ns[step] = step_ns
+            tick_ns[step] += step_ns
         if not np.all(np.isfinite(qdot)):
             finite = False
             warnings.append(f"non-finite joint velocities at t = {app.time:.4f} s; run stopped")
@@ -135,6 +254,23 @@ def run_application(
             warnings.append(
                 f"VKC {vkc_name!r} was near a singularity for {chain.near_singular_ticks} ticks"
             )
+    fsm: dict[str, list[dict[str, Any]]] = {
+        "fsm_trace": [],
+        "events": [record.to_dict() for record in logged_events],
+    }
+    skills_us: dict[str, float] | None = None
+    if session is not None:
+        if next_event < len(pending):
+            late = ", ".join(f"{t:g}:{name}" for t, name in pending[next_event:])
+            warnings.append(f"events after the end of the run were not sent: {late}")
+        session.stop()
+        fsm = session.report()
+        step_us = skills_ns[:done] / 1e3
+        skills_us = {
+            "median": float(np.median(step_us)),
+            "p99": float(np.percentile(step_us, 99)),
+            "max": float(step_us.max()),
+        }
     ticks_us = tick_ns[:done] / 1e3
     joint_names = app.scene.joint_names()
     report: dict[str, Any] = {
@@ -181,9 +317,27 @@ def run_application(
                 joint_names[i]: int(c) for i, c in enumerate(robots.position_saturations) if c
             },
         },
+        "joint_limits": app.joint_limits is not None,
+        "ranges": {
+            name: {
+                "range": [
+                    stats.low if math.isfinite(stats.low) else None,
+                    stats.high if math.isfinite(stats.high) else None,
+                ],
+                "y_min": stats.y_min,
+                "y_max": stats.y_max,
+                "outside_max": stats.outside_max,
+                "outside_ticks": stats.outside_ticks,
+            }
+            for name, stats in range_stats.items()
+        },
+        "slacks": {
+            name: {"ticks": slack_ticks[name], "max": slack_max[name]} for name in slack_ticks
+        },
         "finite": finite,
-        "fsm_trace": [],
-        "events": [],
+        "skills_us": skills_us,
+        "fsm_trace": fsm["fsm_trace"],
+        "events": fsm["events"],
         "warnings": warnings,
     }
     return RunResult(report, header, series)
@@ -227,8 +381,18 @@ def format_summary(report: dict[str, Any]) -> str:
         f"{report['rate_hz']:g} Hz ({report['steps']} ticks, solver {report['solver']}) "
         f"in {report['wall_s']:.2f} s wall",
         f"tick: median {tick['median']:.1f} us, p99 {tick['p99']:.1f} us, max {tick['max']:.1f} us",
+    ]
+    skills = report.get("skills_us")
+    if skills:
+        lines.append(
+            f"skills (supervisor step, part of the tick): median {skills['median']:.1f} us, "
+            f"p99 {skills['p99']:.1f} us, max {skills['max']:.1f} us; "
+            f"{len(report['fsm_trace'])} state changes, {len(report['events'])} events"
+        )
+    lines += [
         f"loop closure residual max: {report['loop_closure_residual_max']:.2e}",
-        f"limit saturations: {report['limit_saturations']['total']}",
+        f"limit saturations: {report['limit_saturations']['total']}"
+        + ("" if report.get("joint_limits") else " (joint limits not enforced by the solver)"),
     ]
     if report["tasks"]:
         lines.append(
@@ -239,5 +403,15 @@ def format_summary(report: dict[str, Any]) -> str:
                 f"{name:28s} {task['priority']:4d} {task['rms_error']:11.3e} "
                 f"{task['max_error']:11.3e} {task['final_error']:11.3e} {task['active_s']:7.2f}s"
             )
+    for name, ranged in report.get("ranges", {}).items():
+        low, high = ranged["range"]
+        lines.append(
+            f"range {name} [{'-inf' if low is None else f'{low:g}'}, "
+            f"{'inf' if high is None else f'{high:g}'}]: y in [{ranged['y_min']:.6g}, "
+            f"{ranged['y_max']:.6g}], outside {ranged['outside_ticks']} ticks "
+            f"(max {ranged['outside_max']:.3e})"
+        )
+    for name, slack in report.get("slacks", {}).items():
+        lines.append(f"gave way: {name} in {slack['ticks']} ticks (max {slack['max']:.3e})")
     lines += [f"warning: {w}" for w in report["warnings"]]
     return "\n".join(lines)

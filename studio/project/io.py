@@ -2,62 +2,117 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
-import yaml
-from pydantic import ValidationError
-
-from studio.application import Application, ConfigurationError
-from studio.project.schema import FORMAT_VERSION, ProjectSpec
+from studio.application import (
+    SOLVERS,
+    Application,
+    ConfigurationError,
+    JointLimitOverride,
+    JointLimitSettings,
+)
+from studio.project.errors import ProjectError, ProjectIssue, ProjectValidationError
+from studio.project.schema import JointLimitsSpec, ProjectSpec
+from studio.project.yaml_io import PROJECT_FILE, ProjectDocument, project_file
+from studio.scene.motion import motion_from_spec
 from studio.spatial import pose_from_xyz_rpy
 from studio.tasks.trajectories import trajectory_from_spec
 from studio.tasks.vkc import LoopClosureError
 
-PROJECT_FILE = "project.yaml"
+__all__ = [
+    "PROJECT_FILE",
+    "ProjectDocument",
+    "ProjectError",
+    "ProjectIssue",
+    "ProjectValidationError",
+    "build_application",
+    "load_project",
+    "open_project",
+    "project_file",
+]
 
-
-class ProjectError(ValueError):
-    """A project folder or file cannot be read or is invalid."""
-
-
-def project_file(project_dir: Path) -> Path:
-    """``PROJECT_DIR/project.yaml`` (a path to the file itself is accepted too)."""
-    if project_dir.is_file():
-        return project_dir
-    return project_dir / PROJECT_FILE
+logger = logging.getLogger("studio.project")
 
 
 def load_project(project_dir: Path) -> ProjectSpec:
-    """Read and validate ``project.yaml``.
+    """Read and validate ``project.yaml`` (schema and cross-references, all at once).
+
+    A project of an older ``format`` is upgraded in memory (logged as a warning).
 
     Raises:
-        ProjectError: the file is missing, not YAML, or does not match the schema.
+        ProjectError: the file is missing or unreadable.
+        ProjectValidationError: every problem of the project, at ``file:line:column``.
     """
-    path = project_file(project_dir)
-    if not path.is_file():
-        raise ProjectError(f"{path}: no project file (expected {PROJECT_FILE} in the folder)")
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as error:
-        raise ProjectError(f"{path}: not valid YAML: {error}") from error
-    if not isinstance(data, dict):
-        raise ProjectError(f"{path}: the file must hold a mapping (name:, robots:, ...)")
-    version = data.get("format", FORMAT_VERSION)
-    if version != FORMAT_VERSION:
-        raise ProjectError(f"{path}: format {version} is not supported (expected {FORMAT_VERSION})")
-    try:
-        return ProjectSpec.model_validate(data)
-    except ValidationError as error:
-        lines = [
-            f"{path}: {'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in error.errors()
-        ]
-        raise ProjectError("\n".join(lines)) from None
+    from studio.project.validation import load_document
+
+    doc, spec = load_document(Path(project_dir))
+    for message in doc.migrations:
+        logger.warning("%s: %s (saved on the next save)", doc.path, message)
+    return spec
+
+
+def joint_limit_settings(spec: JointLimitsSpec) -> JointLimitSettings:
+    """The application's joint-limit settings from a project's ``solver.joint_limits``."""
+    return JointLimitSettings(
+        enabled=spec.enabled,
+        margin=spec.margin,
+        gain=spec.gain,
+        overrides={
+            joint: JointLimitOverride(**override.model_dump())
+            for joint, override in spec.overrides.items()
+        },
+    )
 
 
 def build_application(
-    spec: ProjectSpec, project_dir: Path | None = None, *, rate_hz: float | None = None
+    spec: ProjectSpec,
+    project_dir: Path | None = None,
+    *,
+    rate_hz: float | None = None,
+    solver: str | None = None,
+    check: bool = True,
 ) -> Application:
-    """Build (and configure) the application a project describes, in the manual's order."""
+    """Build (and configure) the application a project describes, in the manual's order.
+
+    ``solver`` overrides the project's ``solver.type`` (``itasc-studio run --solver``); the
+    project's solver ``options`` are then dropped unless the type is the same (they belong
+    to the other solver), its ``joint_limits`` are kept.
+
+    Tasks from packages (``tasks:``) are expanded into their VKC and CCs, after the
+    project's own. ``check`` runs the cross-reference checks first (every problem at once).
+
+    Raises:
+        ProjectValidationError: the cross-reference checks found problems (all of them).
+        ProjectError: the project cannot be built (the message names the file and why).
+    """
+    from studio.project.packages import PackageError, expand_task
+    from studio.project.validation import check_spec
+
+    if check:
+        issues = check_spec(spec, project_dir)
+        if issues:
+            raise ProjectValidationError(issues)
+    where = project_file(project_dir) if project_dir is not None else spec.name
+    vkc_specs = list(spec.virtual_kinematic_chains)
+    cc_specs = list(spec.constraint_controllers)
+    for task in spec.tasks:
+        try:
+            vkc_spec, task_ccs = expand_task(task, project_dir)
+        except PackageError as error:
+            raise ProjectError(f"{where}: task {task.name!r}: {error}") from error
+        vkc_specs.append(vkc_spec)
+        cc_specs.extend(task_ccs)
+    solver_type: str = spec.solver.type
+    solver_options = dict(spec.solver.options)
+    if solver is not None:
+        if solver not in SOLVERS:
+            raise ProjectError(
+                f"unknown solver {solver!r}; solvers: {', '.join(SOLVERS)}"
+            )
+        if solver != solver_type:
+            solver_options = {}
+        solver_type = solver
     app = Application(rate_hz=rate_hz or spec.rate_hz, project_dir=project_dir)
     try:
         for robot in spec.robots:
@@ -68,11 +123,18 @@ def build_application(
                 q=robot.q,
             )
         for obj in spec.objects:
+            motion = None
+            if obj.motion is not None:
+                try:
+                    motion = motion_from_spec(obj.motion)
+                except ValueError as error:
+                    raise ConfigurationError(f"object {obj.name!r}: motion: {error}") from error
             app.add_object(
                 obj.name,
                 obj.model,
                 T_world_base=pose_from_xyz_rpy(obj.base.xyz, obj.base.rpy),
                 parameters=obj.parameters,
+                motion=motion,
             )
         for frame in spec.object_frames:
             app.add_object_frame(
@@ -81,11 +143,11 @@ def build_application(
                 frame.body,
                 pose_from_xyz_rpy(frame.offset.xyz, frame.offset.rpy),
             )
-        for vkc in spec.virtual_kinematic_chains:
+        for vkc in vkc_specs:
             app.add_virtual_kinematic_chain(
                 vkc.name, vkc.o1, vkc.o2, vkc.chain, initial=vkc.initial, **vkc.parameters
             )
-        for cc in spec.constraint_controllers:
+        for cc in cc_specs:
             o1, o2 = cc.o1, cc.o2
             if cc.vkc is not None and cc.vkc in app.vkcs:
                 chain = app.vkcs[cc.vkc]
@@ -113,15 +175,28 @@ def build_application(
                 active=cc.active,
                 trajectory=trajectory,
                 max_error=cc.max_error,
+                ranges=(
+                    None
+                    if cc.ranges is None
+                    else {output: (low, high) for output, (low, high) in cc.ranges.items()}
+                ),
             )
-        app.add_solver(spec.solver.name, spec.solver.type, **spec.solver.options)
+        app.add_solver(
+            spec.solver.name,
+            solver_type,
+            joint_limits=joint_limit_settings(spec.solver.joint_limits),
+            **solver_options,
+        )
         app.configure()
     except (ConfigurationError, LoopClosureError) as error:
-        where = project_file(project_dir) if project_dir is not None else spec.name
         raise ProjectError(f"{where}: {error}") from error
     return app
 
 
-def open_project(project_dir: Path, *, rate_hz: float | None = None) -> Application:
-    """Load, validate and build the project in ``project_dir``."""
-    return build_application(load_project(project_dir), project_dir, rate_hz=rate_hz)
+def open_project(
+    project_dir: Path, *, rate_hz: float | None = None, solver: str | None = None
+) -> Application:
+    """Load, validate and build the project in ``project_dir`` (optionally another solver)."""
+    return build_application(
+        load_project(project_dir), project_dir, rate_hz=rate_hz, solver=solver
+    )

@@ -1,8 +1,12 @@
-"""The project file format (``PROJECT_DIR/project.yaml``), as pydantic models.
+"""The project file format (``PROJECT_DIR/project.yaml``, ``format: 1``), as pydantic models.
 
-A first, deliberately simple format that mirrors the manual's configuration calls: robots
-and objects, object frames, virtual kinematic chains, constraint-controllers, one solver.
+The format mirrors the manual's configuration calls: robots and objects, object frames,
+virtual kinematic chains, constraint-controllers, one solver; tasks imported from task
+packages (``tasks:``, expanded into a VKC and its CCs when the project is built) and the
+folder of the skill files (``skills:``, whose format belongs to :mod:`studio.skills`).
 Units are SI (m, rad, s); poses are ``{xyz: [x, y, z], rpy: [roll, pitch, yaw]}``.
+These models are the only definition of the format: ``itasc-studio schema`` prints their
+JSON Schema, and :mod:`studio.project.validation` adds the checks that need the scene.
 """
 
 from __future__ import annotations
@@ -10,7 +14,7 @@ from __future__ import annotations
 import math
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 FORMAT_VERSION = 1
 
@@ -51,6 +55,16 @@ class ObjectSpec(_Strict):
     parameters: dict[str, Any] = Field(
         default_factory=dict, description="size/height/radius of the ready object [m]"
     )
+    motion: dict[str, Any] | None = Field(
+        default=None,
+        description="known motion of the base position: a trajectory (3 values) added to "
+        "base.xyz over time, e.g. {type: circle, center: [0, 0, 0], ...}",
+    )
+    uncertainty: dict[str, Any] | None = Field(
+        default=None,
+        description="reserved for uncertain object poses (a later issue defines it); "
+        "must be absent or null for now",
+    )
 
 
 class ObjectFrameSpec(_Strict):
@@ -89,26 +103,150 @@ class CCSpec(_Strict):
     trajectory: dict[str, Any] | None = Field(
         default=None, description="trajectory generator: {type: line, start: [...], ...}"
     )
+    ranges: dict[str, list[float | None]] | None = Field(
+        default=None,
+        description="range outputs {output: [ymin, ymax]} (null = open side): "
+        "ymin ≤ y ≤ ymax instead of tracking yd",
+    )
+
+    @field_validator("kp", "weights", "max_error")
+    @classmethod
+    def _non_negative(cls, value: float | list[float] | None) -> float | list[float] | None:
+        if value is None:
+            return value
+        values = value if isinstance(value, list) else [value]
+        if not values:
+            raise ValueError("must be a number or a non-empty list of numbers")
+        for v in values:
+            if math.isnan(v):
+                raise ValueError("must be a number, not NaN")
+            if math.isinf(v):
+                raise ValueError("must be finite, not infinite")
+            if v < 0:
+                raise ValueError(f"must not be negative, got {v}")
+        return value
+
+    @field_validator("ranges")
+    @classmethod
+    def _valid_ranges(
+        cls, value: dict[str, list[float | None]] | None
+    ) -> dict[str, list[float | None]] | None:
+        if value is None:
+            return value
+        for output, bounds in value.items():
+            if len(bounds) != 2:
+                raise ValueError(f"range of {output!r} must be [ymin, ymax], got {bounds}")
+            low, high = bounds
+            if low is None and high is None:
+                raise ValueError(f"range of {output!r} is open on both sides ([null, null])")
+            if any(v is not None and math.isnan(v) for v in bounds):
+                raise ValueError(f"range of {output!r} must hold numbers or null, got {bounds}")
+            if low is not None and high is not None and low > high:
+                raise ValueError(f"range of {output!r}: ymin {low} > ymax {high}")
+        return value
+
+    @model_validator(mode="after")
+    def _ranges_are_outputs(self) -> CCSpec:
+        if self.ranges and self.outputs is not None:
+            unknown = [output for output in self.ranges if output not in self.outputs]
+            if unknown:
+                raise ValueError(
+                    f"ranges: {', '.join(map(repr, unknown))} not among the outputs "
+                    f"({', '.join(self.outputs)})"
+                )
+        return self
+
+
+#: Solver types a project may name (``studio.application.SOLVERS``).
+SolverType = Literal["wdls", "weighted_qp", "cascade_qp"]
+SOLVER_TYPES: tuple[str, ...] = ("wdls", "weighted_qp", "cascade_qp")
+
+
+class JointLimitOverride(_Strict):
+    """Per-joint changes of the joint limits the QP solvers enforce (omitted: as for all)."""
+
+    enabled: bool | None = Field(
+        default=None, description="false: no position bounds for this joint (velocity stays)"
+    )
+    margin: float | None = Field(default=None, ge=0, description="[rad or m] inside the limit")
+    gain: float | None = Field(default=None, gt=0, description="[1/s] of the position bound")
+    lower: float | None = Field(default=None, description="position limit instead of the URDF's")
+    upper: float | None = Field(default=None, description="position limit instead of the URDF's")
+    velocity: float | None = Field(
+        default=None, gt=0, description="velocity limit instead of the URDF's [rad/s or m/s]; "
+        ".inf: none",
+    )
+
+    @model_validator(mode="after")
+    def _ordered(self) -> JointLimitOverride:
+        if self.lower is not None and self.upper is not None and self.lower > self.upper:
+            raise ValueError(f"lower {self.lower} > upper {self.upper}")
+        return self
+
+
+class JointLimitsSpec(_Strict):
+    """Joint position limits (as velocity bounds) and velocity limits from the URDF.
+
+    Enforced by the QP solvers (``weighted_qp``, ``cascade_qp``); ``wdls`` cannot.
+    """
+
+    enabled: bool = True
+    margin: float = Field(default=0.02, ge=0, description="[rad or m] kept from each limit")
+    gain: float = Field(default=10.0, gt=0, description="[1/s]: q̇ ≤ gain (upper − margin − q)")
+    overrides: dict[str, JointLimitOverride] = Field(
+        default_factory=dict, description="per joint (Robot.joint or a unique joint name)"
+    )
 
 
 class SolverSpec(_Strict):
     """The priority solver."""
 
     name: str = "Solver"
-    type: Literal["wdls"] = "wdls"
+    type: SolverType = "wdls"
     options: dict[str, Any] = Field(default_factory=dict)
+    joint_limits: JointLimitsSpec = Field(default_factory=JointLimitsSpec)
+
+
+class PackageTaskSpec(_Strict):
+    """A task imported from a task package (``itasc-studio import-task``).
+
+    When the project is built it expands into the package's VKC and constraint-controllers
+    (named after ``name``, see docs/packages.md), its roles bound to object frames.
+    """
+
+    name: str = Field(min_length=1, description="the task's name in this project (--as)")
+    package: str = Field(
+        min_length=1, description="folder of the unpacked package, relative to the project"
+    )
+    version: str = Field(min_length=1, description="the package version that was imported")
+    bind: dict[str, str] = Field(
+        default_factory=dict, description="role (o1, o2) -> object frame of this project"
+    )
+    set: dict[str, Any] = Field(
+        default_factory=dict, description="parameter -> value, instead of the package default"
+    )
 
 
 class ProjectSpec(_Strict):
     """A whole project file."""
 
-    format: int = FORMAT_VERSION
+    format: int = Field(default=FORMAT_VERSION, description="version of the project format")
     name: str = Field(min_length=1)
     description: str = ""
-    rate_hz: float = Field(default=500.0, gt=0)
+    rate_hz: float = Field(default=500.0, gt=0, allow_inf_nan=False)
     robots: list[RobotSpec] = Field(default_factory=list)
     objects: list[ObjectSpec] = Field(default_factory=list)
     object_frames: list[ObjectFrameSpec] = Field(default_factory=list)
     virtual_kinematic_chains: list[VKCSpec] = Field(default_factory=list)
     constraint_controllers: list[CCSpec] = Field(default_factory=list)
+    tasks: list[PackageTaskSpec] = Field(
+        default_factory=list, description="tasks from task packages (docs/packages.md)"
+    )
     solver: SolverSpec = Field(default_factory=SolverSpec)
+    skills: str = Field(
+        default="skills",
+        min_length=1,
+        description="folder of the skill files (skills/composite_task.yaml, "
+        "skills/tasks/<task>.yaml; format: docs/skills.md), relative to the project; "
+        "used when it exists",
+    )

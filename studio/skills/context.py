@@ -8,6 +8,7 @@ call and returns signals from a dictionary.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
@@ -102,7 +103,9 @@ class ApplicationContext:
             if not output:
                 if kind == "y" and cc.dimension != 1:
                     raise SkillError(f"y({name}): name one output ({', '.join(cc.output_names)})")
-                return float(np.linalg.norm(values)) if kind == "error" else float(values[0])
+                if kind == "error":
+                    return math.sqrt(float(values @ values))
+                return float(values[0])
             if output not in cc.output_names:
                 raise SkillError(
                     f"{kind}({name}): CC {cc_name!r} has outputs {', '.join(cc.output_names)}"

@@ -554,6 +554,10 @@ class MachineRun:
         self.visit: dict[int, int] = {}
         self._visits = 0
         self.started = False
+        #: the active states that have time or guard-only transitions, innermost first, with
+        #: those transitions in document order (rebuilt when the active states change; the
+        #: machine itself is not changed once it runs)
+        self._timed: list[tuple[State, tuple[Transition, ...]]] | None = None
 
     @property
     def active(self) -> list[str]:
@@ -577,6 +581,7 @@ class MachineRun:
         self.started = True
         root = self.machine.root
         self.chain = [root]
+        self._timed = None
         self.entered_at[id(root)] = now
         self.memory[id(root)] = set()
         self.visit[id(root)] = 0
@@ -614,10 +619,16 @@ class MachineRun:
         """Fire the first enabled time or guard-only transition (innermost first)."""
         if not self.started:
             return False
-        for state in reversed(self.chain):
-            for transition in state.transitions:
-                if transition.event_driven:
-                    continue
+        timed_states = self._timed
+        if timed_states is None:
+            timed_states = []
+            for state in reversed(self.chain):
+                timed = tuple(t for t in state.transitions if not t.event_driven)
+                if timed:
+                    timed_states.append((state, timed))
+            self._timed = timed_states
+        for state, timed in timed_states:
+            for transition in timed:
                 if transition.after is not None and (
                     self.time_in(state, now) < transition.after - _EPS
                 ):
@@ -650,6 +661,7 @@ class MachineRun:
         target = self.machine.states[transition.target]
         domain = self._domain(source, target)
         exited: list[str] = []
+        self._timed = None
         while self.chain[-1] is not domain:
             state = self.chain.pop()
             for action in state.exit:
@@ -692,6 +704,7 @@ class MachineRun:
 
     def _enter(self, state: State, now: float) -> None:
         self.chain.append(state)
+        self._timed = None
         self.entered_at[id(state)] = now
         self.memory[id(state)] = set()
         self._visits += 1

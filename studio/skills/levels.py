@@ -84,6 +84,13 @@ RESERVED_STATES = frozenset({"Idle", *LIFECYCLE, "Emergency"})
 MAX_EVENTS_PER_STEP = 10_000
 
 
+@dataclass(frozen=True)
+class CancelRamps(Action):
+    """Internal: drop every running ``Wy_global`` ramp (the iTaSC level's Emergency entry,
+    so that no ramp raises a weight again after the emergency switched the tasks off).
+    Skill files cannot name it."""
+
+
 def _hook(level: str, machine: str, state: str) -> Call:
     def call(context: SkillContext) -> None:
         context.lifecycle(level, machine, state)
@@ -142,6 +149,7 @@ def itasc_fsm(task_names: Sequence[str], composite: StateMachine | None = None) 
         machine,
         "itasc",
         {
+            "Emergency": [CancelRamps()],
             "Configuring": [Send("e_configureTasks")],
             "Configured": [Send("e_ITaSCConfigured")],
             "Starting": [Send("e_startTasks")],
@@ -508,6 +516,8 @@ class Supervisor:
         def run_action(action: Action, now: float, source: str) -> None:
             if isinstance(action, Send) and action.event == DONE:
                 raise_local(DONE, source)
+            elif isinstance(action, CancelRamps):
+                self.executor.ramps.clear()
             else:
                 self.executor.run(action, now, source)
 
@@ -567,7 +577,12 @@ class Supervisor:
                         f"more than {MAX_EVENTS_PER_STEP} events in one step: an event loop? "
                         f"(last: {queued.name!r})"
                     )
-            if not any(run.time_step(now) for run in self.runs):
+            fired = False
+            for run in self.runs:
+                if run.time_step(now):
+                    fired = True
+                    break
+            if not fired:
                 return
             delivered += 1
             if delivered > MAX_EVENTS_PER_STEP:

@@ -33,6 +33,12 @@ caches ``Lq⁻¹`` by the values of ``wq`` and solves a level with one null-spac
 (r = 1, e.g. the second level of a 7-joint arm whose first level is a 6-D pose) in closed
 form: there ``Ã_i N`` is a column ``b`` with the SVD ``σ = ‖b‖``.
 
+Inequality rows (``ẏmin ≤ a q̇ ≤ ẏmax``) cannot be expressed by WDLS; they are approximated
+per tick: a row whose range excludes 0 (its output is out of range and must come back)
+becomes the equality toward the nearest bound, a row whose range contains 0 is switched off
+(see :func:`_inequality_rows_as_equalities`). Levels without inequality rows pay one
+attribute check for this.
+
 Variable damping (Maciejewski–Klein) per level, with ``dλ = 1 / bound_max``::
 
     λ = dλ/2                      if σmin ≤ dλ/2
@@ -58,6 +64,7 @@ from scipy.linalg import lapack
 
 from studio.solvers.base import PrioritySolver
 from studio.solvers.levels import FloatArray, PriorityLevel
+from studio.solvers.reports import SolveReport
 
 __all__ = ["DEFAULT_BOUND_MAX", "WDLSPrioritySolver", "variable_damping"]
 
@@ -183,6 +190,9 @@ class WDLSPrioritySolver(PrioritySolver):
         self.last_damping: list[float] = []
         self.last_sigma_min: list[float] = []
         self.last_rank: list[int] = []
+        #: Always empty (WDLS relaxes no constraint); the same object after every solve, for
+        #: code that reads the QP solvers' ``last_report``.
+        self.last_report = SolveReport(self.name)
 
     def __repr__(self) -> str:
         return (
@@ -271,6 +281,8 @@ class WDLSPrioritySolver(PrioritySolver):
             m_shape = (m,)
             if ydot.shape != m_shape or wy.shape != m_shape:
                 raise ValueError(_level_error(levels, n))
+            if level.inequality is not None:
+                ydot, wy = _inequality_rows_as_equalities(level, ydot, wy)
             if m:
                 wy_list = wy.tolist()
                 total = sum(wy_list)  # NaN iff some wy is NaN (given min(wy) ≥ 0)
@@ -425,6 +437,31 @@ class WDLSPrioritySolver(PrioritySolver):
         if q is None:
             return np.zeros(n)
         return q
+
+
+def _inequality_rows_as_equalities(
+    level: PriorityLevel, ydot: FloatArray, wy: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """``(ydot, wy)`` of a level with its inequality rows replaced by equalities or switched off.
+
+    WDLS cannot express ``ẏmin ≤ a q̇ ≤ ẏmax``. As an approximation, an inequality row whose
+    range excludes 0 (the output is outside its range: ``ẏmin > 0`` or ``ẏmax < 0``) becomes
+    the equality ``a q̇ = ẏmin`` resp. ``a q̇ = ẏmax`` toward the nearest bound, with its
+    weight; a row whose range contains 0 (the output is inside its range) is switched off
+    (``wy = 0``). So the output is brought back when it is out of range, but nothing keeps
+    it from leaving the range in the tick it is inside (use a QP solver for that).
+    """
+    inequality = level.inequality
+    ydot_min = level.ydot_min
+    ydot_max = level.ydot_max
+    if inequality is None or ydot_min is None or ydot_max is None or not inequality.any():
+        return ydot, wy
+    below = ydot_min > 0.0  # must increase toward ẏmin
+    above = ydot_max < 0.0  # must decrease toward ẏmax
+    target = np.where(below, ydot_min, np.where(above, ydot_max, 0.0))
+    ydot = np.where(inequality, target, ydot)
+    wy = np.where(inequality & ~(below | above), 0.0, wy)
+    return ydot, wy
 
 
 def _level_error(levels: Sequence[PriorityLevel], n: int) -> str | None:

@@ -11,14 +11,28 @@ the output equation with ``χ̇f = H q̇`` from the VKC gives the CC's rows of t
     A = Cq + Cf H          (= Cq − Cf Jf⁻¹ Jq of the notes).
 
 ``Wy_global`` defaults to 0 (switched off), as in iTaSC 2.0; ``activate`` sets it to 1.
+
+An output is either an *equality* (it tracks ``yd``) or a *range* ``ymin ≤ y ≤ ymax`` (one
+side may be ±inf). A range output becomes the inequality row
+
+    K (ymin − y) ≤ ẏ ≤ K (ymax − y)        (K = the output's ``kp``)
+
+of the level (``ydot_min``/``ydot_max``), which the QP solvers enforce; inside the range it
+asks nothing. Its ``yd`` is the nearest point of the range, ``clip(y, ymin, ymax)``, so its
+``error`` is the distance outside the range (0 inside) and its ``ẏ°d`` is the equality
+``K (clip(y, ymin, ymax) − y) = clip(0, ẏmin, ẏmax)`` (0 inside, back into the range from
+outside) for a solver that would treat every row as an equality. (WDLS does not use it: it
+switches a range row off inside its range and makes it the equality toward the nearest
+bound outside.)
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from studio.spatial import FloatArray, wrap_angle
 from studio.tasks.trajectories import TrajectoryGenerator
@@ -57,7 +71,10 @@ class ConstraintController:
         weights: ``Wy_local`` diagonal, scalar or one per output, ≥ 0.
         active: initial ``Wy_global`` (True = 1, False = 0 = off).
         trajectory: the trajectory generator (default: hold the outputs' initial values).
-        max_error: optional clipping of ``yd − y`` per output before the gain (SI units).
+        max_error: optional clipping of ``yd − y`` per output before the gain (SI units);
+            for a range output it bounds the distance to the range the bounds may ask for.
+        ranges: range outputs ``{output: (ymin, ymax)}`` (``None`` or ±inf: that side is
+            open); the other outputs are equalities. A range output needs ``kp`` > 0.
     """
 
     def __init__(
@@ -74,6 +91,7 @@ class ConstraintController:
         active: bool = False,
         trajectory: TrajectoryGenerator | None = None,
         max_error: float | Sequence[float] | None = None,
+        ranges: Mapping[str, tuple[float | None, float | None]] | None = None,
     ) -> None:
         if not isinstance(priority, int) or priority < 1:
             raise ValueError(f"CC {name!r}: priority must be an integer ≥ 1, got {priority!r}")
@@ -132,6 +150,70 @@ class ConstraintController:
         self._has_angles = bool(angular.any())
         self._uses_features = vkc is not None and bool(self.Cf.any())
         self._uses_joints = bool(self.Cq.any())
+        self._set_ranges(ranges or {})
+
+    def _set_ranges(self, ranges: Mapping[str, tuple[float | None, float | None]]) -> None:
+        """Validate the range outputs and precompute what the tick needs for them."""
+        m = self.dimension
+        #: ``equality`` or ``range`` per output.
+        self.kinds: list[str] = ["equality"] * m
+        self.ymin: FloatArray = np.full(m, -np.inf)
+        self.ymax: FloatArray = np.full(m, np.inf)
+        for output, bounds in ranges.items():
+            if output not in self.output_names:
+                raise ValueError(
+                    f"CC {self.name!r}: range for unknown output {output!r} (outputs: "
+                    f"{', '.join(self.output_names)})"
+                )
+            try:
+                low, high = bounds
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"CC {self.name!r}: range of {output!r} must be [ymin, ymax], got {bounds!r}"
+                ) from None
+            low_f = -math.inf if low is None else float(low)
+            high_f = math.inf if high is None else float(high)
+            if math.isnan(low_f) or math.isnan(high_f) or low_f == math.inf or high_f == -math.inf:
+                raise ValueError(f"CC {self.name!r}: range of {output!r} is invalid: {bounds!r}")
+            if low_f > high_f:
+                raise ValueError(
+                    f"CC {self.name!r}: range of {output!r} has ymin {low_f} > ymax {high_f}"
+                )
+            if math.isinf(low_f) and math.isinf(high_f):
+                raise ValueError(f"CC {self.name!r}: range of {output!r} is open on both sides")
+            row = self.output_names.index(output)
+            if self.kp[row] <= 0.0:
+                raise ValueError(
+                    f"CC {self.name!r}: range output {output!r} needs a gain kp > 0 (its "
+                    "velocity bounds are K (ymin − y) ≤ ẏ ≤ K (ymax − y))"
+                )
+            self.kinds[row] = "range"
+            self.ymin[row] = low_f
+            self.ymax[row] = high_f
+        is_range: NDArray[np.bool_] = np.array([k == "range" for k in self.kinds], dtype=bool)
+        #: Which outputs are range outputs (m,).
+        self.is_range = is_range
+        self.has_ranges = bool(is_range.any())
+        #: Velocity bounds ``K (ymin − y)``, ``K (ymax − y)`` after update() (−inf/+inf on
+        #: equality outputs and open sides).
+        self.ydot_min: FloatArray = np.full(m, -np.inf)
+        self.ydot_max: FloatArray = np.full(m, np.inf)
+        # finite stand-ins of the open sides (so that any kp ≥ 0 gives no inf·0), and masks
+        self._ymin_finite = np.where(np.isfinite(self.ymin), self.ymin, 0.0)
+        self._ymax_finite = np.where(np.isfinite(self.ymax), self.ymax, 0.0)
+        self._no_min = ~np.isfinite(self.ymin)
+        self._no_max = ~np.isfinite(self.ymax)
+        self._any_no_min = bool(self._no_min.any())
+        self._any_no_max = bool(self._no_max.any())
+        self._all_ranges = bool(is_range.all())
+        self._zero_rates = np.zeros(m)
+        self._equality_mask = np.where(is_range, 0.0, 1.0)
+        # angular ranges closed on both sides: the angle is read within ±π of the range's
+        # centre, so that a turn of 2π does not count as leaving the range
+        wrapped = is_range & (self.angular > 0) & ~self._no_min & ~self._no_max
+        self._range_wrap = np.where(wrapped, 1.0, 0.0)
+        self._range_centre = np.where(wrapped, 0.5 * (self._ymin_finite + self._ymax_finite), 0.0)
+        self._has_wrapped_ranges = bool(wrapped.any())
 
     # ---------------------------------------------------------------------------- skills API
     @property
@@ -188,6 +270,8 @@ class ConstraintController:
             if self._held is None:
                 self._held = HoldPosition(self.y)
             self.yd, self.yd_dot = self._held.sample(0.0)
+        if self.has_ranges:
+            self._update_ranges()
         error = self.yd - self.y
         if self._has_angles and np.abs(error).max() > math.pi:
             error = error + self.angular * (wrap_angle(error) - error)
@@ -195,6 +279,34 @@ class ConstraintController:
         if self.max_error is not None:
             error = np.clip(error, -self.max_error, self.max_error)
         self.ydot_desired = self.yd_dot + self.kp * error
+
+    def _update_ranges(self) -> None:
+        """Range outputs: ``yd = clip(y, ymin, ymax)``, ``ẏd = 0`` and the velocity bounds."""
+        y = self.y
+        if self._has_wrapped_ranges:
+            centre = self._range_centre
+            y = y + self._range_wrap * (centre + wrap_angle(y - centre) - y)
+        # nearest point of the range (equality rows: ymin = −inf, ymax = inf leave y as is)
+        nearest = np.minimum(np.maximum(y, self.ymin), self.ymax)
+        if self._all_ranges:
+            self.yd = nearest
+            self.yd_dot = self._zero_rates
+        else:
+            self.yd = np.where(self.is_range, nearest, self.yd)
+            self.yd_dot = self.yd_dot * self._equality_mask
+        low = self._ymin_finite - y
+        high = self._ymax_finite - y
+        if self.max_error is not None:
+            np.minimum(low, self.max_error, out=low)
+            np.maximum(high, -self.max_error, out=high)
+        ydot_min = np.multiply(self.kp, low, out=low)
+        ydot_max = np.multiply(self.kp, high, out=high)
+        if self._any_no_min:
+            np.copyto(ydot_min, -np.inf, where=self._no_min)
+        if self._any_no_max:
+            np.copyto(ydot_max, np.inf, where=self._no_max)
+        self.ydot_min = ydot_min
+        self.ydot_max = ydot_max
 
     def write_jacobian(self, out: FloatArray) -> None:
         """Write the CC's rows ``A = Cq + Cf H`` into ``out`` (m × n)."""

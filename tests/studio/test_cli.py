@@ -99,8 +99,52 @@ def test_bench_quick_writes_cases(tmp_path: Path) -> None:
     assert main(["bench", "--quick", "--json", str(out)]) == 0
     cases = json.loads(out.read_text())["cases"]
     assert {"trace_line/wdls", "trace_line/wdls:solver"} <= set(cases)
+    for project in ("trace_line", "keep_distance"):
+        for solver in ("weighted_qp", "cascade_qp"):
+            assert {f"{project}/{solver}", f"{project}/{solver}:solver"} <= set(cases)
     for case in cases.values():
         assert 0 < case["tick_us_median"] <= case["tick_us_p99"]
+
+
+@pytest.mark.parametrize("solver", ["weighted_qp", "cascade_qp"])
+def test_run_with_another_solver(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], solver: str
+) -> None:
+    out = tmp_path / "report.json"
+    code = main(["run", str(TRACE_LINE), "--duration", "0.5", "--solver", solver,
+                 "--out", str(out)])
+    assert code == 0
+    report = json.loads(out.read_text())
+    assert report["solver"] == solver
+    assert report["joint_limits"] is True
+    assert report["slacks"] == {}
+    assert report["tasks"]["CC_TraceLine"]["max_error"] < 1e-3
+    assert f"solver {solver}" in capsys.readouterr().out
+
+
+def test_run_keep_distance_reports_its_range(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "report.json"
+    project = REPOSITORY / "projects" / "keep_distance"
+    assert main(["run", str(project), "--duration", "1", "--out", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert report["solver"] == "cascade_qp"
+    assert set(report["ranges"]) == {"CC_KeepDistance.distance"}
+    assert report["ranges"]["CC_KeepDistance.distance"]["range"] == [0.2, 0.3]
+    assert "range CC_KeepDistance.distance [0.2, 0.3]" in capsys.readouterr().out
+
+
+def test_an_unknown_solver_is_a_clear_error(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", str(TRACE_LINE), "--duration", "0.1", "--solver", "qpoases"]) == 1
+    err = capsys.readouterr().err
+    assert "unknown solver 'qpoases'; solvers: wdls, weighted_qp, cascade_qp" in err
+    assert "Traceback" not in err
+
+
+def test_validate_keep_distance(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["validate", str(REPOSITORY / "projects" / "keep_distance")]) == 0
+    assert "valid" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("command", ["run", "validate", "bench"])

@@ -1,0 +1,49 @@
+"""Timing of the QP priority solvers against pink on the Panda frame-tracking problem.
+
+Run with ``.venv/bin/python benchmarks/bench_qp.py [--quick] [--repeats N]``. The cases and
+the problem are those of :func:`studio.solvers.benchmarking.qp_benchmark_cases` (the rows
+``itasc-studio bench`` shows); pink is timed only when it is installed (``pip install
+-e .[bench]``), with the fastest QP backend qpsolvers has. Each repeat is a fresh run; the
+table shows the best median of the repeats (the machine's noise only ever adds time).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from studio.solvers.benchmarking import qp_benchmark_cases
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="300 ticks per case instead of 3000")
+    parser.add_argument("--repeats", type=int, default=3, help="runs per case (default 3)")
+    args = parser.parse_args()
+    best: dict[str, dict[str, float]] = {}
+    for _ in range(max(1, args.repeats)):
+        for case, figures in qp_benchmark_cases(quick=args.quick).items():
+            if case not in best or figures["tick_us_median"] < best[case]["tick_us_median"]:
+                best[case] = figures
+    print(f"{'case':28s} {'tick µs':>9s} {'p99 µs':>9s} {'solve µs':>9s}  notes")
+    for case, figures in best.items():
+        notes = ", ".join(
+            f"{key} = {value:.2f}"
+            for key, value in figures.items()
+            if key.startswith("ratio") or key.startswith("pink_backend")
+        )
+        print(
+            f"{case:28s} {figures['tick_us_median']:9.1f} {figures['tick_us_p99']:9.1f} "
+            f"{figures['solve_us_median']:9.1f}  {notes}"
+        )
+    weighted = best["panda_frame/weighted_qp"]["tick_us_median"]
+    cascade = best["panda_frame/cascade_qp_3"]["tick_us_median"]
+    print(f"cascade (3 levels) / weighted QP: {cascade / weighted:.2f} (target ≤ 2)")
+    if "panda_frame/pink" in best:
+        pink = best["panda_frame/pink"]["tick_us_median"]
+        print(f"pink / weighted QP: {pink / weighted:.2f} (target ≥ 2)")
+    else:
+        print("pink is not installed: pip install -e .[bench]")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,557 @@
+"""Validation of a project: every problem at once, each at its ``file:line:column``.
+
+Two passes, both before anything is built:
+
+1. **schema** — pydantic (:class:`~studio.project.schema.ProjectSpec`); each error's
+   location is mapped back to the YAML position of the value (or of the key, for unknown
+   keys); the alternatives of a union are merged into one message;
+2. **cross-references** — :func:`check_spec` on the parts that passed the schema: duplicate
+   names, unknown bodies, segments that the URDF or object does not have, unknown object
+   frames, chains and VKCs, CC outputs that the VKC (or the robots) do not have, vector
+   lengths, trajectories, joint-limit overrides, missing URDF files, package tasks.
+
+Items that failed the schema are left out of the second pass, but their names still count
+as defined, so one typo gives one error and not a cascade.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from studio.project.errors import DataPath, ProjectIssue, ProjectValidationError
+from studio.project.schema import (
+    CCSpec,
+    ObjectFrameSpec,
+    ObjectSpec,
+    PackageTaskSpec,
+    ProjectSpec,
+    RobotSpec,
+    SolverSpec,
+    VKCSpec,
+)
+from studio.project.yaml_io import PROJECT_FILE, ProjectDocument
+
+#: Reports one problem: (data path, message, point at the key instead of the value).
+Report = Callable[[DataPath, str, bool], None]
+
+M = TypeVar("M", bound=BaseModel)
+
+
+# ============================================================================ schema pass
+def _schema_errors(error: ValidationError, doc: ProjectDocument) -> list[ProjectIssue]:
+    """pydantic's errors as issues at their YAML positions (union alternatives merged)."""
+    grouped: dict[tuple[DataPath, bool], list[str]] = {}
+    for entry in error.errors():
+        loc = tuple(entry["loc"])
+        key = entry["type"] == "extra_forbidden"
+        path = loc if key else doc.issue(loc, "").path
+        message = entry["msg"]
+        if message.startswith("Value error, "):
+            message = message[len("Value error, ") :]
+        if key:
+            message = "unknown key (not part of the format)"
+        elif entry["type"] == "missing":
+            message = f"missing key {loc[-1]!r}" if loc else "missing"
+        messages = grouped.setdefault((path, key), [])
+        if message not in messages:
+            messages.append(message)
+    issues = []
+    for (path, key), messages in grouped.items():
+        issue = doc.issue(path, " or ".join(messages), key=key)
+        issues.append(issue)
+    return issues
+
+
+def spec_of_document(doc: ProjectDocument) -> ProjectSpec:
+    """The document's :class:`ProjectSpec` (schema checks only).
+
+    Raises:
+        ProjectValidationError: every schema error, at its position.
+    """
+    try:
+        return ProjectSpec.model_validate(doc.plain())
+    except ValidationError as error:
+        raise ProjectValidationError(_schema_errors(error, doc)) from None
+
+
+@dataclass
+class Parts:
+    """The parts of a project that passed the schema, with their indices in the file.
+
+    ``undefined`` holds the names of items that failed it (they count as defined).
+    """
+
+    robots: list[tuple[int, RobotSpec]] = field(default_factory=list)
+    objects: list[tuple[int, ObjectSpec]] = field(default_factory=list)
+    object_frames: list[tuple[int, ObjectFrameSpec]] = field(default_factory=list)
+    virtual_kinematic_chains: list[tuple[int, VKCSpec]] = field(default_factory=list)
+    constraint_controllers: list[tuple[int, CCSpec]] = field(default_factory=list)
+    tasks: list[tuple[int, PackageTaskSpec]] = field(default_factory=list)
+    solver: SolverSpec | None = None
+    invalid_names: dict[str, set[str]] = field(default_factory=dict)
+
+    @classmethod
+    def of_spec(cls, spec: ProjectSpec) -> Parts:
+        """All parts of a valid spec."""
+        return cls(
+            robots=list(enumerate(spec.robots)),
+            objects=list(enumerate(spec.objects)),
+            object_frames=list(enumerate(spec.object_frames)),
+            virtual_kinematic_chains=list(enumerate(spec.virtual_kinematic_chains)),
+            constraint_controllers=list(enumerate(spec.constraint_controllers)),
+            tasks=list(enumerate(spec.tasks)),
+            solver=spec.solver,
+        )
+
+    @classmethod
+    def of_data(cls, data: dict[str, Any]) -> Parts:
+        """The valid parts of (plain) data that does not pass the schema as a whole."""
+        parts = cls()
+
+        def items(section: str, model: type[M]) -> list[tuple[int, M]]:
+            valid: list[tuple[int, M]] = []
+            raw = data.get(section)
+            if not isinstance(raw, list):
+                return valid
+            for index, item in enumerate(raw):
+                try:
+                    valid.append((index, model.model_validate(item)))
+                except ValidationError:
+                    if isinstance(item, dict) and isinstance(item.get("name"), str):
+                        parts.invalid_names.setdefault(section, set()).add(item["name"])
+            return valid
+
+        parts.robots = items("robots", RobotSpec)
+        parts.objects = items("objects", ObjectSpec)
+        parts.object_frames = items("object_frames", ObjectFrameSpec)
+        parts.virtual_kinematic_chains = items("virtual_kinematic_chains", VKCSpec)
+        parts.constraint_controllers = items("constraint_controllers", CCSpec)
+        parts.tasks = items("tasks", PackageTaskSpec)
+        try:
+            parts.solver = SolverSpec.model_validate(data.get("solver", {}))
+        except ValidationError:
+            parts.solver = None
+        return parts
+
+
+# ================================================================== scene information
+@dataclass(frozen=True)
+class BodyInfo:
+    """What validation needs of a robot or object: its segments and joints."""
+
+    segments: tuple[str, ...]
+    joints: tuple[str, ...] = ()
+
+
+@functools.lru_cache(maxsize=64)
+def _robot_info_cached(model: str, project_dir: str | None, stamp: float) -> BodyInfo:
+    from studio.scene.robot import Robot
+
+    robot = Robot.from_model_name(
+        "R", model, project_dir=Path(project_dir) if project_dir else None
+    )
+    return BodyInfo(tuple(robot.segments()), tuple(robot.joint_names))
+
+
+def robot_info(model: str, project_dir: Path | None) -> BodyInfo:
+    """Segments and joints of a robot model (cached per URDF file and its mtime).
+
+    Raises:
+        ValueError: the model is neither a known short name nor an existing URDF file.
+    """
+    from studio.scene.models import ROBOT_MODELS
+
+    stamp = 0.0
+    if model not in ROBOT_MODELS:
+        path = Path(model)
+        if not path.is_absolute() and project_dir is not None:
+            path = project_dir / path
+        if path.suffix.lower() == ".urdf" and not path.is_file():
+            raise ValueError(f"URDF file not found: {path}")
+        if path.is_file():
+            stamp = path.stat().st_mtime
+    return _robot_info_cached(model, str(project_dir) if project_dir else None, stamp)
+
+
+def _names(items: Iterable[str]) -> str:
+    listed = list(items)
+    return ", ".join(listed) if listed else "none"
+
+
+# ========================================================================== cross-checks
+class _Checker:
+    """The cross-reference checks of :func:`check_spec`."""
+
+    def __init__(self, parts: Parts, project_dir: Path | None, report: Report) -> None:
+        self.parts = parts
+        self.project_dir = project_dir
+        self.report = report
+        self.bodies: dict[str, BodyInfo | None] = {}  # None: unknown (model invalid)
+        self.frames: set[str] = set()
+        self.vkc_features: dict[str, list[str] | None] = {}
+        self.vkc_frames: dict[str, tuple[str, str]] = {}
+        self.joints: list[str] = []
+        self.component_names: dict[str, DataPath] = {}
+        for section in ("robots", "objects", "virtual_kinematic_chains", "constraint_controllers"):
+            for name in parts.invalid_names.get(section, ()):
+                self.component_names.setdefault(name, (section,))
+        self.invalid_frames = parts.invalid_names.get("object_frames", set())
+        self.invalid_vkcs = parts.invalid_names.get("virtual_kinematic_chains", set())
+
+    def error(self, path: DataPath, message: str, key: bool = False) -> None:
+        self.report(path, message, key)
+
+    def unique(self, name: str, path: DataPath) -> None:
+        """A robot, object, VKC or CC name must be unused (they share one namespace)."""
+        if name in self.component_names:
+            first = ".".join(str(p) for p in self.component_names[name])
+            self.error((*path, "name"), f"duplicate name {name!r} (already used by {first})")
+        else:
+            self.component_names[name] = path
+
+    # ---------------------------------------------------------------------- the scene
+    def robots(self) -> None:
+        for index, robot in self.parts.robots:
+            path: DataPath = ("robots", index)
+            self.unique(robot.name, path)
+            try:
+                info: BodyInfo | None = robot_info(robot.model, self.project_dir)
+            except (ValueError, OSError) as error:
+                self.error((*path, "model"), str(error))
+                info = None
+            if robot.name not in self.bodies:
+                self.bodies[robot.name] = info
+            if info is None:
+                continue
+            self.joints.extend(f"{robot.name}.{joint}" for joint in info.joints)
+            if robot.q is not None:
+                if len(robot.q) != len(info.joints):
+                    self.error(
+                        (*path, "q"),
+                        f"needs {len(info.joints)} values ({', '.join(info.joints)}), "
+                        f"got {len(robot.q)}",
+                    )
+                elif not all(math.isfinite(v) for v in robot.q):
+                    self.error((*path, "q"), "must be finite numbers")
+
+    def objects(self) -> None:
+        from studio.scene.motion import motion_from_spec
+        from studio.scene.objects import READY_OBJECTS, make_ready_object
+
+        for index, obj in self.parts.objects:
+            path: DataPath = ("objects", index)
+            self.unique(obj.name, path)
+            info: BodyInfo | None = None
+            if obj.model not in READY_OBJECTS:
+                self.error(
+                    (*path, "model"),
+                    f"unknown object model {obj.model!r} (objects: {_names(READY_OBJECTS)})",
+                )
+            else:
+                try:
+                    made = make_ready_object(obj.model, obj.name, parameters=obj.parameters)
+                    info = BodyInfo(tuple(made.segment_names()))
+                except (ValueError, TypeError) as error:
+                    self.error((*path, "parameters"), str(error))
+            if obj.name not in self.bodies:
+                self.bodies[obj.name] = info
+            if obj.motion is not None:
+                try:
+                    motion_from_spec(obj.motion)
+                except ValueError as error:
+                    self.error((*path, "motion"), f"object {obj.name!r}: motion: {error}")
+            if obj.uncertainty is not None:
+                self.error(
+                    (*path, "uncertainty"),
+                    "uncertainty is not supported yet (reserved for a later issue): remove it",
+                )
+
+    def object_frames(self) -> None:
+        for index, frame in self.parts.object_frames:
+            path: DataPath = ("object_frames", index)
+            if frame.name in self.frames:
+                self.error((*path, "name"), f"duplicate object frame {frame.name!r}")
+            self.frames.add(frame.name)
+            if frame.body not in self.bodies:
+                if frame.body not in self.component_names:
+                    self.error(
+                        (*path, "body"),
+                        f"unknown robot or object {frame.body!r} "
+                        f"(robots and objects: {_names(self.bodies)})",
+                    )
+                continue
+            info = self.bodies[frame.body]
+            if info is not None and frame.segment not in info.segments:
+                self.error(
+                    (*path, "segment"),
+                    f"{frame.body!r} has no segment {frame.segment!r}; its segments are: "
+                    f"{', '.join(info.segments)}",
+                )
+
+    # ---------------------------------------------------------------------- the tasks
+    def frame_known(self, name: str, path: DataPath) -> bool:
+        if name in self.frames or name in self.invalid_frames:
+            return True
+        self.error(
+            path, f"unknown object frame {name!r} (object frames: {_names(sorted(self.frames))})"
+        )
+        return False
+
+    def vkc(self, vkc: VKCSpec, path: DataPath, where: DataPath | None = None) -> None:
+        """Check one VKC (``where``: report there instead, e.g. a package task)."""
+        from studio.tasks.library import CHAINS, make_chain
+
+        def at(*sub: str | int) -> DataPath:
+            return where if where is not None else (*path, *sub)
+
+        self.unique(vkc.name, where or path)
+        self.frame_known(vkc.o1, at("o1"))
+        self.frame_known(vkc.o2, at("o2"))
+        self.vkc_frames[vkc.name] = (vkc.o1, vkc.o2)
+        if vkc.o1 == vkc.o2:
+            self.error(at("o2"), f"o1 and o2 are the same object frame {vkc.o1!r}")
+        features: list[str] | None = None
+        if vkc.chain not in CHAINS:
+            self.error(at("chain"), f"unknown chain {vkc.chain!r} (ready chains: {_names(CHAINS)})")
+        else:
+            try:
+                features = make_chain(vkc.chain, **vkc.parameters).feature_names
+            except ValueError as error:
+                self.error(at("parameters"), str(error))
+        self.vkc_features[vkc.name] = features
+        if features is not None and vkc.initial is not None and len(vkc.initial) != len(features):
+            self.error(
+                at("initial"),
+                f"needs {len(features)} values ({', '.join(features)}), got {len(vkc.initial)}",
+            )
+
+    def cc(self, cc: CCSpec, path: DataPath, where: DataPath | None = None) -> None:
+        """Check one constraint-controller."""
+        from studio.tasks.trajectories import trajectory_from_spec
+
+        def at(*sub: str | int) -> DataPath:
+            return where if where is not None else (*path, *sub)
+
+        self.unique(cc.name, where or path)
+        features: list[str] | None = []
+        if cc.vkc is not None:
+            if cc.vkc in self.invalid_vkcs:
+                return
+            if cc.vkc not in self.vkc_features:
+                self.error(at("vkc"), f"unknown VKC {cc.vkc!r} (VKCs: {_names(self.vkc_features)})")
+                return
+            features = self.vkc_features[cc.vkc]
+            o1, o2 = self.vkc_frames[cc.vkc]
+            if cc.o1 is not None and cc.o1 != o1:
+                self.error(at("o1"), f"o1 {cc.o1!r} is not the VKC's o1 {o1!r}")
+            if cc.o2 is not None and cc.o2 != o2:
+                self.error(at("o2"), f"o2 {cc.o2!r} is not the VKC's o2 {o2!r}")
+        elif cc.outputs is None:
+            self.error(at("outputs"), "a CC without a VKC must name its joint outputs")
+            return
+        if features is None:
+            return  # the VKC is invalid: reported there
+        outputs = cc.outputs if cc.outputs is not None else features
+        valid = True
+        for k, output in enumerate(outputs):
+            if output in features or output in self.joints:
+                continue
+            valid = False
+            known = f"feature coordinates of {cc.vkc}: {_names(features)}; " if cc.vkc else ""
+            self.error(
+                at("outputs", k),
+                f"unknown output {output!r} ({known}or a joint such as "
+                f"{self.joints[0] if self.joints else 'Robot.joint'})",
+            )
+        duplicates = sorted({o for o in outputs if outputs.count(o) > 1})
+        if duplicates:
+            self.error(at("outputs"), f"duplicate outputs {', '.join(duplicates)}")
+        m = len(outputs)
+        for name in ("kp", "weights", "max_error"):
+            value = getattr(cc, name)
+            if isinstance(value, list) and len(value) != m:
+                self.error(at(name), f"needs one value or {m} (one per output), got {len(value)}")
+        if cc.ranges:
+            for output in cc.ranges:
+                if output not in outputs:
+                    self.error(
+                        at("ranges", output),
+                        f"range for unknown output {output!r} (outputs: {_names(outputs)})",
+                        where is None,
+                    )
+        if cc.trajectory is not None and valid and m > 0:
+            try:
+                trajectory_from_spec(cc.trajectory, m)
+            except ValueError as error:
+                self.error(at("trajectory"), f"trajectory: {error}")
+
+    def tasks(self) -> None:
+        from studio.project.packages import PackageError, expand_task
+
+        vkcs = list(self.parts.virtual_kinematic_chains)
+        for index, vkc in vkcs:
+            self.vkc(vkc, ("virtual_kinematic_chains", index))
+        expanded: list[tuple[int, PackageTaskSpec, list[CCSpec]]] = []
+        for index, task in self.parts.tasks:
+            path: DataPath = ("tasks", index)
+            try:
+                vkc_spec, cc_specs = expand_task(
+                    task, self.project_dir, self.frames | self.invalid_frames
+                )
+            except PackageError as error:
+                self.error((*path, *error.path), str(error))
+                continue
+            self.vkc(vkc_spec, (), where=path)
+            expanded.append((index, task, cc_specs))
+        for index, cc in self.parts.constraint_controllers:
+            self.cc(cc, ("constraint_controllers", index))
+        for index, _task, cc_specs in expanded:
+            for cc in cc_specs:
+                self.cc(cc, (), where=("tasks", index))
+
+    def solver(self) -> None:
+        from studio.application import _joint_column
+
+        solver = self.parts.solver
+        if solver is None or not self.joints or any(v is None for v in self.bodies.values()):
+            return
+        for joint in solver.joint_limits.overrides:
+            if _joint_column(joint, self.joints) is None:
+                self.error(
+                    ("solver", "joint_limits", "overrides", joint),
+                    f"unknown joint {joint!r} (joints: {', '.join(self.joints)})",
+                    True,
+                )
+
+    def run(self) -> None:
+        self.robots()
+        self.objects()
+        self.object_frames()
+        self.tasks()
+        self.solver()
+
+
+def check_parts(parts: Parts, project_dir: Path | None, report: Report) -> None:
+    """Run the cross-reference checks on ``parts``, reporting each problem."""
+    _Checker(parts, project_dir, report).run()
+
+
+def check_spec(spec: ProjectSpec, project_dir: Path | None = None) -> list[ProjectIssue]:
+    """Cross-reference problems of a valid spec (no positions: the spec has no file)."""
+    file = str(project_dir / PROJECT_FILE) if project_dir is not None else spec.name
+    issues: list[ProjectIssue] = []
+
+    def report(path: DataPath, message: str, key: bool = False) -> None:
+        issues.append(ProjectIssue(file, message, path))
+
+    check_parts(Parts.of_spec(spec), project_dir, report)
+    return issues
+
+
+# ============================================================================ the whole
+def validate_document(doc: ProjectDocument, *, build: bool = False) -> list[ProjectIssue]:
+    """Every problem of a project document: schema, cross-references, skill files and,
+    with ``build=True`` and no problem so far, building (and configuring) the application.
+    """
+    issues: list[ProjectIssue] = []
+    data = doc.plain()
+    spec: ProjectSpec | None = None
+    try:
+        spec = ProjectSpec.model_validate(data)
+        parts = Parts.of_spec(spec)
+    except ValidationError as error:
+        issues.extend(_schema_errors(error, doc))
+        parts = Parts.of_data(data)
+
+    def report(path: DataPath, message: str, key: bool = False) -> None:
+        issues.append(doc.issue(path, message, key=key))
+
+    check_parts(parts, doc.project_dir, report)
+    if spec is not None and not issues:
+        issues.extend(skill_issues(spec, doc))
+    if build and spec is not None and not issues:
+        issues.extend(_build_issues(spec, doc))
+    return sorted(issues, key=lambda i: (i.file, i.line, i.column, i.message))
+
+
+def skill_issues(spec: ProjectSpec, doc: ProjectDocument) -> list[ProjectIssue]:
+    """Problems of the project's skill files (``skills:`` folder), at their positions."""
+    folder = doc.project_dir / spec.skills
+    if not folder.exists():
+        return []
+    from studio.project.errors import ProjectError
+    from studio.project.io import build_application
+    from studio.skills.project import check_project_skills
+
+    try:
+        app = build_application(spec, doc.project_dir, check=False)
+    except ProjectError:
+        return []  # the build step reports it
+    issues = []
+    for issue in check_project_skills(doc.project_dir, app, folder=spec.skills):
+        pos = issue.pos
+        if pos is not None:
+            issues.append(ProjectIssue(pos.file, issue.message, (), pos.line, pos.column))
+        else:
+            issues.append(ProjectIssue(str(folder), issue.message))
+    return issues
+
+
+def _build_issues(spec: ProjectSpec, doc: ProjectDocument) -> list[ProjectIssue]:
+    """Build the application; a failure is placed at the component its message names."""
+    from studio.project.errors import ProjectError
+    from studio.project.io import build_application
+
+    try:
+        build_application(spec, doc.project_dir, check=False)
+    except ProjectValidationError as error:
+        return list(error.issues)
+    except ProjectError as error:
+        message = str(error).removeprefix(f"{doc.file}: ")
+        return [doc.issue(_named_path(doc, message), message)]
+    return []
+
+
+def _named_path(doc: ProjectDocument, message: str) -> DataPath:
+    """The path of the first component whose name is quoted in ``message``."""
+    data = doc.plain()
+    for section in (
+        "constraint_controllers",
+        "virtual_kinematic_chains",
+        "object_frames",
+        "objects",
+        "robots",
+    ):
+        items = data.get(section)
+        if not isinstance(items, list):
+            continue
+        for index, item in enumerate(items):
+            if isinstance(item, dict) and f"'{item.get('name')}'" in message:
+                return (section, index, "name")
+    return ("solver",) if "solver" in message else ()
+
+
+def load_document(project_dir: Path) -> tuple[ProjectDocument, ProjectSpec]:
+    """Load a project document and validate it (schema and cross-references).
+
+    Raises:
+        ProjectError: no project file.
+        ProjectValidationError: every problem found.
+    """
+    doc = ProjectDocument.load(project_dir)
+    issues = validate_document(doc)
+    if issues:
+        raise ProjectValidationError(issues)
+    return doc, spec_of_document(doc)
+
+
+def format_issues(issues: Sequence[ProjectIssue]) -> str:
+    """The issues, one ``file:line:column: message`` per line."""
+    return "\n".join(str(issue) for issue in issues)

@@ -1,0 +1,139 @@
+"""A copy of an application's state at one instant, safe to hand to another thread.
+
+The control thread takes a snapshot between ticks (a few microseconds: small array copies);
+readers in other threads (a live stream, a 3D view, a notebook's plot) use it without
+touching the engine. Nothing here imports a web framework.
+
+Poses are 4 × 4 homogeneous matrices in the world frame [m].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from studio.application import Application
+from studio.spatial import FloatArray
+
+
+@dataclass(frozen=True, slots=True)
+class TaskSnapshot:
+    """One constraint-controller's outputs: ``y``, ``yd``, error ``yd − y`` and ``Wy``."""
+
+    name: str
+    priority: int
+    outputs: tuple[str, ...]
+    y: FloatArray
+    yd: FloatArray
+    error: FloatArray
+    weight: FloatArray
+    kp: FloatArray
+    active: bool
+
+
+@dataclass(frozen=True, slots=True)
+class EngineSnapshot:
+    """The state of an application after its tick number ``steps``.
+
+    Attributes:
+        time: simulated time [s].
+        steps: ticks done.
+        q, qdot: stacked joint positions [rad, m] and applied velocities [rad/s, m/s].
+        tasks: every CC, in the order they were added.
+        features: feature coordinates χf of every VKC.
+        frame_poses: ``T_world_frame`` of every object frame.
+        link_poses: ``T_world_link`` of every link of every robot (empty unless asked).
+        desired_o1_poses: for CCs on all the feature coordinates of their VKC, in order,
+            the pose ``T_world_o1`` that would make ``y = yd`` (for drawing the desired path).
+    """
+
+    time: float
+    steps: int
+    q: FloatArray
+    qdot: FloatArray
+    tasks: tuple[TaskSnapshot, ...]
+    features: dict[str, FloatArray]
+    frame_poses: dict[str, FloatArray]
+    link_poses: dict[str, dict[str, FloatArray]]
+    desired_o1_poses: dict[str, FloatArray]
+
+
+class SnapshotTaker:
+    """Takes :class:`EngineSnapshot` s of one configured application.
+
+    Args:
+        app: a configured application (the taker keeps references to its parts: make a
+            new taker when the application is rebuilt).
+    """
+
+    def __init__(self, app: Application) -> None:
+        if not app.configured:
+            raise ValueError("the application must be configured before taking snapshots")
+        self.app = app
+        self.joint_names = app.scene.joint_names()
+        self._links: dict[str, list[tuple[str, int]]] = {}
+        for name, robot in app.scene.robots.items():
+            model = robot.model
+            self._links[name] = [
+                (str(frame.name), index)
+                for index, frame in enumerate(model.frames)
+                if frame.type == pin.FrameType.BODY
+            ]
+        self._full_chain_ccs = [
+            cc
+            for cc in app.ccs.values()
+            if cc.vkc is not None and cc.output_names == cc.vkc.feature_names
+        ]
+
+    def take(self, *, links: bool = False) -> EngineSnapshot:
+        """Copy the application's state (call it from the thread that ticks it)."""
+        app = self.app
+        robots = app.robots
+        assert robots is not None
+        tasks = tuple(
+            TaskSnapshot(
+                cc.name,
+                cc.priority,
+                tuple(cc.output_names),
+                cc.y.copy(),
+                cc.yd.copy(),
+                cc.error.copy(),
+                cc.wy_global * cc.wy_local,
+                cc.kp.copy(),
+                cc.active,
+            )
+            for cc in app.ccs.values()
+        )
+        features = {name: vkc.feature_coordinates.copy() for name, vkc in app.vkcs.items()}
+        frame_poses = {
+            name: np.array(frame.T_world_frame.homogeneous)
+            for name, frame in app.scene.object_frames.items()
+        }
+        link_poses: dict[str, dict[str, FloatArray]] = {}
+        desired: dict[str, FloatArray] = {}
+        if links:
+            for robot_name, entries in self._links.items():
+                oMf = app.scene.robots[robot_name].data.oMf
+                link_poses[robot_name] = {
+                    link: np.array(oMf[index].homogeneous) for link, index in entries
+                }
+            for cc in self._full_chain_ccs:
+                vkc = cc.vkc
+                assert vkc is not None
+                T_o1_o2 = vkc.pose(cc.yd)
+                desired[cc.name] = np.array(
+                    (vkc.o2.T_world_frame * T_o1_o2.inverse()).homogeneous
+                )
+        return EngineSnapshot(
+            time=app.time,
+            steps=app.steps,
+            q=robots.q.copy(),
+            qdot=robots.qdot.copy(),
+            tasks=tasks,
+            features=features,
+            frame_poses=frame_poses,
+            link_poses=link_poses,
+            desired_o1_poses=desired,
+        )

@@ -1,0 +1,251 @@
+"""Timing of the QP priority solvers on a Panda frame-tracking problem (and of pink).
+
+The problem: the Panda's ``panda_hand`` frame tracks a target pose that moves smoothly
+(a Lissajous figure of ±8 cm around the start position and a slow wobble of ±0.3 rad in
+orientation), at 500 Hz, with the joint position and velocity limits of the URDF as
+velocity bounds (:class:`~studio.solvers.limits.JointLimits`, margin 0.02 rad, gain 10/s)
+and a joint posture task toward the start configuration at the lowest priority. Every tick
+the hand's Jacobian (pinocchio ``LOCAL_WORLD_ALIGNED``: linear velocity of the hand's
+origin and angular velocity, both in world axes) and the error (position difference and
+``log3(R_d Rᵀ)``, gain 10/s) give the task rows, and the solver's q̇ is integrated.
+
+Cases:
+
+* ``panda_frame/weighted_qp``: :class:`WeightedQPSolver`, level 1 = the 6-D frame task
+  (hard), level 2 = posture (7 rows, ``wy = 1e-2``, soft).
+* ``panda_frame/cascade_qp_3``: :class:`CascadeQPSolver`, levels position (3 rows),
+  orientation (3 rows), posture (7 rows).
+* ``panda_frame/wdls``: the WDLS solver on the weighted QP's levels (no bounds), for scale.
+* ``panda_frame/pink``: ``pink.solve_ik`` with a ``FrameTask`` (position and orientation
+  cost 1) and a ``PostureTask`` (cost 1e-2), its default configuration and velocity
+  limits, and the fastest QP backend that qpsolvers has (first of daqp, proxqp,
+  quadprog, osqp), only if ``pink`` can be imported.
+
+Every case times one *step*: kinematics (one pinocchio pass), the task rows and the solve
+for our solvers; ``Configuration.update`` and ``solve_ik`` for pink. ``solve_us_median`` is
+the solve alone (for pink: ``solve_ik`` alone, which still builds its task Jacobians).
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from studio.scene.robot import Robot
+from studio.solvers.base import PrioritySolver
+from studio.solvers.cascade_qp import CascadeQPSolver
+from studio.solvers.levels import FloatArray, PriorityLevel
+from studio.solvers.limits import JointLimits
+from studio.solvers.wdls import WDLSPrioritySolver
+from studio.solvers.weighted_qp import WeightedQPSolver
+
+__all__ = ["PandaFrameProblem", "qp_benchmark_cases"]
+
+RATE_HZ = 500.0
+GAIN = 10.0
+FRAME = "panda_hand"
+#: Preferred pink/qpsolvers backends, fastest first.
+PINK_BACKENDS = ("daqp", "proxqp", "quadprog", "osqp")
+
+
+class PandaFrameProblem:
+    """The Panda hand tracking a moving target, as priority levels for our solvers.
+
+    Args:
+        split: Three levels (position, orientation, posture) instead of two (pose, posture).
+    """
+
+    def __init__(self, *, split: bool = False) -> None:
+        self.robot = Robot.from_model_name("Robot", "panda")
+        model = self.robot.model
+        self.model = model
+        self.data = model.createData()
+        self.frame_id = int(model.getFrameId(FRAME))
+        self.n = int(model.nv)
+        self.q0 = self.robot.home.copy()
+        self.q = self.q0.copy()
+        self.dt = 1.0 / RATE_HZ
+        self.limits = JointLimits(self.robot.lower, self.robot.upper, self.robot.velocity_limit)
+        pin.framesForwardKinematics(model, self.data, self.q0)
+        start = self.data.oMf[self.frame_id]
+        self.p0 = start.translation.copy()
+        self.R0 = start.rotation.copy()
+        self.J = np.zeros((6, self.n))
+        self.split = split
+        posture = PriorityLevel(np.eye(self.n), np.zeros(self.n), np.full(self.n, 1e-2))
+        if split:
+            self.levels = [
+                PriorityLevel(np.zeros((3, self.n)), np.zeros(3), np.ones(3)),
+                PriorityLevel(np.zeros((3, self.n)), np.zeros(3), np.ones(3)),
+                posture,
+            ]
+        else:
+            self.levels = [PriorityLevel(np.zeros((6, self.n)), np.zeros(6), np.ones(6)), posture]
+        self.time = 0.0
+
+    def target(self, t: float) -> pin.SE3:
+        """Target pose of the hand at time ``t`` [s]."""
+        offset = np.array(
+            [0.08 * math.sin(1.3 * t), 0.08 * math.sin(0.9 * t + 0.5), 0.05 * math.sin(0.7 * t)]
+        )
+        wobble = np.array([0.3 * math.sin(0.5 * t), 0.2 * math.sin(0.4 * t + 1.0), 0.0])
+        return pin.SE3(self.R0 @ pin.exp3(wobble), self.p0 + offset)
+
+    def update_levels(self) -> None:
+        """Kinematics at ``q`` and the task rows of the current target (into the levels)."""
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, self.q)
+        pin.updateFramePlacements(model, data)
+        self.J = pin.getFrameJacobian(model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        pose = data.oMf[self.frame_id]
+        goal = self.target(self.time)
+        e_pos = GAIN * (goal.translation - pose.translation)
+        e_rot = GAIN * pin.log3(goal.rotation @ pose.rotation.T)
+        if self.split:
+            position, orientation, posture = self.levels
+            position.A[:] = self.J[:3]
+            position.ydot[:] = e_pos
+            orientation.A[:] = self.J[3:]
+            orientation.ydot[:] = e_rot
+        else:
+            pose_level, posture = self.levels
+            pose_level.A[:] = self.J
+            pose_level.ydot[:3] = e_pos
+            pose_level.ydot[3:] = e_rot
+        posture.ydot[:] = GAIN * (self.q0 - self.q)
+
+    def bounds(self) -> tuple[FloatArray, FloatArray]:
+        """Joint-velocity bounds of the current ``q``."""
+        return self.limits.velocity_bounds(self.q)
+
+    def advance(self, qdot: FloatArray) -> None:
+        """Integrate ``q̇`` for one tick."""
+        self.q += self.dt * qdot
+        self.time += self.dt
+
+
+def _summary(step_s: list[float], solve_s: list[float]) -> dict[str, float]:
+    ordered = sorted(step_s)
+    p99 = ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))]
+    return {
+        "tick_us_median": 1e6 * statistics.median(step_s),
+        "tick_us_p99": 1e6 * p99,
+        "solve_us_median": 1e6 * statistics.median(solve_s),
+        "samples": float(len(step_s)),
+    }
+
+
+def _time_ours(
+    solver: PrioritySolver, *, split: bool, ticks: int, warmup: int, bounds: bool = True
+) -> dict[str, float]:
+    problem = PandaFrameProblem(split=split)
+    clock = time.perf_counter
+    step_s: list[float] = []
+    solve_s: list[float] = []
+    for i in range(warmup + ticks):
+        t0 = clock()
+        problem.update_levels()
+        if bounds:
+            lo, hi = problem.bounds()
+            t1 = clock()
+            qdot = solver.solve(problem.levels, lower=lo, upper=hi)
+        else:
+            t1 = clock()
+            qdot = solver.solve(problem.levels)
+        t2 = clock()
+        problem.advance(qdot)
+        if i >= warmup:
+            step_s.append(t2 - t0)
+            solve_s.append(t2 - t1)
+    return _summary(step_s, solve_s)
+
+
+def pink_backend() -> str | None:
+    """The fastest qpsolvers backend pink can use here, or None without pink."""
+    try:
+        importlib.import_module("pink")
+        qpsolvers = importlib.import_module("qpsolvers")
+    except ImportError:
+        return None
+    available = set(qpsolvers.available_solvers)
+    for name in PINK_BACKENDS:
+        if name in available:
+            return name
+    return None
+
+
+def _time_pink(backend: str, *, ticks: int, warmup: int) -> dict[str, float]:
+    pink: Any = importlib.import_module("pink")  # optional (the bench extra), untyped
+    FrameTask = pink.tasks.FrameTask
+    PostureTask = pink.tasks.PostureTask
+
+    problem = PandaFrameProblem()
+    configuration = pink.Configuration(problem.model, problem.model.createData(), problem.q0)
+    frame_task = FrameTask(FRAME, position_cost=1.0, orientation_cost=1.0, gain=1.0)
+    posture_task = PostureTask(cost=1e-2)
+    posture_task.set_target(problem.q0)
+    tasks = [frame_task, posture_task]
+    solve_ik: Callable[..., Any] = pink.solve_ik
+    clock = time.perf_counter
+    step_s: list[float] = []
+    solve_s: list[float] = []
+    dt = problem.dt
+    q = problem.q0.copy()
+    for i in range(warmup + ticks):
+        frame_task.set_target(problem.target(problem.time))
+        t0 = clock()
+        configuration.update(q)
+        t1 = clock()
+        velocity = solve_ik(configuration, tasks, dt, solver=backend, safety_break=False)
+        t2 = clock()
+        q = configuration.integrate(velocity, dt)
+        problem.time += dt
+        if i >= warmup:
+            step_s.append(t2 - t0)
+            solve_s.append(t2 - t1)
+    return _summary(step_s, solve_s)
+
+
+def qp_benchmark_cases(*, quick: bool = False) -> dict[str, dict[str, float]]:
+    """Time the QP solvers (and pink, if installed) on the Panda frame-tracking problem.
+
+    Args:
+        quick: Fewer ticks (300 instead of 3000), for smoke tests.
+
+    Returns:
+        ``{case: {"tick_us_median", "tick_us_p99", "solve_us_median", "samples"}}`` with the
+        cases of the module docstring (``panda_frame/pink`` only where pink is importable,
+        then also ``"pink_backend_is_" + name: 1.0`` in its entry, and the ratios
+        ``"ratio_pink_over_weighted_qp"`` and ``"ratio_cascade_over_weighted_qp"`` of the
+        median ticks in the entries of pink and of the cascade).
+    """
+    ticks = 300 if quick else 3000
+    warmup = 50 if quick else 200
+    cases: dict[str, dict[str, float]] = {
+        "panda_frame/weighted_qp": _time_ours(
+            WeightedQPSolver(), split=False, ticks=ticks, warmup=warmup
+        ),
+        "panda_frame/cascade_qp_3": _time_ours(
+            CascadeQPSolver(), split=True, ticks=ticks, warmup=warmup
+        ),
+        "panda_frame/wdls": _time_ours(
+            WDLSPrioritySolver(), split=False, ticks=ticks, warmup=warmup, bounds=False
+        ),
+    }
+    weighted = cases["panda_frame/weighted_qp"]["tick_us_median"]
+    cascade = cases["panda_frame/cascade_qp_3"]
+    cascade["ratio_cascade_over_weighted_qp"] = cascade["tick_us_median"] / weighted
+    backend = pink_backend()
+    if backend is not None:
+        entry = _time_pink(backend, ticks=ticks, warmup=warmup)
+        entry[f"pink_backend_is_{backend}"] = 1.0
+        entry["ratio_pink_over_weighted_qp"] = entry["tick_us_median"] / weighted
+        cases["panda_frame/pink"] = entry
+    return cases

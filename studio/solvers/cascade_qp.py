@@ -1,0 +1,396 @@
+"""Cascade (hierarchical) QP priority solver: a strict hierarchy of any number of levels.
+
+As in hierarchical QP (Kanoun et al. 2011, Escande et al. 2014, eTaSL), level ``k`` is one
+QP over ``x = (q̇, s_k)`` that minimises its own weighted residual subject to the joint
+bounds and to what the levels above achieved::
+
+    min  ‖A_k^eq q̇ − ẏ°d_k^eq‖²_{Wy_k} + slack_weight Σ_r wy_r s_r²  (+ ε q̇ᵀ Wq q̇, last level)
+    s.t. ẏmin_r ≤ a_r q̇ − s_r ≤ ẏmax_r                 inequality rows r of level k
+         a_j q̇ = a_j q̇*                                equality rows of levels j < k
+         min(ẏmin_j, a_j q̇*) ≤ a_j q̇ ≤ max(ẏmax_j, a_j q̇*)   inequality rows of levels j < k
+         lower ≤ q̇ ≤ upper
+
+where ``q̇*`` is the solution of the level before. So a level keeps every output value that
+the levels above achieved, and every inequality keeps the relaxation its own level needed
+(its range widened by exactly that level's slack, no more); a lower level can never degrade
+a higher one. ``q̇*`` is itself feasible for the next level (it is clipped into the box
+before the achieved values are taken from it), so no level's QP is ever infeasible; the
+inequality rows of the level being solved are elastic. Within a level the inequality slacks
+weigh ``slack_weight`` times the equality rows (default 1e6: an inequality gives way only
+when the level's equalities cannot make room); ``slack_weight=1`` treats both alike.
+
+Regularisation and the minimum-norm solution: the levels are solved without regularisation
+(OSQP handles the semidefinite cost, and the achieved outputs of a least-squares level are
+unique even where q̇ is not), except the *last* level that has active rows, which adds
+``ε q̇ᵀ Wq q̇``. That selects, among all q̇ that are lexicographically optimal, the one
+closest to the ``Wq``-minimum-norm solution — the solution of the undamped WDLS solver when
+no bound or inequality is active — up to a bias of order ``ε / σ²`` (σ the smallest
+singular value of the last level's rows in the remaining null space); no extra QP is
+needed. With ``ε = 0`` q̇ is not unique in redundant directions (OSQP returns the one
+closest to its warm start).
+
+The last level's QP is polished to its exact optimum (coarse ADMM, then the active-set
+KKT solve of :meth:`~studio.solvers.osqp_problem.PersistentQP._polish`); the levels above
+run ADMM to the full tolerance ``eps`` instead, which is cheaper and enough for what they
+hand on (their achieved outputs lie in their row space, where their cost is curved); a level
+whose ADMM does not converge is polished all the same. In the rare case that OSQP neither
+converges nor can be polished (seen only with levels whose inequality rows are far out of
+reach), the level's result is used only if it keeps what the levels above achieved (to
+1e-7); otherwise the level keeps the q̇ of the levels above and its status says
+``(unusable result, level skipped)`` — strictness is never traded for a lower level.
+
+Levels whose rows are all switched off (``wy = 0``) are skipped (no QP solved). OSQP is set
+up once per structure (one persistent problem per level) and then updated with new values
+and warm-started; see :mod:`studio.solvers.osqp_problem`. The final q̇ is clipped into
+``[lower, upper]`` (the exact projection onto the box).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from studio.solvers.base import PrioritySolver
+from studio.solvers.levels import FloatArray, PriorityLevel
+from studio.solvers.osqp_problem import (
+    COARSE_EPS,
+    LevelStack,
+    PersistentQP,
+    StructureKey,
+    joint_count,
+    joint_weights,
+    qp_settings,
+    structure_key,
+    velocity_box,
+)
+from studio.solvers.reports import SolveReport
+
+__all__ = ["CascadeQPSolver"]
+
+#: Largest violation [row units] of the constraints of the levels above that an unconverged,
+#: unpolished level result may have to be used (else the level keeps the q̇ from above).
+_FEASIBILITY = 1e-7
+
+
+class _CascadeLevel:
+    """The persistent QP of one level of the cascade and the rows it reads."""
+
+    def __init__(
+        self,
+        stack: LevelStack,
+        k: int,
+        nb: int,
+        slack_weight: float,
+        settings: dict[str, object],
+        polish: bool,
+    ) -> None:
+        n = stack.n
+        self.start = int(stack.offsets[k])
+        self.stop = int(stack.offsets[k + 1])
+        self.prev = self.start  # rows 0 … start−1 belong to the levels above
+        own_ineq = np.flatnonzero(stack.is_ineq[self.start : self.stop])
+        self.ineq_rows = self.start + own_ineq  # stacked indices
+        self.eq_mask = (~stack.is_ineq[self.start : self.stop]).astype(np.float64)
+        self.prev_ineq = stack.is_ineq[: self.prev].copy()
+        self.prev_has_ineq = bool(self.prev_ineq.any())
+        ns = self.ineq_rows.size
+        self.nb = nb
+        m = nb + self.prev + ns
+        mask = np.zeros((m, n + ns), dtype=bool)
+        mask[np.arange(nb), np.arange(nb)] = True
+        mask[nb:, :n] = True
+        mask[nb + self.prev + np.arange(ns), n + np.arange(ns)] = True
+        self.qp = PersistentQP(n, ns, mask, settings, polish=polish, coarse_eps=COARSE_EPS)
+        self.qp.C[np.arange(nb), np.arange(nb)] = 1.0
+        self.qp.C[nb + self.prev + np.arange(ns), n + np.arange(ns)] = -1.0
+        self.slack_weight = slack_weight
+        rows = self.stop - self.start
+        self.weff = np.zeros(rows)
+        self.AtW = np.zeros((n, rows))
+        self.g = np.zeros(n)
+        self.H_diag = self.qp.H.reshape(-1)[:: n + 1]
+
+
+class _CascadeStructure:
+    """Stacked level buffers and one :class:`_CascadeLevel` per level."""
+
+    def __init__(
+        self,
+        n: int,
+        rows: list[int],
+        inequality: list[NDArray[np.bool_] | None],
+        has_bounds: bool,
+        slack_weight: float,
+        settings: dict[str, object],
+        polish: bool,
+    ) -> None:
+        self.stack = LevelStack(n, rows, inequality)
+        self.nb = n if has_bounds else 0
+        self.levels = [
+            _CascadeLevel(
+                self.stack, k, self.nb, slack_weight, settings, polish and k == len(rows) - 1
+            )
+            for k in range(len(rows))
+        ]
+        self.reg_wq = np.zeros(n)
+        self.has_ineq = bool(self.stack.is_ineq.any())
+        self.prox = 1e-8
+        self._prox_for: tuple[float, list[float]] | None = None
+
+    def set_prox(self, regularization: float, wq: FloatArray) -> None:
+        """Polishing proximal weight of the regularised (last) level, cached by ``wq``."""
+        wq_list: list[float] = wq.tolist()
+        if self._prox_for != (regularization, wq_list):
+            prox = 1e-8
+            if regularization > 0.0 and wq_list:
+                prox = min(prox, 1e-2 * regularization * min(wq_list))
+            self.prox = max(prox, 1e-14)
+            self._prox_for = (regularization, wq_list)
+
+
+class CascadeQPSolver(PrioritySolver):
+    """Strict-priority cascade of QPs (hierarchical QP), one OSQP problem per level.
+
+    See the module docstring for the QP of every level. Units: ``q̇`` in rad/s (m/s), rows
+    in the output velocity units of their level.
+
+    Attributes:
+        last_report: Diagnostics of the last :meth:`solve` (:class:`SolveReport`): a slack
+            entry for every row of every level that gave way by more than 1e-7 (an equality
+            row's residual ``|a q̇ − ẏ°d|``, an inequality row's distance outside its range),
+            joint bounds that had to be repaired (``lower > upper``), the OSQP status and
+            iterations of every level solved, and whether OSQP was set up in that call.
+    """
+
+    name = "cascade_qp"
+    supports_bounds = True
+
+    def __init__(
+        self,
+        *,
+        regularization: float = 1e-6,
+        slack_weight: float = 1e6,
+        eps: float = 1e-9,
+        max_iter: int = 4000,
+        polishing: bool = True,
+    ) -> None:
+        """Create the solver.
+
+        Args:
+            regularization: ``ε`` of ``ε q̇ᵀ Wq q̇`` in the last level (≥ 0) [cost per
+                (rad/s)²].
+            slack_weight: Weight of a level's inequality slacks relative to its equality rows
+                (> 0).
+            eps: Absolute and relative OSQP tolerance (> 0).
+            max_iter: OSQP iteration limit per level (≥ 1).
+            polishing: Polish the ADMM solution on its active set (exact to ~1e-10;
+                recommended; see :meth:`PersistentQP._polish`).
+
+        Raises:
+            ValueError: On an out-of-range argument.
+        """
+        if not (np.isfinite(regularization) and regularization >= 0.0):
+            raise ValueError(f"CascadeQPSolver: regularization must be ≥ 0, got {regularization}")
+        if not (np.isfinite(slack_weight) and slack_weight > 0.0):
+            raise ValueError(f"CascadeQPSolver: slack_weight must be > 0, got {slack_weight}")
+        if not (np.isfinite(eps) and eps > 0.0):
+            raise ValueError(f"CascadeQPSolver: eps must be > 0, got {eps}")
+        if int(max_iter) < 1:
+            raise ValueError(f"CascadeQPSolver: max_iter must be ≥ 1, got {max_iter}")
+        self.regularization = float(regularization)
+        self.slack_weight = float(slack_weight)
+        self.eps = float(eps)
+        self.max_iter = int(max_iter)
+        self.polishing = bool(polishing)
+        self._settings: dict[str, object] = qp_settings(eps=self.eps, max_iter=self.max_iter)
+        self._key: StructureKey | None = None
+        self._structure: _CascadeStructure | None = None
+        self._setup_count = 0
+        self._ones: dict[int, FloatArray] = {}
+        self.last_report = SolveReport(self.name)
+
+    def __repr__(self) -> str:
+        return (
+            f"CascadeQPSolver(regularization={self.regularization!r}, "
+            f"slack_weight={self.slack_weight!r}, eps={self.eps!r}, "
+            f"max_iter={self.max_iter!r}, polishing={self.polishing!r})"
+        )
+
+    def solve(
+        self,
+        levels: Sequence[PriorityLevel],
+        *,
+        wq: FloatArray | None = None,
+        lower: FloatArray | None = None,
+        upper: FloatArray | None = None,
+    ) -> FloatArray:
+        """Return the joint velocities ``q̇`` (n,) [rad/s, m/s] of the strict hierarchy.
+
+        Args:
+            levels: Priority levels, ``levels[0]`` highest.
+            wq: (n,) diagonal of ``Wq`` (> 0); default ones.
+            lower: (n,) lower joint-velocity bounds (−inf allowed), or None.
+            upper: (n,) upper joint-velocity bounds (+inf allowed), or None.
+
+        Returns:
+            The joint velocities (n,), within ``[lower, upper]``.
+
+        Raises:
+            ValueError: On inconsistent shapes, a negative ``wy`` or an invalid ``wq``, or if
+                there are no levels and no ``wq``/bounds to tell n.
+        """
+        n = joint_count(levels, wq, lower, upper)
+        box = velocity_box(lower, upper, n)
+        key, rows, inequality = structure_key(levels, n, box is not None)
+        weights = joint_weights(wq, n, self._ones)
+        setup = False
+        structure = self._structure
+        if key != self._key or structure is None:
+            structure = _CascadeStructure(
+                n,
+                rows,
+                inequality,
+                box is not None,
+                self.slack_weight,
+                self._settings,
+                self.polishing,
+            )
+            self._structure = structure
+            self._key = key
+            self._setup_count += 1
+            setup = True
+        stack = structure.stack
+        stack.fill(levels)
+        report = SolveReport(self.name, setup=setup, setup_count=self._setup_count)
+        structure.set_prox(self.regularization, weights)
+
+        qdot = np.zeros(n)
+        if box is not None:
+            np.maximum(qdot, box[0], out=qdot)
+            np.minimum(qdot, box[1], out=qdot)
+            if box[2].size:
+                report.add_amounts(box[2], np.full(n, -1, dtype=np.intp), np.arange(n), "bound")
+        wy = stack.wy
+        active = [bool(wy[cl.start : cl.stop].any()) for cl in structure.levels]
+        last = max((k for k, on in enumerate(active) if on), default=-1)
+        A = stack.A
+        nb = structure.nb
+        for k, cl in enumerate(structure.levels):
+            if not active[k]:
+                continue
+            qp = cl.qp
+            start = cl.start
+            stop = cl.stop
+            # Cost of the level's equality rows (+ ε Wq on the last level).
+            A_k = A[start:stop]
+            np.multiply(wy[start:stop], cl.eq_mask, out=cl.weff)
+            np.multiply(A_k.T, cl.weff, out=cl.AtW)
+            np.matmul(cl.AtW, A_k, out=qp.H)
+            if k == last and self.regularization:
+                np.multiply(self.regularization, weights, out=structure.reg_wq)
+                np.add(cl.H_diag, structure.reg_wq, out=cl.H_diag)
+                if qp.prox != structure.prox:
+                    qp.prox = structure.prox
+            elif qp.prox != 1e-8:
+                qp.prox = 1e-8
+            np.matmul(cl.AtW, stack.ydot[start:stop], out=cl.g)
+            np.negative(cl.g, out=qp.q[:n])
+            if box is not None:
+                qp.l[:nb] = box[0]
+                qp.u[:nb] = box[1]
+            # What the levels above achieved.
+            prev = cl.prev
+            if prev:
+                A_prev = A[:prev]
+                qp.C[nb : nb + prev, :n] = A_prev
+                v = A_prev @ qdot
+                if not cl.prev_has_ineq and wy[:prev].min() > 0.0:  # the usual case
+                    qp.l[nb : nb + prev] = v
+                    qp.u[nb : nb + prev] = v
+                else:
+                    self._achieved_ranges(stack, cl, v, nb)
+            # The level's own inequality rows, elastic.
+            ineq_rows = cl.ineq_rows
+            if ineq_rows.size:
+                w_ineq = wy[ineq_rows]
+                on_i = w_ineq > 0.0
+                qp.p_diag[:] = np.where(on_i, w_ineq * cl.slack_weight, 1.0)
+                qp.C[nb + prev :, :n] = A[ineq_rows]
+                qp.l[nb + prev :] = np.where(on_i, stack.ydot_min[ineq_rows], -np.inf)
+                qp.u[nb + prev :] = np.where(on_i, stack.ydot_max[ineq_rows], np.inf)
+            if k != len(structure.levels) - 1:
+                # A level above the last runs ADMM to the full tolerance (its achieved
+                # outputs, in its row space, are then accurate to ~eps); it is polished only
+                # when it is the last one solved (the lower levels are all off).
+                qp.polish = self.polishing and k == last
+            x = qp.solve()
+            report.statuses.append(qp.status)
+            report.iterations.append(qp.iterations)
+            candidate = x[:n]
+            total = float(candidate.sum())
+            trusted = total - total == 0.0  # finite (NaN or inf would give NaN)
+            if trusted and not qp.polished and qp.status != "solved":
+                # ADMM did not converge and could not be polished: only a q̇ that keeps what
+                # the levels above achieved may replace theirs.
+                trusted = qp.max_violation(x) <= _FEASIBILITY
+            if trusted:
+                qdot = candidate
+                if box is not None:
+                    np.maximum(qdot, box[0], out=qdot)
+                    np.minimum(qdot, box[1], out=qdot)
+            else:  # keep the previous level's q̇ (feasible for this level's constraints)
+                report.statuses[-1] = f"{qp.status} (unusable result, level skipped)"
+
+        # Slack report: every row of every level that gave way.
+        if stack.M:
+            residual = A @ qdot
+            residual -= stack.ydot
+            if not structure.has_ineq and wy.min() > 0.0:  # the usual case
+                np.abs(residual, out=residual)
+                report.add_amounts(residual, stack.level_of, stack.row_of, "equality")
+            else:
+                self._report_general(report, stack, qdot)
+        self.last_report = report
+        return qdot
+
+    @staticmethod
+    def _achieved_ranges(stack: LevelStack, cl: _CascadeLevel, v: FloatArray, nb: int) -> None:
+        """Bounds of the rows above level ``cl`` from their achieved values ``v``.
+
+        Equality rows: ``l = u = v``; inequality rows: ``[min(ẏmin, v), max(ẏmax, v)]``
+        (the range widened by exactly the relaxation its level needed); rows that are off
+        (``wy = 0``): free.
+        """
+        prev = cl.prev
+        qp = cl.qp
+        on = stack.wy[:prev] > 0.0
+        lo = np.where(cl.prev_ineq, np.minimum(stack.ydot_min[:prev], v), v)
+        hi = np.where(cl.prev_ineq, np.maximum(stack.ydot_max[:prev], v), v)
+        qp.l[nb : nb + prev] = np.where(on, lo, -np.inf)
+        qp.u[nb : nb + prev] = np.where(on, hi, np.inf)
+
+    @staticmethod
+    def _report_general(report: SolveReport, stack: LevelStack, qdot: FloatArray) -> None:
+        """Slack entries of levels with inequality rows or rows that are off."""
+        v = stack.A @ qdot
+        on_all = stack.wy > 0.0
+        eq_rows = np.flatnonzero(on_all & ~stack.is_ineq)
+        if eq_rows.size:
+            report.add_amounts(
+                np.abs(v[eq_rows] - stack.ydot[eq_rows]),
+                stack.level_of[eq_rows],
+                stack.row_of[eq_rows],
+                "equality",
+            )
+        in_rows = np.flatnonzero(on_all & stack.is_ineq)
+        if in_rows.size:
+            vi = v[in_rows]
+            outside = np.maximum(stack.ydot_min[in_rows] - vi, vi - stack.ydot_max[in_rows])
+            report.add_amounts(
+                np.maximum(outside, 0.0),
+                stack.level_of[in_rows],
+                stack.row_of[in_rows],
+                "inequality",
+            )

@@ -1,0 +1,638 @@
+"""A persistent OSQP problem with a sparsity pattern fixed by the problem's *structure*.
+
+OSQP solves ``min ½ xᵀ P x + qᵀ x  s.t.  l ≤ C x ≤ u`` (OSQP calls ``C`` "A"). Setting it
+up (symbolic + numeric factorisation of the KKT matrix, scaling) costs far more than a solve
+of a small warm-started problem, so the QP solvers keep one :class:`PersistentQP` per level
+structure and, every tick, only write new *values* into the fixed pattern
+(``update(q, l, u, Px, Ax)``) and solve from the previous solution (warm start).
+
+The pattern must not depend on the current values: an entry of a task Jacobian that happens
+to be 0 in one tick may be nonzero in the next, and OSQP can only update values in the
+pattern it was set up with. So the pattern is given as boolean masks that describe which
+entries *can* be nonzero (dense blocks for task Jacobians), and the CSC index arrays built
+from them once. The variables are ``x = (q̇, s)``: ``n_dense`` variables whose block of ``P``
+is dense (``q̇``) followed by ``n_diag`` variables with a diagonal block and no coupling in
+``P`` (the slacks). ``Px`` is therefore ``[upper triangle of the dense block in CSC order,
+diagonal of the slack block]`` and is filled with one ``np.take`` from a dense
+``n_dense × n_dense`` matrix.
+
+Accuracy: OSQP's ADMM is accurate only to its tolerance, and in the flat directions of a
+cost regularised by ε ~ 1e-6 its iterate may be off by ``eps/ε``. So with polishing (the
+default) each solve runs ADMM to the coarse tolerance :data:`COARSE_EPS` (1e-4), takes the
+active set from its solution and solves the KKT system on it exactly (dense, in NumPy and
+LAPACK: :meth:`PersistentQP._polish`), accepting the result only if it is a KKT point
+(primal feasible and dual sign-correct to 1e-9 relative), which for a convex QP means it
+*is* the optimum; a few primal-dual active-set steps repair a wrong guess, and if that
+fails ADMM goes on to the full tolerance ``eps`` (default 1e-9, ``eps_abs = eps_rel``) and
+the polishing is tried again. Without polishing ADMM runs to ``eps`` directly. Other
+settings: warm starting, no output, ``check_termination = 5``, adaptive ρ. ``l``/``u`` may
+hold ±inf (clamped to OSQP's ``OSQP_INFTY``).
+
+Measured on the Panda frame-tracking benchmark (7 variables, 7 bound rows): OSQP itself
+takes ~6 µs per solve (update with refactorisation + ~7 warm-started iterations at the
+coarse tolerance), the polishing ~25–30 µs; the rest of a solver call is NumPy glue.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.linalg import lapack
+
+from studio.solvers.levels import FloatArray, PriorityLevel
+
+__all__ = [
+    "COARSE_EPS",
+    "LevelStack",
+    "PersistentQP",
+    "joint_count",
+    "joint_weights",
+    "qp_settings",
+    "structure_key",
+    "velocity_box",
+]
+
+IndexArray = NDArray[np.intp]
+
+#: Primal-dual active-set steps of the polishing after ADMM's guess (see PersistentQP._polish).
+_ACTIVE_SET_STEPS = 10
+#: Refinement steps of the polishing beyond the first two, while the KKT residual is large.
+_EXTRA_REFINEMENTS = 4
+_dgetrf = lapack.dgetrf
+_dgetrs = lapack.dgetrs
+
+#: ADMM tolerance of the first solve when polishing (see PersistentQP.solve).
+COARSE_EPS = 1e-4
+
+#: OSQP statuses after which the solution is worth polishing (solved, solved inaccurate,
+#: maximum iterations reached).
+_POLISHABLE = frozenset(
+    int(status)
+    for status in (
+        osqp.SolverStatus.OSQP_SOLVED,
+        osqp.SolverStatus.OSQP_SOLVED_INACCURATE,
+        osqp.SolverStatus.OSQP_MAX_ITER_REACHED,
+    )
+)
+_EMPTY: FloatArray = np.zeros(0)
+_SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
+#: OSQP's infinity: bounds beyond it are treated as absent.
+_OSQP_INFTY = float(osqp.constant("OSQP_INFTY"))
+#: Status names as OSQP's Python interface spells them (``solved``, ``maximum iterations
+#: reached``, ...), by status value.
+_STATUS_NAMES = {
+    int(status): status.name.removeprefix("OSQP_").replace("_", " ").lower()
+    for status in osqp.SolverStatus
+}
+
+
+def qp_settings(*, eps: float, max_iter: int) -> dict[str, Any]:
+    """The OSQP settings of the QP solvers (see the module docstring)."""
+    return {
+        "verbose": False,
+        "eps_abs": eps,
+        "eps_rel": eps,
+        "eps_prim_inf": 1e-12,
+        "eps_dual_inf": 1e-12,
+        "max_iter": max_iter,
+        "polishing": False,  # see PersistentQP._polish
+        "warm_starting": True,
+        "check_termination": 5,
+        "adaptive_rho": True,
+    }
+
+
+class PersistentQP:
+    """One OSQP problem set up once, then updated with new values and re-solved.
+
+    Args:
+        n_dense: Number of leading variables (``q̇``) whose block of ``P`` is dense.
+        n_diag: Number of trailing variables (slacks) with a diagonal block of ``P``.
+        c_mask: (m, n_dense + n_diag) booleans: which entries of the constraint matrix ``C``
+            can be nonzero (its structure).
+        settings: OSQP settings (:func:`qp_settings`).
+        polish: Polish the ADMM solution (:meth:`_polish`). Without it a solve that did not
+            converge (maximum iterations) is still polished if possible.
+        coarse_eps: With ``polish``: the ADMM tolerance of the first solve (see
+            :meth:`solve`); None: the settings' ``eps_abs`` throughout.
+
+    Attributes:
+        C: (m, n_dense + n_diag) dense buffer of the constraint matrix; write the current
+            values into it (entries outside ``c_mask`` are ignored) before :meth:`solve`.
+        H: (n_dense, n_dense) dense buffer of the ``q̇`` block of ``P`` (symmetric; only its
+            upper triangle is read).
+        p_diag: (n_diag,) buffer of the diagonal of the slack block of ``P`` (> 0).
+        q: (n_dense + n_diag,) buffer of the linear cost.
+        l, u: (m,) buffers of the constraint bounds (±inf allowed).
+        setups: How many times OSQP was set up (1 after the first solve).
+        status, iterations, polished: OSQP status string, ADMM iterations and whether the
+            solution was polished, of the last :meth:`solve`.
+    """
+
+    def __init__(
+        self,
+        n_dense: int,
+        n_diag: int,
+        c_mask: NDArray[np.bool_],
+        settings: dict[str, Any],
+        *,
+        polish: bool = True,
+        coarse_eps: float | None = None,
+    ) -> None:
+        nv = n_dense + n_diag
+        m = c_mask.shape[0]
+        if c_mask.shape != (m, nv):
+            raise ValueError(f"PersistentQP: c_mask must have shape (m, {nv}), got {c_mask.shape}")
+        self.n_dense = n_dense
+        self.n_diag = n_diag
+        self.n_var = nv
+        self.m = m
+        self.polish = polish
+        self.settings = dict(settings)
+        self.settings["polishing"] = False
+        self.eps = float(self.settings.get("eps_abs", 1e-3))
+        #: ADMM tolerance of the first solve when polishing (the polished solution is exact
+        #: if ADMM found the right active set; if not, ADMM goes on to ``eps``).
+        self.coarse_eps = self.eps
+        if polish and coarse_eps is not None:
+            self.coarse_eps = max(coarse_eps, self.eps)
+        self.settings["eps_abs"] = self.coarse_eps
+        self.settings["eps_rel"] = self.coarse_eps
+        self.refinements = 0
+        self._last_iterations = 0
+        nv_all = nv
+        m_all = m
+        self._nv_all = nv_all
+        self._m_all = m_all
+        # P: upper triangle of the dense block, column by column (CSC), then the diagonal.
+        p_rows: list[int] = []
+        p_cols: list[int] = []
+        for j in range(n_dense):
+            p_rows.extend(range(j + 1))
+            p_cols.extend([j] * (j + 1))
+        tri_rows = np.array(p_rows, dtype=np.intp)
+        tri_cols = np.array(p_cols, dtype=np.intp)
+        self._p_take: IndexArray = tri_rows * n_dense + tri_cols  # flat index into H
+        self._n_tri = tri_rows.size
+        diag = np.arange(n_dense, nv_all, dtype=np.intp)
+        self._p_indices = np.concatenate([tri_rows, diag]).astype(np.int32)
+        p_counts = np.concatenate([np.arange(1, n_dense + 1), np.ones(nv_all - n_dense, np.intp)])
+        self._p_indptr = np.concatenate([[0], np.cumsum(p_counts)]).astype(np.int32)
+        # C: np.nonzero of the transposed mask gives (column, row) pairs in CSC order.
+        c_cols, c_rows = np.nonzero(c_mask.T)
+        self._c_take: IndexArray = (c_rows * nv_all + c_cols).astype(np.intp)
+        self._c_indices = c_rows.astype(np.int32)
+        self._c_indptr = np.concatenate(
+            [[0], np.cumsum(np.bincount(c_cols, minlength=nv_all))]
+        ).astype(np.int32)
+        self._C_all = np.zeros((m_all, nv_all))
+        self._q_all = np.zeros(nv_all)
+        self._lu_all = np.zeros(2 * m_all)  # l and u side by side: one clamp for both
+        self._l_all = self._lu_all[:m_all]
+        self._u_all = self._lu_all[m_all:]
+        self._lu_osqp = np.zeros(2 * m_all)
+        self._l_osqp = self._lu_osqp[:m_all]
+        self._u_osqp = self._lu_osqp[m_all:]
+        self.C = self._C_all[:m, :nv]
+        self.H = np.zeros((n_dense, n_dense))
+        self.q = self._q_all[:nv]
+        self.l = self._l_all[:m]
+        self.u = self._u_all[:m]
+        self.Px = np.zeros(self._n_tri + nv_all - n_dense)
+        self.Ax = np.zeros(self._c_take.size)
+        self._C_flat = self._C_all.reshape(-1)
+        self._H_flat = self.H.reshape(-1)
+        self._Px_tri = self.Px[: self._n_tri]
+        self.p_diag = self.Px[self._n_tri :]  # the slack diagonal lives in Px itself
+        self.p_diag[:] = 1.0
+        self._problem: osqp.OSQP | None = None
+        self._raw: Any = None  # the compiled OSQP solver object (fast path), if available
+        self.setups = 0
+        self.status = ""
+        self.iterations = 0
+        self.polished = False
+        #: Primal proximal weight δ_p of the numpy polishing (see :meth:`_polish`); keep it
+        #: about 1/100 of the smallest positive curvature of the cost (the regularisation) so
+        #: the refinement contracts by ~100 per step. :meth:`set_prox` sets it.
+        self.prox = 1e-8
+
+    def set_prox(self, regularization: float, wq: FloatArray) -> None:
+        """Set :attr:`prox` for a cost regularised by ``regularization · Wq`` (0: none)."""
+        prox = 1e-8
+        if regularization > 0.0 and wq.size:
+            prox = min(prox, 1e-2 * regularization * float(wq.min()))
+        self.prox = max(prox, 1e-14)
+
+    def solve(self) -> FloatArray:
+        """Solve with the current buffer values; returns ``x`` (a fresh (n_var,) array).
+
+        The first call sets OSQP up; later calls update the values (``Px``, ``Ax``, ``q``,
+        ``l``, ``u``) in the fixed pattern and warm-start from the previous solution. After
+        the call :attr:`status` and :attr:`iterations` describe the solve. ``x`` may contain
+        NaN if OSQP failed (the callers guard against it).
+
+        The per-tick calls go straight to OSQP's compiled solver object (``update_data_vec``,
+        ``update_data_mat``, ``solve``), skipping the Python wrapper, whose ``solve`` alone
+        costs ~15 µs (it copies the whole info structure into a new namespace each call).
+        """
+        np.take(self._H_flat, self._p_take, out=self._Px_tri)
+        if self._c_take.size:
+            np.take(self._C_flat, self._c_take, out=self.Ax)
+        np.minimum(self._lu_all, _OSQP_INFTY, out=self._lu_osqp)
+        np.maximum(self._lu_osqp, -_OSQP_INFTY, out=self._lu_osqp)
+        problem = self._problem
+        raw = self._raw
+        if problem is None:
+            P = sp.csc_matrix(
+                (self.Px.copy(), self._p_indices, self._p_indptr),
+                shape=(self._nv_all, self._nv_all),
+            )
+            C = sp.csc_matrix(
+                (self.Ax.copy(), self._c_indices, self._c_indptr),
+                shape=(self._m_all, self._nv_all),
+            )
+            problem = osqp.OSQP()
+            problem.setup(
+                P,
+                self._q_all.copy(),
+                C,
+                self._l_osqp.copy(),
+                self._u_osqp.copy(),
+                **self.settings,
+            )
+            self._problem = problem
+            raw = getattr(problem, "_solver", None)
+            if not all(
+                hasattr(raw, name) for name in ("update_data_vec", "update_data_mat", "solve")
+            ):
+                raw = None
+            self._raw = raw
+            self.setups += 1
+        elif raw is not None:
+            raw.update_data_vec(q=self._q_all, l=self._l_osqp, u=self._u_osqp)
+            raw.update_data_mat(
+                P_x=self.Px, P_i=None, A_x=self.Ax if self._m_all else None, A_i=None
+            )
+        elif self._m_all:
+            problem.update(q=self._q_all, l=self._l_osqp, u=self._u_osqp, Px=self.Px, Ax=self.Ax)
+        else:
+            problem.update(q=self._q_all, Px=self.Px)
+        status_val, x, y = self._run(problem, raw)
+        self.iterations = self._last_iterations
+        self.polished = False
+        if self.polish or status_val != _SOLVED:  # also rescue a solve that did not converge
+            if status_val in _POLISHABLE:
+                polished = self._polish(x, y)
+                if polished is not None:
+                    self.polished = True
+                    return polished
+            if self.polish and self.coarse_eps > self.eps:
+                # The active set of the coarse solution was wrong: go on to the full accuracy
+                # (warm-started from here), then polish again.
+                self.refinements += 1
+                problem.update_settings(eps_abs=self.eps, eps_rel=self.eps)
+                status_val, x, y = self._run(problem, raw)
+                self.iterations += self._last_iterations
+                problem.update_settings(eps_abs=self.coarse_eps, eps_rel=self.coarse_eps)
+                if status_val in _POLISHABLE:
+                    polished = self._polish(x, y)
+                    if polished is not None:
+                        self.polished = True
+                        return polished
+        return x
+
+    def _run(self, problem: osqp.OSQP, raw: Any) -> tuple[int, FloatArray, FloatArray]:
+        """One OSQP solve: ``(status value, x, y)``; sets :attr:`status`."""
+        if raw is not None:
+            raw.solve()
+            info = raw.info
+            solution = raw.solution
+        else:
+            result = problem.solve(raise_error=False)
+            info = result.info
+            solution = result
+        status_val = int(info.status_val)
+        self.status = _STATUS_NAMES.get(status_val, str(info.status))
+        self._last_iterations = int(info.iter)
+        return (
+            status_val,
+            np.array(solution.x, dtype=np.float64),
+            np.array(solution.y, dtype=np.float64),
+        )
+
+    def _polish(self, x: FloatArray, y: FloatArray) -> FloatArray | None:
+        """Exact solution on the active set guessed from the ADMM solution, or None.
+
+        The active set comes from ADMM's ``z = C x`` and multipliers ``y`` as in OSQP's own
+        polishing: a row is lower-active where ``z + y < l`` and upper-active where
+        ``z + y > u``. The equality-constrained QP on it is solved through its KKT system,
+        dense (the problems are small), by iterative refinement with a regularised matrix::
+
+            K = [P   Caᵀ]      K_δ = K + [δ_p I    0   ]      (δ_p = prox, δ_d = 1e-10)
+                [Ca   0 ]                [0    −δ_d I  ]
+            w ← 0;  w ← w + K_δ⁻¹ ((−q, b) − K w)   three times (up to seven while the
+                                                      residual exceeds 1e-12 relative)
+
+        This is the proximal-point iteration: each step shrinks the error by
+        ``δ_p / (δ_p + λ)`` in a direction of curvature λ (≤ 1/100 for the regularisation,
+        see :meth:`set_prox`), directions where ``P`` is singular and unconstrained stay at
+        0, and linearly dependent active rows are fine. The result is accepted when it is a
+        KKT point: primal feasible (1e-9 relative) and with multipliers of the right sign on
+        inequality rows (1e-9 relative); being a KKT point of a convex QP, it is then *the*
+        optimum, whichever active set ADMM suggested. If it is not, up to nine primal-dual
+        active-set steps follow (add the violated rows, drop the rows whose multiplier has the
+        wrong sign), which repair a guess from an ADMM run that did not converge; if that
+        does not give a KKT point either, None.
+
+        OSQP's own polishing is not used: in OSQP 1.1 it prints "Polishing not needed" on
+        stdout whenever it finds no active set (whatever ``verbose`` says), its LDLᵀ
+        factorisation fails on linearly dependent active rows (which the cascade has: the
+        achieved outputs of several levels), and its refinement does not converge in the
+        flat directions of the regularisation.
+        """
+        C = self.C
+        lo = self.l
+        hi = self.u
+        w = C @ x
+        w += y
+        lower = w < lo
+        upper = w > hi
+        equal = lo == hi
+        for _ in range(_ACTIVE_SET_STEPS):
+            xs, ys, active = self._kkt_solve(lower, upper)
+            if xs is None:
+                return None
+            if not self.m:
+                return xs
+            # A KKT point? Else one primal-dual active-set step: add the violated rows,
+            # drop the active inequality rows whose multiplier has the wrong sign.
+            zs = C @ xs
+            tolerance = 1e-9 * (1.0 + float(np.abs(zs).max()))
+            primal_ok = np.maximum(lo - zs, zs - hi).max() <= tolerance
+            dual_ok = True
+            if active.size:
+                assert ys is not None
+                signed = np.where(lower[active], -ys, ys)  # ≥ 0 at a KKT point
+                signed[equal[active]] = 0.0  # equality rows take either sign
+                dual_tolerance = 1e-9 * (1.0 + float(np.abs(ys).max()))
+                dual_ok = signed.min() >= -dual_tolerance
+            if primal_ok and dual_ok:
+                return xs
+            below = zs < lo - tolerance
+            beyond = zs > hi + tolerance
+            wrong = np.zeros(0, dtype=np.intp)
+            if not dual_ok:
+                wrong = active[signed < -dual_tolerance]
+            lower[wrong] = False
+            upper[wrong] = False
+            lower |= below
+            upper |= beyond & ~below
+        return None
+
+    def max_violation(self, x: FloatArray) -> float:
+        """Largest violation of ``l ≤ C x ≤ u`` by ``x`` (0 if feasible or no rows)."""
+        if not self.m:
+            return 0.0
+        z = self.C @ x
+        return float(np.maximum(np.maximum(self.l - z, z - self.u), 0.0).max())
+
+    def _kkt_solve(
+        self, lower: NDArray[np.bool_], upper: NDArray[np.bool_]
+    ) -> tuple[FloatArray | None, FloatArray | None, IndexArray]:
+        """``(x, y_active, active rows)`` of the KKT system on the active set (see _polish)."""
+        n = self.n_dense
+        nv = self.n_var
+        C = self.C
+        active = np.flatnonzero(lower | upper)
+        na = active.size
+        size = nv + na
+        K = np.zeros((size, size))
+        K[:n, :n] = self.H
+        flat = K.reshape(-1)
+        step = size + 1
+        if nv > n:
+            flat[n * step : nv * step : step] = self.p_diag
+        rhs = np.empty(size)
+        np.negative(self.q, out=rhs[:nv])
+        if na:
+            Ca = C[active]
+            K[nv:, :nv] = Ca
+            K[:nv, nv:] = Ca.T
+            rhs[nv:] = np.where(lower[active], self.l[active], self.u[active])
+        Kd = K.copy()
+        flat_d = Kd.reshape(-1)
+        flat_d[: nv * step : step] += self.prox
+        if na:
+            flat_d[nv * step :: step] = -1e-10
+        lu, piv, info = _dgetrf(Kd, overwrite_a=1)
+        if info != 0:
+            return None, None, active
+        sol, info = _dgetrs(lu, piv, rhs)
+        for _ in range(2):
+            correction, info = _dgetrs(lu, piv, rhs - K @ sol)
+            sol += correction
+        # Stiff problems (large slack weights, dependent rows) may need a few more steps.
+        target = 1e-12 * (1.0 + float(np.abs(rhs).max()))
+        for _ in range(_EXTRA_REFINEMENTS):
+            residual = rhs - K @ sol
+            if not np.abs(residual).max() > target:
+                break
+            correction, info = _dgetrs(lu, piv, residual)
+            sol += correction
+        total = float(sol.sum())
+        if total - total != 0.0:  # NaN or inf
+            return None, None, active
+        return sol[:nv], sol[nv:], active
+
+
+class LevelStack:
+    """All rows of the priority levels stacked into preallocated buffers.
+
+    The structure (rows per level, which rows are inequalities) is fixed at construction;
+    :meth:`fill` copies the current values of the levels in with a few NumPy calls.
+
+    Args:
+        n: Number of joints (columns of every ``A``).
+        rows: Number of rows ``m_i`` of every level.
+        inequality: Per level the (m_i,) inequality flags, or None for an equality-only level.
+
+    Attributes:
+        A, ydot, wy, ydot_min, ydot_max: Stacked values (M total rows); ``ydot_min`` /
+            ``ydot_max`` are ∓inf on equality rows.
+        is_ineq: (M,) whether a stacked row is an inequality.
+        offsets: (L + 1,) first stacked row of every level (and M at the end).
+        level_of, row_of: (M,) level index and row within the level of every stacked row.
+    """
+
+    def __init__(self, n: int, rows: list[int], inequality: list[NDArray[np.bool_] | None]) -> None:
+        self.n = n
+        self.offsets = np.concatenate([[0], np.cumsum(rows, dtype=np.intp)]).astype(np.intp)
+        M = int(self.offsets[-1])
+        self.M = M
+        self.A = np.zeros((M, n))
+        self.ydot = np.zeros(M)
+        self.wy = np.zeros(M)
+        self.ydot_min = np.full(M, -np.inf)
+        self.ydot_max = np.full(M, np.inf)
+        self.is_ineq = np.zeros(M, dtype=bool)
+        self.level_of = np.zeros(M, dtype=np.intp)
+        self.row_of = np.zeros(M, dtype=np.intp)
+        self.ineq_levels: list[int] = []
+        for i, (m, flags) in enumerate(zip(rows, inequality, strict=True)):
+            start = int(self.offsets[i])
+            self.level_of[start : start + m] = i
+            self.row_of[start : start + m] = np.arange(m)
+            if flags is not None:
+                self.is_ineq[start : start + m] = flags
+                self.ineq_levels.append(i)
+
+    def fill(self, levels: Sequence[PriorityLevel]) -> None:
+        """Copy the current ``A``, ``ydot``, ``wy`` (and inequality bounds) of ``levels``.
+
+        Raises:
+            ValueError: If some ``wy`` is negative or NaN.
+        """
+        if self.M == 0:
+            return
+        np.concatenate([level.A for level in levels], axis=0, out=self.A)
+        np.concatenate([level.ydot for level in levels], out=self.ydot)
+        np.concatenate([level.wy for level in levels], out=self.wy)
+        if not self.wy.min() >= 0.0:  # also catches NaN
+            raise ValueError(f"QP solver: every wy must be ≥ 0, got {self.wy}")
+        offsets = self.offsets
+        for i in self.ineq_levels:
+            level = levels[i]
+            start = offsets[i]
+            stop = offsets[i + 1]
+            assert level.ydot_min is not None and level.ydot_max is not None
+            # Equality rows of a level with inequalities keep ∓inf (their entries are unused).
+            flags = self.is_ineq[start:stop]
+            self.ydot_min[start:stop] = np.where(flags, level.ydot_min, -np.inf)
+            self.ydot_max[start:stop] = np.where(flags, level.ydot_max, np.inf)
+
+
+StructureKey = tuple[object, ...]
+
+
+def structure_key(
+    levels: Sequence[PriorityLevel], n: int, has_bounds: bool
+) -> tuple[StructureKey, list[int], list[NDArray[np.bool_] | None]]:
+    """The structure of a solve: n, bounds given, rows and inequality rows of every level.
+
+    Two solves with the same key can share an OSQP problem (only values differ).
+
+    Returns:
+        ``(key, rows, inequality)`` with the rows ``m_i`` per level and the inequality flags
+        per level (None for a level without inequality rows).
+
+    Raises:
+        ValueError: If a level's ``A`` is not (m, n) or its vectors do not match it.
+    """
+    parts: list[object] = [n, has_bounds]
+    rows: list[int] = []
+    flags: list[NDArray[np.bool_] | None] = []
+    for i, level in enumerate(levels):
+        shape = level.A.shape
+        if len(shape) != 2 or shape[1] != n:
+            raise ValueError(
+                f"QP solver: level {i} A has shape {shape}, expected (m, {n}) like level 0"
+            )
+        m = shape[0]
+        if level.ydot.shape != (m,) or level.wy.shape != (m,):
+            raise ValueError(
+                f"QP solver: level {i} ydot {level.ydot.shape} and wy {level.wy.shape} must "
+                f"both have shape ({m},) to match A {shape}"
+            )
+        inequality = level.inequality
+        if inequality is not None and inequality.any():
+            if (
+                inequality.shape != (m,)
+                or level.ydot_min is None
+                or level.ydot_max is None
+                or level.ydot_min.shape != (m,)
+                or level.ydot_max.shape != (m,)
+            ):
+                raise ValueError(
+                    f"QP solver: level {i} inequality, ydot_min and ydot_max must have shape ({m},)"
+                )
+            parts.append((m, inequality.tobytes()))
+            flags.append(inequality.astype(bool))
+        else:
+            parts.append(m)
+            flags.append(None)
+        rows.append(m)
+    return tuple(parts), rows, flags
+
+
+def joint_weights(wq: FloatArray | None, n: int, cache: dict[int, FloatArray]) -> FloatArray:
+    """``wq`` validated as (n,) finite positive weights, or (cached, read-only) ones if None.
+
+    Raises:
+        ValueError: On a wrong shape or a non-positive or non-finite weight.
+    """
+    if wq is None:
+        ones = cache.get(n)
+        if ones is None:
+            ones = np.ones(n)
+            ones.flags.writeable = False
+            cache[n] = ones
+        return ones
+    if wq.shape != (n,):
+        raise ValueError(f"QP solver: wq must have shape ({n},), got {wq.shape}")
+    if n and not (wq.min() > 0.0 and wq.max() < np.inf):  # also rules out NaN
+        raise ValueError(f"QP solver: wq must be finite and > 0, got {wq}")
+    return wq
+
+
+def velocity_box(
+    lower: FloatArray | None, upper: FloatArray | None, n: int
+) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    """The joint-velocity box ``[lower, upper]`` made consistent, or None without bounds.
+
+    A missing side is ∓inf. Where ``lower > upper`` both are replaced by their midpoint (the
+    returned third array holds ``max(lower − upper, 0)``, the amount the bound gave way;
+    it is empty when no bound was crossed).
+
+    Raises:
+        ValueError: On a wrong shape or NaN.
+    """
+    if lower is None and upper is None:
+        return None
+    lo = np.full(n, -np.inf) if lower is None else lower
+    hi = np.full(n, np.inf) if upper is None else upper
+    if lo.shape != (n,) or hi.shape != (n,):
+        raise ValueError(
+            f"QP solver: lower and upper must have shape ({n},), got {lo.shape} and {hi.shape}"
+        )
+    if (lo <= hi).all():  # the usual case (also rules out NaN)
+        return lo, hi, _EMPTY
+    crossed = lo - hi
+    if np.isnan(crossed).any():
+        raise ValueError("QP solver: lower and upper must not be NaN")
+    mid = np.where(crossed > 0.0, 0.5 * (lo + hi), 0.0)
+    lo = np.where(crossed > 0.0, mid, lo)
+    hi = np.where(crossed > 0.0, mid, hi)
+    return lo, hi, np.maximum(crossed, 0.0)
+
+
+def joint_count(
+    levels: Sequence[PriorityLevel],
+    wq: FloatArray | None,
+    lower: FloatArray | None,
+    upper: FloatArray | None,
+) -> int:
+    """Number of joints n from the first level, else from ``wq`` or the bounds."""
+    if levels:
+        shape = levels[0].A.shape
+        if len(shape) != 2:
+            raise ValueError(f"QP solver: level 0 A must be 2-D, got shape {shape}")
+        return int(shape[1])
+    for array in (wq, lower, upper):
+        if array is not None and array.ndim == 1:
+            return int(array.shape[0])
+    raise ValueError("QP solver: no levels and no wq or bounds, n is unknown")

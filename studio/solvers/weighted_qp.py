@@ -1,0 +1,284 @@
+"""Weighted QP priority solver: one OSQP problem, level 1 hard (elastic), the rest soft.
+
+With ``Wy_i = diag(wy_i)``, ``Wq = diag(wq)`` and one slack variable ``s_r`` for every
+inequality row r, the solver solves one QP over ``x = (q̇, s)``::
+
+    min  Σ_i c_i ‖A_i^eq q̇ − ẏ°d_i^eq‖²_{Wy_i} + Σ_r c_r wy_r s_r² + ε q̇ᵀ Wq q̇
+    s.t. ẏmin_r ≤ a_r q̇ − s_r ≤ ẏmax_r           inequality rows r (all levels)
+         lower ≤ q̇ ≤ upper                        joint-velocity bounds (hard: physical)
+
+with ``c = slack_weight`` on the first (hard) level and ``c = 1`` on the others (an
+inequality of a soft level is a one-sided soft task), and ``ε`` the ``regularization``;
+``hard_first_level=False`` makes level 1 soft too. The hard level is *elastic*: its
+equality rows enter with the weight ``slack_weight · wy``, which is exactly the constraint
+``a q̇ − s = ẏ°d`` with the slack ``s`` penalised by ``slack_weight · wy · s²`` and
+eliminated (this keeps the QP at n variables and n rows: 7 instead of 13 of each for a 6-D
+hard task, ~25 % faster, and ADMM converges in a tenth of the iterations), and its
+inequality rows get penalised slacks. So the QP is never infeasible: when the hard rows
+contradict each other or the joint bounds they give way in the least-squares sense
+(weighted by ``wy``), and :attr:`WeightedQPSolver.last_report` names them. Because the
+penalty is quadratic, a hard row also gives way without any conflict, by the pull of the
+soft levels divided by ``slack_weight · wy``: ~1e-7–1e-5 with the default 1e6;
+``slack_weight=1e8`` makes that ~1e-9–1e-7 (the polished solution stays accurate).
+
+A row with ``wy = 0`` is switched off (an inequality row too). Equality rows use ``ẏ°d``;
+inequality rows use ``ẏmin ≤ a q̇ ≤ ẏmax`` (±inf for a one-sided range) and ignore ``ẏ°d``.
+
+OSQP (see :mod:`studio.solvers.osqp_problem`) is set up once per structure of the levels
+(number of levels, rows per level, which rows are inequalities, n, bounds given or not) and
+then only updated with new values and warm-started. After OSQP the solution is clipped into
+``[lower, upper]`` (a box: the clip is the exact projection, and it removes the last
+~1e-9 of ADMM tolerance from the bounds); a non-finite OSQP result (never seen in practice)
+is replaced by the clipped zero velocity and shows in the report's status.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from studio.solvers.base import PrioritySolver
+from studio.solvers.levels import FloatArray, PriorityLevel
+from studio.solvers.osqp_problem import (
+    COARSE_EPS,
+    LevelStack,
+    PersistentQP,
+    StructureKey,
+    joint_count,
+    joint_weights,
+    qp_settings,
+    structure_key,
+    velocity_box,
+)
+from studio.solvers.reports import SolveReport
+
+__all__ = ["WeightedQPSolver"]
+
+
+class _WeightedStructure:
+    """Buffers and the persistent OSQP problem of one structure of the weighted QP.
+
+    Equality rows are in the cost (the hard level's with ``slack_weight``); the *elastic*
+    rows are the inequality rows, each with a slack variable and a constraint row
+    ``ẏmin ≤ a q̇ − s ≤ ẏmax``.
+    """
+
+    def __init__(
+        self,
+        n: int,
+        rows: list[int],
+        inequality: list[NDArray[np.bool_] | None],
+        has_bounds: bool,
+        *,
+        hard_first_level: bool,
+        slack_weight: float,
+        settings: dict[str, object],
+        polish: bool,
+    ) -> None:
+        stack = LevelStack(n, rows, inequality)
+        self.stack = stack
+        M = stack.M
+        hard = np.zeros(M, dtype=bool)
+        if hard_first_level and rows:
+            hard[: rows[0]] = True
+        coef = np.where(hard, slack_weight, 1.0)
+        elastic = stack.is_ineq
+        self.cost_coef = np.where(elastic, 0.0, coef)  # cost weight factor of every row
+        self.hard_eq_rows = np.flatnonzero(hard & ~elastic)
+        self.elastic_rows = np.flatnonzero(elastic)
+        self.elastic_level = stack.level_of[self.elastic_rows]
+        self.elastic_row = stack.row_of[self.elastic_rows]
+        ns = self.elastic_rows.size
+        self.coef_slack = coef[self.elastic_rows]
+        self.nb = n if has_bounds else 0
+        nb = self.nb
+        mask = np.zeros((nb + ns, n + ns), dtype=bool)
+        mask[np.arange(nb), np.arange(nb)] = True
+        mask[nb:, :n] = True
+        mask[nb + np.arange(ns), n + np.arange(ns)] = True
+        self.qp = PersistentQP(n, ns, mask, settings, polish=polish, coarse_eps=COARSE_EPS)
+        self.qp.C[np.arange(nb), np.arange(nb)] = 1.0
+        self.qp.C[nb + np.arange(ns), n + np.arange(ns)] = -1.0
+        self.weff = np.zeros(M)
+        self.AtW = np.zeros((n, M))
+        self.g = np.zeros(n)
+        self.H_diag = self.qp.H.reshape(-1)[:: n + 1]
+        self.reg_wq = np.zeros(n)
+        self.prox_for: list[float] | None = None
+
+
+class WeightedQPSolver(PrioritySolver):
+    """One weighted QP over all levels (level 1 hard and elastic, the others soft).
+
+    See the module docstring for the QP. Units: ``q̇`` in rad/s (m/s), rows in the output
+    velocity units of their level.
+
+    Attributes:
+        last_report: Diagnostics of the last :meth:`solve` (:class:`SolveReport`): slack
+            entries for the hard level's equality rows and for every inequality row that gave
+            way by more than 1e-7, joint bounds that had to be repaired (``lower > upper``),
+            the OSQP status and iterations, and whether OSQP was set up in that call.
+    """
+
+    name = "weighted_qp"
+    supports_bounds = True
+
+    def __init__(
+        self,
+        *,
+        hard_first_level: bool = True,
+        regularization: float = 1e-6,
+        slack_weight: float = 1e6,
+        eps: float = 1e-9,
+        max_iter: int = 4000,
+        polishing: bool = True,
+    ) -> None:
+        """Create the solver.
+
+        Args:
+            hard_first_level: Make the first level hard (elastic with ``slack_weight``);
+                False: every level soft with its weights.
+            regularization: ``ε`` of the regularisation ``ε q̇ᵀ Wq q̇`` (≥ 0) [cost per
+                (rad/s)²]; it selects the ``Wq``-smallest q̇ in redundant directions.
+            slack_weight: Weight factor of the hard level's rows (> 0).
+            eps: Absolute and relative OSQP tolerance (> 0).
+            max_iter: OSQP iteration limit (≥ 1).
+            polishing: Polish the ADMM solution on its active set (exact to ~1e-10;
+                recommended; see :meth:`PersistentQP._polish`).
+
+        Raises:
+            ValueError: On an out-of-range argument.
+        """
+        if not (np.isfinite(regularization) and regularization >= 0.0):
+            raise ValueError(f"WeightedQPSolver: regularization must be ≥ 0, got {regularization}")
+        if not (np.isfinite(slack_weight) and slack_weight > 0.0):
+            raise ValueError(f"WeightedQPSolver: slack_weight must be > 0, got {slack_weight}")
+        if not (np.isfinite(eps) and eps > 0.0):
+            raise ValueError(f"WeightedQPSolver: eps must be > 0, got {eps}")
+        if int(max_iter) < 1:
+            raise ValueError(f"WeightedQPSolver: max_iter must be ≥ 1, got {max_iter}")
+        self.hard_first_level = bool(hard_first_level)
+        self.regularization = float(regularization)
+        self.slack_weight = float(slack_weight)
+        self.eps = float(eps)
+        self.max_iter = int(max_iter)
+        self.polishing = bool(polishing)
+        self._settings: dict[str, object] = qp_settings(eps=self.eps, max_iter=self.max_iter)
+        self._key: StructureKey | None = None
+        self._structure: _WeightedStructure | None = None
+        self._setup_count = 0
+        self._ones: dict[int, FloatArray] = {}
+        self.last_report = SolveReport(self.name)
+
+    def __repr__(self) -> str:
+        return (
+            f"WeightedQPSolver(hard_first_level={self.hard_first_level!r}, "
+            f"regularization={self.regularization!r}, slack_weight={self.slack_weight!r}, "
+            f"eps={self.eps!r}, max_iter={self.max_iter!r}, polishing={self.polishing!r})"
+        )
+
+    def solve(
+        self,
+        levels: Sequence[PriorityLevel],
+        *,
+        wq: FloatArray | None = None,
+        lower: FloatArray | None = None,
+        upper: FloatArray | None = None,
+    ) -> FloatArray:
+        """Return the joint velocities ``q̇`` (n,) [rad/s, m/s] of the weighted QP.
+
+        Args:
+            levels: Priority levels, ``levels[0]`` highest (the hard one).
+            wq: (n,) diagonal of ``Wq`` (> 0); default ones.
+            lower: (n,) lower joint-velocity bounds (−inf allowed), or None.
+            upper: (n,) upper joint-velocity bounds (+inf allowed), or None.
+
+        Returns:
+            The joint velocities (n,), within ``[lower, upper]``.
+
+        Raises:
+            ValueError: On inconsistent shapes, a negative ``wy`` or an invalid ``wq``, or if
+                there are no levels and no ``wq``/bounds to tell n.
+        """
+        n = joint_count(levels, wq, lower, upper)
+        box = velocity_box(lower, upper, n)
+        key, rows, inequality = structure_key(levels, n, box is not None)
+        weights = joint_weights(wq, n, self._ones)
+        setup = False
+        structure = self._structure
+        if key != self._key or structure is None:
+            structure = _WeightedStructure(
+                n,
+                rows,
+                inequality,
+                box is not None,
+                hard_first_level=self.hard_first_level,
+                slack_weight=self.slack_weight,
+                settings=self._settings,
+                polish=self.polishing,
+            )
+            self._structure = structure
+            self._key = key
+            self._setup_count += 1
+            setup = True
+        stack = structure.stack
+        stack.fill(levels)
+        qp = structure.qp
+        report = SolveReport(self.name, setup=setup, setup_count=self._setup_count)
+
+        # Cost: H = Aᵀ diag(c wy) A + ε Wq, q = −Aᵀ diag(c wy) ẏ°d (equality rows).
+        np.multiply(stack.wy, structure.cost_coef, out=structure.weff)
+        np.multiply(stack.A.T, structure.weff, out=structure.AtW)
+        np.matmul(structure.AtW, stack.A, out=qp.H)
+        np.multiply(self.regularization, weights, out=structure.reg_wq)
+        np.add(structure.H_diag, structure.reg_wq, out=structure.H_diag)
+        np.matmul(structure.AtW, stack.ydot, out=structure.g)
+        np.negative(structure.g, out=qp.q[:n])
+
+        nb = structure.nb
+        if box is not None:
+            qp.l[:nb] = box[0]
+            qp.u[:nb] = box[1]
+        elastic = structure.elastic_rows
+        if elastic.size:
+            # ẏmin ≤ a q̇ − s ≤ ẏmax with slack cost c wy s² (c = slack_weight on the hard
+            # level); rows with wy = 0 are free (and their slack 0).
+            w_el = stack.wy[elastic]
+            on = w_el > 0.0
+            qp.p_diag[:] = np.where(on, w_el * structure.coef_slack, 1.0)
+            qp.C[nb:, :n] = stack.A[elastic]
+            qp.l[nb:] = np.where(on, stack.ydot_min[elastic], -np.inf)
+            qp.u[nb:] = np.where(on, stack.ydot_max[elastic], np.inf)
+
+        if structure.prox_for != weights.tolist():
+            qp.set_prox(self.regularization, weights)
+            structure.prox_for = weights.tolist()
+        x = qp.solve()
+        report.statuses.append(qp.status)
+        report.iterations.append(qp.iterations)
+        qdot = x[:n]
+        total = float(qdot.sum())
+        if total - total != 0.0:  # NaN or inf somewhere (one NumPy call instead of two)
+            qdot = np.zeros(n)
+            report.statuses[-1] = f"{qp.status} (non-finite result replaced by 0)"
+        if box is not None:
+            np.maximum(qdot, box[0], out=qdot)
+            np.minimum(qdot, box[1], out=qdot)
+            if box[2].size:
+                report.add_amounts(box[2], np.full(n, -1, dtype=np.intp), np.arange(n), "bound")
+
+        # Slack report: the hard equality rows' residuals |a q̇ − ẏ°d| and the inequality
+        # rows' slacks |s| (the distance of a q̇ outside [ẏmin, ẏmax]; 0 for rows that are off).
+        hard = structure.hard_eq_rows
+        if hard.size:
+            residual = np.abs(stack.A[hard] @ qdot - stack.ydot[hard])
+            residual[stack.wy[hard] == 0.0] = 0.0
+            report.add_amounts(residual, stack.level_of[hard], stack.row_of[hard], "equality")
+        if elastic.size:
+            report.add_amounts(
+                np.abs(x[n:]), structure.elastic_level, structure.elastic_row, "inequality"
+            )
+        self.last_report = report
+        return qdot
