@@ -133,5 +133,7 @@ solver:
   name: Solver
   # one QP: level 1 hard (the distance ranges), levels 2 and 3 soft with their weights, so
   # that the skills' weight ramps blend the posture into the laser tasks smoothly
+  # (cascade_qp tracks about 0.1 mm better, but its strict levels ignore those ramps, and
+  # its three QPs per tick cost about twice as much)
   type: weighted_qp
   joint_limits: {margin: 0.02, gain: 10.0}

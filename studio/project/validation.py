@@ -123,8 +123,11 @@ class Parts:
             for index, item in enumerate(raw):
                 try:
                     valid.append((index, model.model_validate(item)))
-                except ValidationError:
-                    if isinstance(item, dict) and isinstance(item.get("name"), str):
+                except ValidationError as error:
+                    partial = _without_optional_errors(model, item, error)
+                    if partial is not None:
+                        valid.append((index, partial))
+                    elif isinstance(item, dict) and isinstance(item.get("name"), str):
                         parts.invalid_names.setdefault(section, set()).add(item["name"])
             return valid
 
@@ -139,6 +142,40 @@ class Parts:
         except ValidationError:
             parts.solver = None
         return parts
+
+
+#: Fields whose schema errors still let an item take part in the cross-checks (without
+#: them): they hold values, not references to other parts of the project.
+_DROPPABLE = frozenset(
+    {
+        "kp",
+        "weights",
+        "max_error",
+        "priority",
+        "active",
+        "trajectory",
+        "ranges",
+        "base",
+        "q",
+        "offset",
+        "motion",
+        "uncertainty",
+        "initial",
+    }
+)
+
+
+def _without_optional_errors(model: type[M], item: Any, error: ValidationError) -> M | None:
+    """``item`` validated without its invalid value fields (None: not possible)."""
+    if not isinstance(item, dict):
+        return None
+    fields = {e["loc"][0] for e in error.errors() if e["loc"]}
+    if not fields or not fields <= _DROPPABLE or any(not e["loc"] for e in error.errors()):
+        return None
+    try:
+        return model.model_validate({k: v for k, v in item.items() if k not in fields})
+    except ValidationError:
+        return None
 
 
 # ================================================================== scene information
@@ -273,6 +310,14 @@ class _Checker:
                     "uncertainty is not supported yet (reserved for a later issue): remove it",
                 )
 
+    def body_names(self) -> list[str]:
+        """Robots and objects, those that failed the schema included."""
+        invalid = self.parts.invalid_names
+        extra = sorted(
+            (invalid.get("robots", set()) | invalid.get("objects", set())) - set(self.bodies)
+        )
+        return [*self.bodies, *extra]
+
     def object_frames(self) -> None:
         for index, frame in self.parts.object_frames:
             path: DataPath = ("object_frames", index)
@@ -284,7 +329,7 @@ class _Checker:
                     self.error(
                         (*path, "body"),
                         f"unknown robot or object {frame.body!r} "
-                        f"(robots and objects: {_names(self.bodies)})",
+                        f"(robots and objects: {_names(self.body_names())})",
                     )
                 continue
             info = self.bodies[frame.body]

@@ -11,6 +11,7 @@ every validation error gets its ``file:line:column``.
 from __future__ import annotations
 
 import io
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -61,6 +62,9 @@ def syntax_issue(file: str, error: MarkedYAMLError) -> ProjectIssue:
     context = f" ({error.context})" if error.context and error.problem else ""
     line, column = (mark.line + 1, mark.column + 1) if mark is not None else (1, 1)
     message = f"not valid YAML: {problem}{context}".replace("\n", " ")
+    duplicate = re.match(r'found duplicate key "(.*?)" with value', problem)
+    if duplicate:
+        message = f"duplicate key {duplicate.group(1)!r} (a key may appear once per mapping)"
     return ProjectIssue(file, message, (), line, column)
 
 
@@ -321,15 +325,16 @@ class ProjectDocument:
     def append(self, path: Sequence[str | int], item: Any, *, after: str | None = None) -> None:
         """Append ``item`` to the list at ``path``; a missing top-level list is created (as
         text at the end of the file, or after the key ``after``)."""
-        if len(path) == 1 and isinstance(path[0], str) and self._text is not None:
-            if isinstance(item, dict):
-                if path[0] in self.data:
-                    appended = append_item(self._text, path[0], item)
-                else:
-                    appended = append_block(self._text, path[0], [item])
-                if appended is not None:
-                    self._reload(appended)
-                    return
+        top_level = len(path) == 1 and isinstance(path[0], str)
+        if top_level and self._text is not None and isinstance(item, dict):
+            name = str(path[0])
+            if name in self.data:
+                appended = append_item(self._text, name, item)
+            else:
+                appended = append_block(self._text, name, [item])
+            if appended is not None:
+                self._reload(appended)
+                return
         if len(path) == 1 and isinstance(path[0], str) and path[0] not in self.data:
             keys = list(self.data)
             index = keys.index(after) + 1 if after in keys else len(keys)

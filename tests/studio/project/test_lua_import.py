@@ -178,6 +178,8 @@ def test_an_existing_project_is_not_overwritten(tmp_path: Path) -> None:
 
 
 def test_memory_is_bounded(tmp_path: Path) -> None:
-    path = lua_file(tmp_path, 'local t = {}\nfor i = 1, 100 do t[i] = string.rep("x", 2^24) .. i end')
+    path = lua_file(
+        tmp_path, 'local t = {}\nfor i = 1, 100 do t[i] = string.rep("x", 2^24) .. i end'
+    )
     with pytest.raises(LuaImportError, match="not enough memory"):
         run_configuration(path)

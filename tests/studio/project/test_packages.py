@@ -340,8 +340,8 @@ def test_a_second_task_is_appended_as_text(package: Path, fresh: Path) -> None:
     import_task(fresh, package, "Other", {"o1": "tool", "o2": "desk_top"}, {"priority": 2})
     second = (fresh / "project.yaml").read_text()
     assert second.startswith(first)
-    assert second[len(first):] == (
-        "  - name: Other\n    package: packages/Other\n    version: 1.0.0\n"
+    assert second[len(first) :] == (
+        '  - name: Other\n    package: packages/Other\n    version: "1.0.0"\n'
         "    bind: {o1: tool, o2: desk_top}\n    set: {priority: 2}\n"
     )
     assert (fresh / "project.yaml.bak").read_text() == first

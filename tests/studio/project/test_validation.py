@@ -252,3 +252,17 @@ def test_trace_line_is_untouched_by_validation() -> None:
     validate_document(ProjectDocument.load(TRACE_LINE), build=True)
     assert (TRACE_LINE / "project.yaml").read_bytes() == before
     assert not (TRACE_LINE / "project.yaml.bak").exists()
+
+
+def test_an_item_with_a_bad_value_still_has_its_references_checked(trace_line_copy: Path) -> None:
+    path = trace_line_copy / "project.yaml"
+    text = (
+        path.read_text()
+        .replace("kp: 10.0", "kp: .nan")
+        .replace("    vkc: VKC_TraceLine\n", "    vkc: VKC_Traceline\n")
+    )
+    path.write_text(text)
+    messages = sorted(str(i) for i in validate_document(ProjectDocument.load(trace_line_copy)))
+    assert len(messages) == 2
+    assert "constraint_controllers.0.kp: must be a number, not NaN" in messages[1]
+    assert "constraint_controllers.0.vkc: unknown VKC 'VKC_Traceline'" in messages[0]

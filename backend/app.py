@@ -1,0 +1,123 @@
+"""The FastAPI application factory: routers, live stream, errors, guard, landing page."""
+
+from __future__ import annotations
+
+import html
+from collections.abc import AsyncIterator, Callable, Sequence
+from contextlib import asynccontextmanager
+from typing import Protocol
+
+from fastapi import FastAPI, WebSocket
+from fastapi.responses import HTMLResponse
+
+import backend
+from backend.errors import install_error_handlers
+from backend.live import FrameEncoder, serve_live
+from backend.routes import elements, project, run
+from backend.security import DEFAULT_MAX_BODY_BYTES, GuardMiddleware
+from backend.session import Session
+from backend.viewer_proxy import install_viewer_proxy
+
+
+class Service(Protocol):
+    """Something that runs beside the app (the viser mirror): started and stopped with it."""
+
+    def start(self) -> None:
+        """Start (non-blocking)."""
+
+    def close(self) -> None:
+        """Stop and release resources."""
+
+
+def landing_page(project: str, viewer_url: str | None, proxied: bool) -> str:
+    """The page at ``/`` until the front end exists: links to the API docs and the 3D view."""
+    viewer = ""
+    if proxied:
+        viewer = '<li><a href="/viewer/">3D view</a> (viser, through this server)</li>'
+
+    if viewer_url:
+        viewer += (
+            f'<li><a href="{html.escape(viewer_url)}">3D view, direct</a> '
+            "(viser on 127.0.0.1 only)</li>"
+        )
+    return f"""<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>iTaSC Studio</title></head>
+<body style="font-family: sans-serif; max-width: 40em; margin: 2em auto">
+<h1>iTaSC Studio</h1>
+<p>Project <b>{html.escape(project)}</b>. The browser studio is not built yet; meanwhile:</p>
+<ul>
+<li><a href="/docs">REST API (OpenAPI docs)</a></li>
+{viewer}
+<li>live stream: WebSocket <code>/api/live?rate=30</code></li>
+</ul>
+</body></html>
+"""
+
+
+def create_app(
+    session: Session,
+    *,
+    token: str | None = None,
+    max_body_bytes: int = DEFAULT_MAX_BODY_BYTES,
+    viewer_url: str | None = None,
+    viewer_port: Callable[[], int | None] | None = None,
+    services: Sequence[Service] = (),
+) -> FastAPI:
+    """Build the ASGI app serving ``session``.
+
+    The session's runner thread (and each service) starts with the app's lifespan and stops
+    with it.
+
+    Args:
+        session: the open project.
+        token: when given, required on every REST call and WebSocket.
+        max_body_bytes: request bodies above this size are refused (413).
+        viewer_url: the 3D view's own address, linked from ``/``.
+        viewer_port: the port of the viser server (or None while it is not running): when
+            given, its client is served at ``/viewer/`` and its WebSocket relayed.
+        services: started after the session, closed before it.
+    """
+
+    @asynccontextmanager
+    async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        session.start()
+        for service in services:
+            service.start()
+        try:
+            yield
+        finally:
+            for service in reversed(services):
+                service.close()
+            session.close()
+
+    app = FastAPI(
+        title="iTaSC Studio",
+        version=backend.__version__,
+        description="Live iTaSC engine sessions: run control, live edits, the project, "
+        "and a WebSocket stream at `/api/live`. Errors are "
+        '`{"error": {"code", "message", "path"}}`. When the server was started with a token, '
+        "send it as `Authorization: Bearer TOKEN` (or `?token=TOKEN` on the WebSocket).",
+        lifespan=lifespan,
+    )
+    app.state.session = session
+    install_error_handlers(app)
+    app.include_router(run.router)
+    app.include_router(project.router)
+    app.include_router(elements.router)
+    encoder = FrameEncoder()
+
+    @app.websocket("/api/live")
+    async def live(websocket: WebSocket) -> None:
+        """The live stream (see :mod:`backend.live`)."""
+        await serve_live(websocket, session, encoder)
+
+    if viewer_port is not None:
+        install_viewer_proxy(app, viewer_port)
+    page = landing_page(session.spec.name, viewer_url, viewer_port is not None)
+
+    @app.get("/", include_in_schema=False)
+    async def index() -> HTMLResponse:
+        return HTMLResponse(page)
+
+    app.add_middleware(GuardMiddleware, token=token, max_body_bytes=max_body_bytes)
+    return app

@@ -1,0 +1,156 @@
+"""``itasc-studio bench-live``: the real-time runner under load.
+
+A project at its rate in real time for a while, with WebSocket clients at 30 Hz and the
+viser mirror running, served by a real uvicorn on a loopback port. Prints missed deadlines
+(the target is ≤ 1 %), worst lateness, tick times, stream latency (receipt − publication,
+same clock) and the mirror's update time.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import statistics
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+import websockets
+
+from backend.app import create_app
+from backend.runner import favour_control_thread
+from backend.server import ServerThread, free_port
+from backend.session import Session
+from backend.viewer import SceneMirror
+
+
+def _percentile(values: list[float], fraction: float) -> float:
+    if not values:
+        return float("nan")
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(fraction * len(ordered)))]
+
+
+async def _client(url: str, rate: float, stop: threading.Event) -> dict[str, Any]:
+    latencies: list[float] = []
+    frames = 0
+    async with websockets.connect(f"{url}?rate={rate}", max_size=None) as socket:
+        while not stop.is_set():
+            try:
+                text = await asyncio.wait_for(socket.recv(), timeout=0.5)
+            except TimeoutError:
+                continue
+            received = time.time()
+            message = json.loads(text)
+            if message.get("type") == "frame" and message.get("state") == "running":
+                frames += 1
+                latencies.append(received - float(message["wall"]))
+    return {"frames": frames, "latencies_s": latencies}
+
+
+def _run_clients(url: str, count: int, rate: float, stop: threading.Event,
+                 out: list[dict[str, Any]]) -> None:
+    async def main() -> None:
+        results = await asyncio.gather(*(_client(url, rate, stop) for _ in range(count)))
+        out.extend(results)
+
+    asyncio.run(main())
+
+
+def run_live_benchmark(
+    project_dir: Path,
+    *,
+    duration_s: float = 60.0,
+    clients: int = 3,
+    client_rate_hz: float = 30.0,
+    viewer: bool = True,
+    viser_port: int = 0,
+    realtime: bool = False,
+) -> dict[str, Any]:
+    """Run the benchmark; returns its figures (see :func:`format_live_benchmark`)."""
+    favour_control_thread()
+    session = Session.open(project_dir, realtime=realtime)
+    mirror = SceneMirror(session, port=viser_port or free_port()) if viewer else None
+    app = create_app(session)
+    server = ServerThread(app)
+    server.start()
+    if mirror is not None:
+        mirror.start()
+    stop = threading.Event()
+    results: list[dict[str, Any]] = []
+    ws_url = f"ws://{server.host}:{server.port}/api/live"
+    client_thread = threading.Thread(
+        target=_run_clients, args=(ws_url, clients, client_rate_hz, stop, results), daemon=True
+    )
+    try:
+        client_thread.start()
+        with httpx.Client(base_url=server.url, timeout=30.0) as http:
+            time.sleep(1.0)  # clients connected, mirror built
+            http.post("/api/run/start").raise_for_status()
+            time.sleep(duration_s)
+            status = http.post("/api/run/stop").json()
+        stop.set()
+        client_thread.join(10.0)
+    finally:
+        stop.set()
+        if mirror is not None:
+            mirror.close()
+        server.stop()
+    stats = status["stats"]
+    latencies = [x for r in results for x in r["latencies_s"]]
+    mirror_times = list(mirror.update_times_s) if mirror is not None else []
+    return {
+        "project": session.spec.name,
+        "rate_hz": status["rate_hz"],
+        "duration_s": duration_s,
+        "clients": clients,
+        "client_rate_hz": client_rate_hz,
+        "viewer": viewer,
+        "realtime": session.runner.realtime_active,
+        "ticks": stats["ticks"],
+        "late_ticks": stats["late_ticks"],
+        "late_percent": 100.0 * stats["late_fraction"],
+        "missed_percent": 100.0 * stats["missed_fraction"],
+        "worst_lateness_ms": stats["worst_lateness_ms"],
+        "skipped_periods": stats["skipped_periods"],
+        "tick_mean_us": stats["tick_mean_us"],
+        "tick_max_us": stats["tick_max_us"],
+        "frames_per_client": [r["frames"] for r in results],
+        "stream_latency_ms": {
+            "median": 1e3 * statistics.median(latencies) if latencies else float("nan"),
+            "p99": 1e3 * _percentile(latencies, 0.99),
+            "max": 1e3 * max(latencies) if latencies else float("nan"),
+        },
+        "viewer_update_ms": {
+            "median": 1e3 * statistics.median(mirror_times) if mirror_times else float("nan"),
+            "max": 1e3 * max(mirror_times) if mirror_times else float("nan"),
+        },
+    }
+
+
+def format_live_benchmark(figures: dict[str, Any]) -> str:
+    """The figures as a few lines of text."""
+    latency = figures["stream_latency_ms"]
+    mirror = figures["viewer_update_ms"]
+    expected = figures["rate_hz"] * figures["duration_s"]
+    return "\n".join(
+        [
+            f"live benchmark: {figures['project']} at {figures['rate_hz']:g} Hz real time for "
+            f"{figures['duration_s']:g} s, {figures['clients']} WebSocket clients at "
+            f"{figures['client_rate_hz']:g} Hz, "
+            f"viser mirror {'on' if figures['viewer'] else 'off'}, real-time scheduling "
+            f"{'on' if figures.get('realtime') else 'off'}",
+            f"ticks: {figures['ticks']} (expected about {expected:.0f}); missed deadlines: "
+            f"{figures['missed_percent']:.3f} % (target <= 1 %) = {figures['late_ticks']} late "
+            f"ticks + {figures['skipped_periods']} slots skipped after stalls; "
+            f"worst lateness {figures['worst_lateness_ms']:.2f} ms",
+            f"tick time: mean {figures['tick_mean_us']:.0f} us, "
+            f"max {figures['tick_max_us']:.0f} us",
+            f"stream: frames per client {figures['frames_per_client']}; latency median "
+            f"{latency['median']:.2f} ms, p99 {latency['p99']:.2f} ms, "
+            f"max {latency['max']:.2f} ms",
+            f"viser mirror update: median {mirror['median']:.2f} ms, max {mirror['max']:.2f} ms",
+        ]
+    )

@@ -1,0 +1,77 @@
+"""The command queue: the only way requests, the 3D view and skills reach a running engine.
+
+A :class:`Command` is a function of the engine's owner (the runner) plus a future for its
+result. Anyone may :meth:`CommandQueue.submit` from any thread; only the runner thread
+executes commands, between two ticks, so engine state is never touched concurrently and
+the control thread never waits on a client: it drains what is there and moves on.
+"""
+
+from __future__ import annotations
+
+import queue
+from collections.abc import Callable
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from backend.runner import Runner
+
+#: What a command does, run in the runner thread with the runner as argument.
+Action = Callable[["Runner"], Any]
+
+
+class CommandError(Exception):
+    """A command was refused (bad state, unknown name, invalid value).
+
+    Attributes:
+        code: a short machine-readable reason (``conflict``, ``not_found``, ``invalid``).
+        path: where in the request the problem is (``kp``, ``tasks.CC_TraceLine``), or "".
+    """
+
+    def __init__(self, message: str, *, code: str = "invalid", path: str = "") -> None:
+        super().__init__(message)
+        self.code = code
+        self.path = path
+
+
+@dataclass(slots=True)
+class Command:
+    """One action for the runner and the future that receives its result (or exception)."""
+
+    name: str
+    action: Action
+    future: Future[Any] = field(default_factory=Future)
+
+
+class CommandQueue:
+    """An unbounded, thread-safe FIFO of commands (submitters never block).
+
+    Bounded in practice by the clients: every REST request waits for its own command.
+    """
+
+    def __init__(self) -> None:
+        self._queue: queue.SimpleQueue[Command] = queue.SimpleQueue()
+
+    def submit(self, name: str, action: Action) -> Future[Any]:
+        """Queue ``action``; returns the future of its result."""
+        command = Command(name, action)
+        self._queue.put(command)
+        return command.future
+
+    def get(self, timeout: float) -> Command | None:
+        """The next command, waiting at most ``timeout`` seconds (None when there is none)."""
+        try:
+            return self._queue.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+    def get_nowait(self) -> Command | None:
+        """The next command if one is waiting, else None (never blocks)."""
+        try:
+            return self._queue.get_nowait()
+        except queue.Empty:
+            return None
+
+    def __len__(self) -> int:
+        return self._queue.qsize()

@@ -1,0 +1,69 @@
+"""The project: read, replace, validate, save, and the JSON Schema of its format."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Body
+from pydantic import ValidationError
+from starlette.concurrency import run_in_threadpool
+
+from backend.errors import ERROR_RESPONSES
+from backend.models import SaveRequest, SaveResult, Validation
+from backend.routes import SessionDep
+from backend.session import build_parts
+from studio.project.io import ProjectError
+from studio.project.schema import ProjectSpec
+
+router = APIRouter(prefix="/api/project", tags=["project"], responses=ERROR_RESPONSES)
+
+
+@router.get("", summary="The running project")
+async def get_project(session: SessionDep) -> ProjectSpec:
+    """The project as it runs now, live edits included."""
+    return session.spec
+
+
+@router.put("", summary="Replace the project")
+async def put_project(spec: ProjectSpec, session: SessionDep) -> ProjectSpec:
+    """Replace the whole project; the application is rebuilt while the robots hold still.
+
+    An invalid project (422) changes nothing.
+    """
+    return await session.replace_project(spec)
+
+
+@router.post("/validate", summary="Check a project without loading it")
+async def validate_project(
+    session: SessionDep,
+    data: dict[str, Any] = Body(examples=[{"name": "empty", "robots": []}]),  # noqa: B008
+) -> Validation:
+    """Check a project (schema, then building it); the running project is not touched."""
+    try:
+        spec = ProjectSpec.model_validate(data)
+    except ValidationError as error:
+        return Validation(
+            valid=False,
+            errors=[f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in error.errors()],
+        )
+    try:
+        await run_in_threadpool(build_parts, spec, session.project_dir)
+    except ProjectError as error:
+        return Validation(valid=False, errors=str(error).splitlines())
+    except Exception as error:  # an engine bug on a strange project is still a verdict
+        return Validation(valid=False, errors=[f"{type(error).__name__}: {error}"])
+    return Validation(valid=True)
+
+
+@router.post("/save", summary="Save the project in its folder")
+async def save_project(session: SessionDep, body: SaveRequest | None = None) -> SaveResult:
+    """Write the running project as YAML (default ``project.yaml``) inside the project
+    folder; paths that leave it are refused (403)."""
+    path = session.save(body.path if body is not None else "project.yaml")
+    return SaveResult(path=str(path.relative_to(session.project_dir)))
+
+
+@router.get("/schema", summary="JSON Schema of the project format")
+async def project_schema() -> dict[str, Any]:
+    """The JSON Schema of ``project.yaml`` (pydantic's ``ProjectSpec``)."""
+    return ProjectSpec.model_json_schema()

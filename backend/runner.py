@@ -1,0 +1,372 @@
+"""The real-time runner: one thread that owns an application and ticks it on deadlines.
+
+The thread sleeps until each tick's start slot (``t0 + k · dt``; it never busy-waits, so
+viser's and uvicorn's threads get the CPU), drains the command queue, ticks, and records
+how late the tick finished against its deadline (``t0 + (k + 1) · dt``). Every few ticks
+(about 125 Hz) it publishes a :class:`~backend.state.LiveFrame` by swapping one reference:
+readers take the latest frame and never block the thread.
+
+While not running the thread waits on the command queue instead. An exception inside a
+tick stops the robots (zero velocity), records the message and the tick number, and puts
+the runner in ``error`` until it is given a new application (reset).
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import math
+import os
+import sys
+import threading
+import time
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import numpy as np
+
+from backend.commands import Command, CommandError, CommandQueue
+from backend.state import ErrorInfo, EventRecord, LiveFrame, RunState, TickStatistics
+from studio.application import Application
+from studio.project.schema import ProjectSpec
+from studio.snapshot import SnapshotTaker
+from studio.spatial import FloatArray
+
+logger = logging.getLogger(__name__)
+
+#: Frames are published at about this rate [Hz] (the stream's maximum is 120 Hz).
+PUBLISH_HZ = 125.0
+#: Falling this many periods behind makes the runner skip slots instead of catching up.
+RESYNC_PERIODS = 10
+#: Events kept in the log.
+EVENT_LOG_SIZE = 500
+#: Events carried in every live frame.
+EVENTS_PER_FRAME = 20
+#: Ticks one ``step`` command may ask for.
+MAX_STEPS = 1000
+
+
+#: GIL switch interval [s] while a session runs: a thread that holds the GIL (the 3D view,
+#: the web server) hands it over after at most this long, so the control thread, woken at
+#: its deadline, waits ≤ 0.5 ms for it instead of up to Python's default 5 ms.
+SWITCH_INTERVAL_S = 0.0005
+
+
+def favour_control_thread() -> None:
+    """Shorten the interpreter's GIL switch interval (process-wide) for real-time ticking."""
+    if sys.getswitchinterval() > SWITCH_INTERVAL_S:
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
+
+
+def make_thread_realtime(priority: int = 10) -> bool:
+    """Ask the OS to schedule the calling thread first-in-first-out (Linux ``SCHED_FIFO``).
+
+    Needs the privilege to do so (root or ``CAP_SYS_NICE``); returns whether it worked. The
+    runner sleeps between ticks, so it cannot starve the machine.
+    """
+    setter = getattr(os, "sched_setscheduler", None)
+    if setter is None:
+        return False
+    try:
+        setter(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError):
+        return False
+    return True
+
+
+class SkillsHook(Protocol):
+    """The skills engine of a session (``studio.skills.project.ProjectSkills``), called in
+    the runner thread only."""
+
+    def start(self) -> None:
+        """Configure and start the FSMs (on the session's first ``start``)."""
+
+    def tick(self) -> FloatArray:
+        """One control tick with the FSMs (the application ticks while iTaSC runs)."""
+
+    def post_event(self, name: str, source: str = "user") -> None:
+        """Deliver an event to the FSMs; transitions happen on the next tick."""
+
+    def active_states(self) -> tuple[str, ...]:
+        """Names of the FSM states active now."""
+
+
+class Runner:
+    """Owns an application and its run; all mutation happens in its own thread.
+
+    Args:
+        app: a configured application.
+        spec: the project it was built from (kept in step with live edits).
+        clock: a monotonic clock [s] (tests may replace it, with ``sleep``).
+        sleep: sleeps for a time [s] of ``clock``.
+        realtime: ask the OS for real-time scheduling of the runner thread.
+        skills: the project's skills (FSMs), or None: the CCs' ``active`` flags decide.
+    """
+
+    def __init__(
+        self,
+        app: Application,
+        spec: ProjectSpec,
+        *,
+        clock: Callable[[], float] = time.perf_counter,
+        sleep: Callable[[float], None] = time.sleep,
+        realtime: bool = False,
+        skills: SkillsHook | None = None,
+    ) -> None:
+        self.commands = CommandQueue()
+        self.realtime = realtime
+        #: whether the OS granted real-time scheduling to the runner thread
+        self.realtime_active = False
+        self.clock = clock
+        self.sleep = sleep
+        self.skills: SkillsHook | None = skills
+        self._skills_started = False
+        self.state = RunState.IDLE
+        self.error: ErrorInfo | None = None
+        self.stats = TickStatistics()
+        self.events: collections.deque[EventRecord] = collections.deque(maxlen=EVENT_LOG_SIZE)
+        #: an immutable copy of the log, replaced on every event (for readers in other threads)
+        self.event_log: tuple[EventRecord, ...] = ()
+        self._event_seq = 0
+        self._events_tail: tuple[EventRecord, ...] = ()
+        self.scene_version = 0
+        self._frame_seq = 0
+        self.latest: LiveFrame | None = None
+        #: set after every publication: lets the 3D view work right after a tick, in the
+        #: runner's idle time, instead of competing with the next tick for the GIL
+        self.published = threading.Event()
+        self._shutdown = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._next_start = 0.0
+        self.app = app
+        self.spec = spec
+        self.taker = SnapshotTaker(app)
+        self._publish_every = 1
+        self.install(app, spec, skills=skills)
+
+    # ------------------------------------------------------------------------ lifecycle
+    def start_thread(self) -> None:
+        """Start the runner thread (idle until a ``start`` command)."""
+        if self._thread is not None:
+            return
+        self._shutdown.clear()
+        self._thread = threading.Thread(target=self._loop, name="itasc-runner", daemon=True)
+        self._thread.start()
+
+    def shutdown(self, timeout: float = 5.0) -> None:
+        """Stop the thread (pending commands are refused)."""
+        self._shutdown.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+            self._thread = None
+        while (command := self.commands.get_nowait()) is not None:
+            command.future.set_exception(CommandError("the session is shutting down",
+                                                      code="unavailable"))
+
+    @property
+    def alive(self) -> bool:
+        """Whether the runner thread is running."""
+        return self._thread is not None and self._thread.is_alive()
+
+    # ------------------------------------------------------- actions (runner thread only)
+    def install(
+        self,
+        app: Application,
+        spec: ProjectSpec,
+        *,
+        keep_time: bool = False,
+        skills: SkillsHook | None = None,
+    ) -> None:
+        """Take over a (re)built application and its skills (started on the next start)."""
+        if keep_time and self.app is not app:
+            app.steps = self.app.steps
+            app.time = self.app.time
+        self.app = app
+        self.spec = spec
+        self.skills = skills
+        self._skills_started = False
+        self.taker = SnapshotTaker(app)
+        self._publish_every = max(1, round(app.rate_hz / PUBLISH_HZ))
+        self.scene_version += 1
+        self.publish()
+
+    def reset_run(
+        self, app: Application, spec: ProjectSpec, skills: SkillsHook | None = None
+    ) -> None:
+        """Replace the application by a fresh one and clear the error and statistics."""
+        self.install(app, spec, skills=skills)
+        self.state = RunState.IDLE
+        self.error = None
+        self.stats = TickStatistics()
+        self.publish()
+
+    def start(self) -> None:
+        """Run in real time from now (from ``idle`` or ``paused``)."""
+        if self.state is RunState.ERROR:
+            raise CommandError(
+                f"the session is in error ({self.error.message if self.error else ''}); "
+                "reset it first",
+                code="conflict",
+            )
+        self._start_skills()
+        if self.state is not RunState.RUNNING:
+            self.state = RunState.RUNNING
+            self._next_start = self.clock()
+
+    def _start_skills(self) -> None:
+        """Configure and start the FSMs before the first tick of a run."""
+        if self.skills is None or self._skills_started:
+            return
+        try:
+            self.skills.start()
+        except Exception as error:  # invalid skills must not take the server down
+            raise CommandError(f"the skills did not start: {error}", code="conflict") from error
+        self._skills_started = True
+
+    def stop(self) -> None:
+        """Stop running (``idle``); the robots stand still where they are."""
+        if self.state is RunState.ERROR:
+            return
+        self.state = RunState.IDLE
+        self._hold_still()
+
+    def pause(self) -> None:
+        """Halt a run (``paused``); ``start`` resumes it."""
+        if self.state is RunState.ERROR:
+            raise CommandError("the session is in error; reset it first", code="conflict")
+        self.state = RunState.PAUSED
+        self._hold_still()
+
+    def step(self, count: int = 1) -> None:
+        """Run ``count`` ticks at once (not in real time) and stay ``paused``."""
+        if self.state is RunState.ERROR:
+            raise CommandError("the session is in error; reset it first", code="conflict")
+        if not 1 <= count <= MAX_STEPS:
+            raise CommandError(f"count must be 1 to {MAX_STEPS}", path="count")
+        self._start_skills()
+        self.state = RunState.PAUSED
+        for _ in range(count):
+            if not self._tick():
+                break
+        if self.state is RunState.PAUSED:
+            self._hold_still()
+
+    def post_event(self, name: str, source: str = "api") -> EventRecord:
+        """Hand an event to the skills engine (if one is plugged in) and log it."""
+        if self.skills is not None:
+            try:
+                self.skills.post_event(name, source)
+            except ValueError as error:  # SkillError: e.g. e_done from outside
+                raise CommandError(str(error), path="name") from error
+        self._event_seq += 1
+        record = EventRecord(
+            self._event_seq, name, self.app.time, self.app.steps, time.time(), source
+        )
+        self.events.append(record)
+        self.event_log = tuple(self.events)
+        self._events_tail = self.event_log[-EVENTS_PER_FRAME:]
+        return record
+
+    def publish(self) -> None:
+        """Publish a new live frame (a reference swap; readers never block)."""
+        self._frame_seq += 1
+        self.latest = LiveFrame(
+            seq=self._frame_seq,
+            wall_time=time.time(),
+            state=self.state,
+            error=self.error,
+            rate_hz=self.app.rate_hz,
+            stats=self.stats.copy(),
+            snapshot=self.taker.take(links=True),
+            events=self._events_tail,
+            fsm_states=self.skills.active_states() if self.skills is not None else (),
+            scene_version=self.scene_version,
+        )
+        self.published.set()
+
+    # ----------------------------------------------------------------------------- loop
+    def _hold_still(self) -> None:
+        """Zero the applied joint velocities (the robots stand still)."""
+        robots = self.app.robots
+        if robots is not None:
+            robots.qdot = np.zeros_like(robots.qdot)
+        self.app.qdot_desired = np.zeros_like(self.app.qdot_desired)
+        for vkc in self.app.vkcs.values():
+            vkc.feature_velocities = np.zeros_like(vkc.feature_velocities)
+
+    def _tick(self) -> bool:
+        """One tick; on an exception, stop the robots and enter ``error``."""
+        try:
+            qdot = self.skills.tick() if self.skills is not None else self.app.tick()
+            if not np.all(np.isfinite(qdot)):
+                raise FloatingPointError("the solver returned non-finite joint velocities")
+        except Exception as error:  # any fault of the engine must leave the server up
+            logger.exception("tick %d failed", self.app.steps)
+            self._hold_still()
+            self.state = RunState.ERROR
+            self.error = ErrorInfo(
+                message=str(error) or type(error).__name__,
+                tick=self.app.steps,
+                time=self.app.time,
+                kind=type(error).__name__,
+            )
+            self.publish()
+            return False
+        return True
+
+    def _execute(self, command: Command) -> None:
+        future = command.future
+        if not future.set_running_or_notify_cancel():
+            return
+        try:
+            result: Any = command.action(self)
+        except BaseException as error:  # the future carries it to the caller
+            self.publish()
+            future.set_exception(error)
+        else:
+            self.publish()  # the caller reads the new state from the latest frame
+            future.set_result(result)
+
+    def _drain(self) -> bool:
+        """Execute every waiting command; whether there was any."""
+        any_command = False
+        while (command := self.commands.get_nowait()) is not None:
+            self._execute(command)
+            any_command = True
+        return any_command
+
+    def _loop(self) -> None:
+        if self.realtime:
+            self.realtime_active = make_thread_realtime()
+        since_publish = 0
+        clock = self.clock
+        while not self._shutdown.is_set():
+            if self.state is not RunState.RUNNING:
+                command = self.commands.get(timeout=0.05)
+                if command is not None:
+                    self._execute(command)
+                    self._drain()
+                continue
+            period = self.app.dt
+            wait = self._next_start - clock()
+            if wait > 0.0:
+                self.sleep(wait)
+            if self._drain() and self.state is not RunState.RUNNING:
+                continue
+            started = clock()
+            deadline = self._next_start + period
+            behind = started - self._next_start
+            if not self._tick():
+                continue
+            finished = clock()
+            self.stats.record(finished - started, finished - deadline)
+            if behind > RESYNC_PERIODS * period:
+                # a stall: the slots it swallowed are skipped, the grid restarts here
+                self.stats.skipped_periods += math.floor(behind / period)
+                self._next_start = started + period
+            else:
+                self._next_start = deadline
+            since_publish += 1
+            if since_publish >= self._publish_every:
+                since_publish = 0
+                self.publish()

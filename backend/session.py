@@ -1,0 +1,264 @@
+"""A session: one open project, its application and the runner thread that ticks it.
+
+Request handlers (asyncio) and the 3D view (viser's thread pool) talk to the engine only
+through :meth:`Session.call` / :meth:`Session.submit`, i.e. the runner's command queue.
+Structural edits and resets build the new application *outside* the control thread (it
+takes tens of milliseconds to load models) while the robots hold still, then hand it over
+in one command.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+from starlette.concurrency import run_in_threadpool
+
+from backend.commands import CommandError
+from backend.edits import SpecTransform
+from backend.runner import Runner
+from backend.state import EventRecord, LiveFrame, RunState
+from studio.application import Application
+from studio.project.io import PROJECT_FILE, ProjectError, build_application, load_project
+from studio.project.schema import ProjectSpec
+from studio.skills.project import ProjectSkills, load_project_skills
+
+T = TypeVar("T")
+
+#: How long a request waits for the runner to take its command [s].
+COMMAND_TIMEOUT_S = 15.0
+
+
+def confined_path(root: Path, relative: str) -> Path:
+    """``root / relative``, refusing anything that leaves ``root`` (``..``, absolute, links).
+
+    Raises:
+        CommandError: the path is absolute or resolves outside ``root``.
+    """
+    candidate = Path(relative)
+    if not relative or candidate.is_absolute() or "\\" in relative or "\x00" in relative:
+        raise CommandError(f"{relative!r}: give a path relative to the project folder",
+                           code="forbidden", path="path")
+    resolved_root = root.resolve()
+    resolved = (resolved_root / candidate).resolve()
+    if not resolved.is_relative_to(resolved_root) or resolved == resolved_root:
+        raise CommandError(f"{relative!r} leaves the project folder", code="forbidden",
+                           path="path")
+    return resolved
+
+
+def current_joint_positions(app: Application) -> dict[str, list[float]]:
+    """The current joint positions of every robot of ``app``, by robot name."""
+    robots_state = app.robots
+    if robots_state is None:
+        return {}
+    return {
+        name: robots_state.q[app.scene.joint_columns(name)].tolist() for name in app.scene.robots
+    }
+
+
+def with_joint_positions(spec: ProjectSpec, q_by_robot: dict[str, list[float]]) -> ProjectSpec:
+    """A copy of ``spec`` whose robots start at ``q_by_robot`` (where the count matches)."""
+    robots = []
+    for robot in spec.robots:
+        q = q_by_robot.get(robot.name)
+        if q is not None and (robot.q is None or len(robot.q) == len(q)):
+            robots.append(robot.model_copy(update={"q": q}))
+        else:
+            robots.append(robot)
+    return spec.model_copy(update={"robots": robots})
+
+
+def build_parts(spec: ProjectSpec, project_dir: Path) -> tuple[Application, ProjectSkills | None]:
+    """The application a project describes and its skills (None when it has none).
+
+    Raises:
+        ProjectError: the project or its skill files are invalid.
+    """
+    app = build_application(spec, project_dir)
+    try:
+        supervisor = load_project_skills(project_dir, app, folder=getattr(spec, "skills", None))
+    except ValueError as error:  # SkillFileError lists every problem
+        raise ProjectError(str(error)) from error
+    return app, ProjectSkills(app, supervisor) if supervisor is not None else None
+
+
+class Session:
+    """One open project with its runner.
+
+    Args:
+        project_dir: the project folder (every file path a client gives stays inside it).
+        spec: the project as loaded.
+        app: the application built from ``spec``.
+    """
+
+    def __init__(
+        self,
+        project_dir: Path,
+        spec: ProjectSpec,
+        app: Application,
+        *,
+        skills: ProjectSkills | None = None,
+        realtime: bool = False,
+    ) -> None:
+        self.project_dir = project_dir.resolve()
+        self.runner = Runner(app, spec, realtime=realtime, skills=skills)
+        self._structure_lock = asyncio.Lock()
+
+    @classmethod
+    def open(cls, project_dir: Path, *, realtime: bool = False) -> Session:
+        """Load and build the project in ``project_dir`` (raises ``ProjectError``).
+
+        ``realtime`` asks the OS for real-time scheduling of the runner thread.
+        """
+        spec = load_project(project_dir)
+        app, skills = build_parts(spec, project_dir)
+        return cls(project_dir, spec, app, skills=skills, realtime=realtime)
+
+    # ------------------------------------------------------------------------ lifecycle
+    def start(self) -> None:
+        """Start the runner thread."""
+        self.runner.start_thread()
+
+    def close(self) -> None:
+        """Stop the runner thread."""
+        self.runner.shutdown()
+
+    # ---------------------------------------------------------------------- the queue
+    def submit(self, name: str, action: Callable[[Runner], T]) -> concurrent.futures.Future[T]:
+        """Queue ``action`` for the runner from any thread; returns its future."""
+        return self.runner.commands.submit(name, action)
+
+    async def call(self, name: str, action: Callable[[Runner], T]) -> T:
+        """Queue ``action`` and wait (asynchronously) for its result."""
+        if not self.runner.alive:
+            raise CommandError("the session's runner is not running", code="unavailable")
+        future = self.submit(name, action)
+        try:
+            return await asyncio.wait_for(asyncio.wrap_future(future), COMMAND_TIMEOUT_S)
+        except TimeoutError:
+            future.cancel()
+            raise CommandError(f"the runner did not take {name!r} in time",
+                               code="unavailable") from None
+
+    # --------------------------------------------------------------------- read access
+    @property
+    def spec(self) -> ProjectSpec:
+        """The project as it runs now (live edits included); immutable by convention."""
+        return self.runner.spec
+
+    @property
+    def frame(self) -> LiveFrame:
+        """The latest published live frame."""
+        frame = self.runner.latest
+        assert frame is not None
+        return frame
+
+    # --------------------------------------------------------------------- run control
+    async def start_run(self) -> None:
+        """Run in real time."""
+        await self.call("start", Runner.start)
+
+    async def stop_run(self) -> None:
+        """Stop running."""
+        await self.call("stop", Runner.stop)
+
+    async def pause_run(self) -> None:
+        """Pause a run."""
+        await self.call("pause", Runner.pause)
+
+    async def step_run(self, count: int) -> None:
+        """Run ``count`` ticks now and stay paused."""
+        await self.call("step", lambda runner: runner.step(count))
+
+    async def post_event(self, name: str, source: str = "api") -> EventRecord:
+        """Send an event (logged, streamed, and delivered to the skills when they exist)."""
+        return await self.call("event", lambda runner: runner.post_event(name, source))
+
+    async def reset(self) -> None:
+        """Rebuild the application from the current project: time 0, initial ``q``, no error."""
+        async with self._structure_lock:
+            spec = self.spec
+            app, skills = await self._build(spec)
+            await self.call("reset", lambda runner: runner.reset_run(app, spec, skills))
+
+    # ------------------------------------------------------------------ project edits
+    async def _build(self, spec: ProjectSpec) -> tuple[Application, ProjectSkills | None]:
+        try:
+            return await run_in_threadpool(build_parts, spec, self.project_dir)
+        except ProjectError as error:
+            # name files relative to the project folder: clients need not see server paths
+            message = str(error).replace(f"{self.project_dir}/", "")
+            raise CommandError(message, code="invalid_project") from error
+        except Exception as error:  # the engine choked on a strange project: still bad input
+            message = f"{type(error).__name__}: {error}"
+            raise CommandError(message, code="invalid_project") from error
+
+    async def restructure(self, transform: SpecTransform) -> ProjectSpec:
+        """Apply a structural edit: the robots hold still while the application is rebuilt.
+
+        The new application starts at the robots' current joint positions; CCs whose spec
+        did not change keep their trajectory clock; the run state is restored. The skills
+        are reloaded for the new application: their FSMs start again from their initial
+        states.
+
+        Raises:
+            CommandError: the transformation or the rebuilt project is invalid (nothing
+                changes then).
+        """
+        async with self._structure_lock:
+
+            def hold(runner: Runner) -> tuple[RunState, ProjectSpec, dict[str, list[float]]]:
+                previous = runner.state
+                if previous is RunState.RUNNING:
+                    runner.pause()
+                return previous, runner.spec, current_joint_positions(runner.app)
+
+            previous, spec, q_now = await self.call("hold", hold)
+
+            def resume(runner: Runner) -> None:
+                if previous is RunState.RUNNING and runner.state is RunState.PAUSED:
+                    runner.start()
+
+            try:
+                new_spec = transform(spec)
+                app, skills = await self._build(with_joint_positions(new_spec, q_now))
+            except Exception:
+                await self.call("resume", resume)
+                raise
+
+            def swap(runner: Runner) -> None:
+                old = runner.app
+                old_specs = {cc.name: cc for cc in spec.constraint_controllers}
+                for cc_spec in new_spec.constraint_controllers:
+                    cc = app.ccs[cc_spec.name]
+                    if old_specs.get(cc_spec.name) == cc_spec and cc_spec.name in old.ccs:
+                        previous_cc = old.ccs[cc_spec.name]
+                        cc.trajectory_start_time = previous_cc.trajectory_start_time
+                        cc.wy_global = previous_cc.wy_global
+                    else:
+                        cc.trajectory_start_time = old.time
+                runner.install(app, new_spec, keep_time=True, skills=skills)
+                resume(runner)
+
+            await self.call("swap", swap)
+            return new_spec
+
+    async def replace_project(self, spec: ProjectSpec) -> ProjectSpec:
+        """Replace the whole project (a structural edit)."""
+        return await self.restructure(lambda _old: spec)
+
+    def save(self, relative_path: str = PROJECT_FILE) -> Path:
+        """Write the running project as YAML inside the project folder; returns the path."""
+        path = confined_path(self.project_dir, relative_path)
+        if path.suffix not in {".yaml", ".yml"}:
+            raise CommandError("the project file must end in .yaml or .yml", path="path")
+        data: dict[str, Any] = self.spec.model_dump(mode="json", exclude_none=True)
+        text = "# saved by iTaSC Studio\n" + yaml.safe_dump(data, sort_keys=False)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text, encoding="utf-8")
+        return path

@@ -1,0 +1,104 @@
+"""Access control: loopback by default, tokens elsewhere, closed CORS, bounded bodies."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+from fastapi.testclient import TestClient
+from starlette.websockets import WebSocketDisconnect
+
+from backend.app import create_app
+from backend.security import is_loopback, resolve_token
+from backend.session import Session
+
+
+@pytest.fixture
+def guarded(session: Session) -> Iterator[TestClient]:
+    with TestClient(create_app(session, token="s3cret", max_body_bytes=2000)) as client:
+        yield client
+
+
+@pytest.mark.parametrize("host", ["127.0.0.1", "127.0.0.2", "::1", "[::1]", "localhost"])
+def test_loopback_hosts(host: str) -> None:
+    assert is_loopback(host)
+
+
+@pytest.mark.parametrize("host", ["0.0.0.0", "::", "192.168.1.10", "10.0.0.1", "example.invalid"])
+def test_other_hosts_are_not_loopback(host: str) -> None:
+    assert not is_loopback(host)
+
+
+def test_a_token_is_required_off_loopback() -> None:
+    assert resolve_token("127.0.0.1", None) == (None, False)
+    assert resolve_token("127.0.0.1", "given") == ("given", False)
+    token, generated = resolve_token("0.0.0.0", None)
+    assert generated and token is not None and len(token) >= 24
+    assert resolve_token("0.0.0.0", None)[0] != token
+    assert resolve_token("192.168.1.10", "mine") == ("mine", False)
+
+
+def test_serve_generates_and_enforces_a_token_for_public_hosts(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``serve --host 0.0.0.0`` builds the app with a generated token (uvicorn not started)."""
+    import uvicorn
+
+    from backend import cli, viewer
+    from studio.cli import build_parser
+
+    seen: dict[str, object] = {}
+
+    def fake_run(app: object, **kwargs: object) -> None:
+        seen.update(kwargs, app=app)
+
+    monkeypatch.setattr(uvicorn, "run", fake_run)
+    monkeypatch.setattr(viewer.SceneMirror, "start", lambda self: None)
+    args = build_parser().parse_args(["serve", "--host", "0.0.0.0", "--no-viewer"])
+    assert args.handler is cli._command_serve
+    assert args.handler(args) == 0
+    printed = capsys.readouterr().out
+    assert seen["host"] == "0.0.0.0"
+    token = printed.split("token (generated): ")[1].split()[0]
+    with TestClient(seen["app"]) as client:  # type: ignore[arg-type]
+        assert client.get("/api/health").status_code == 401
+        headers = {"Authorization": f"Bearer {token}"}
+        assert client.get("/api/health", headers=headers).status_code == 200
+
+
+def test_rest_calls_need_the_token(guarded: TestClient) -> None:
+    refused = guarded.get("/api/health")
+    assert refused.status_code == 401
+    assert refused.json()["error"]["code"] == "unauthorized"
+    assert guarded.post("/api/run/start").status_code == 401
+    assert guarded.get("/api/health", headers={"Authorization": "Bearer wrong"}).status_code == 401
+    assert guarded.get("/api/health", headers={"Authorization": "Bearer s3cret"}).is_success
+    assert guarded.get("/api/health", headers={"X-Itasc-Token": "s3cret"}).is_success
+    assert guarded.get("/api/health?token=s3cret").is_success
+    # the documentation stays readable
+    assert guarded.get("/openapi.json").is_success and guarded.get("/").is_success
+
+
+def test_the_websocket_needs_the_token(guarded: TestClient) -> None:
+    with pytest.raises(WebSocketDisconnect), guarded.websocket_connect("/api/live") as ws:
+        ws.receive_text()
+    with guarded.websocket_connect("/api/live?token=s3cret") as ws:
+        assert '"hello"' in ws.receive_text()
+
+
+def test_cross_origin_requests_are_refused(client: TestClient) -> None:
+    evil = {"Origin": "http://evil.example"}
+    assert client.post("/api/run/start", headers=evil).status_code == 403
+    assert "access-control-allow-origin" not in client.get("/api/health").headers
+    same = {"Origin": "http://testserver"}
+    assert client.get("/api/health", headers=same).is_success
+    with pytest.raises(WebSocketDisconnect), client.websocket_connect("/api/live", headers=evil):
+        pass
+
+
+def test_request_bodies_are_limited(guarded: TestClient) -> None:
+    headers = {"Authorization": "Bearer s3cret", "Content-Type": "application/json"}
+    big = b'{"name": "' + b"x" * 5000 + b'"}'
+    answer = guarded.post("/api/events", content=big, headers=headers)
+    assert answer.status_code == 413 and answer.json()["error"]["code"] == "too_large"
+    assert guarded.post("/api/events", json={"name": "ok"}, headers=headers).status_code == 202

@@ -1,0 +1,83 @@
+"""A session whose project has skills: events move the FSMs, the stream shows them."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+
+from backend.app import create_app
+from backend.session import Session
+
+COMPOSITE = """\
+format: 1
+kind: composite_task
+name: two_steps
+events:
+  external: [e_next]
+initial: Tracing
+states:
+  - name: Tracing
+    transitions:
+      - {event: e_next, target: Holding}
+  - name: Holding
+"""
+
+
+@pytest.fixture
+def skilled(project_dir: Path) -> Iterator[TestClient]:
+    (project_dir / "skills").mkdir()
+    (project_dir / "skills" / "composite_task.yaml").write_text(COMPOSITE)
+    with TestClient(create_app(Session.open(project_dir))) as client:
+        yield client
+
+
+def fsm_of_stream(client: TestClient) -> list[Any]:
+    with client.websocket_connect("/api/live") as ws:
+        while True:
+            message = json.loads(ws.receive_text())
+            if message["type"] == "frame":
+                return list(message["fsm"])
+
+
+def test_an_event_moves_the_fsm(skilled: TestClient) -> None:
+    assert "e_next" in skilled.get("/api/skills").json()["events"]
+    skilled.post("/api/run/step", json={"count": 5})
+    assert "itasc:Tracing" in fsm_of_stream(skilled)
+    assert skilled.post("/api/events", json={"name": "e_next"}).status_code == 202
+    skilled.post("/api/run/step")
+    states = fsm_of_stream(skilled)
+    assert "itasc:Holding" in states and "itasc:Tracing" not in states
+    assert skilled.get("/api/skills").json()["active_states"] == states
+
+
+def test_reserved_events_are_refused(skilled: TestClient) -> None:
+    answer = skilled.post("/api/events", json={"name": "e_done"})
+    assert answer.status_code == 422 and answer.json()["error"]["path"] == "name"
+    assert skilled.get("/api/events").json() == []
+
+
+def test_reset_restarts_the_fsms(skilled: TestClient) -> None:
+    skilled.post("/api/run/step")
+    skilled.post("/api/events", json={"name": "e_next"})
+    skilled.post("/api/run/step")
+    skilled.post("/api/run/reset")
+    skilled.post("/api/run/step")
+    assert "itasc:Tracing" in fsm_of_stream(skilled)
+
+
+def test_a_project_without_skills(client: TestClient) -> None:
+    assert client.get("/api/skills").json() == {
+        "present": False, "active_states": [], "events": []
+    }
+
+
+def test_invalid_skill_files_are_a_project_error(project_dir: Path) -> None:
+    (project_dir / "skills").mkdir()
+    (project_dir / "skills" / "composite_task.yaml").write_text("format: 1\nkind: nonsense\n")
+    with pytest.raises(ValueError):
+        Session.open(project_dir)

@@ -1,0 +1,71 @@
+"""The viser mirror: scene built from the session, poses from the engine, gizmo edits."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from types import SimpleNamespace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from backend_helpers import wait_for
+
+from backend.server import free_port
+from backend.session import Session
+from backend.viewer import SceneMirror, pose_of_handle, wxyz_position
+
+
+@pytest.fixture
+def mirror(session: Session) -> Iterator[SceneMirror]:
+    session.start()
+    view = SceneMirror(session, port=free_port(), meshes=False)
+    view.start()
+    yield view
+    view.close()
+    session.close()
+
+
+def test_quaternion_round_trip() -> None:
+    T = pin.SE3(pin.rpy.rpyToMatrix(0.1, -0.2, 0.3), np.array([0.1, 0.2, 0.3]))
+    wxyz, position = wxyz_position(T.homogeneous)
+    back = pose_of_handle(wxyz, position)
+    assert np.allclose(back.homogeneous, T.homogeneous)
+
+
+def test_the_mirror_shows_the_scene_bound_to_loopback(mirror: SceneMirror) -> None:
+    assert mirror.server is not None and mirror.server.get_host() == "127.0.0.1"
+    wait_for(lambda: len(mirror.update_times_s) > 3)
+    names = set(mirror._handles)
+    assert "/robots/Robot/panda_link7" in names
+    assert {"/frames/endEffector_robot", "/frames/top_table", "/vkcs/VKC_TraceLine"} <= names
+    assert {"/objects/Table", "/gizmos/objects/Table", "/gizmos/frames/top_table"} <= names
+
+
+def test_link_poses_follow_the_engine(mirror: SceneMirror, session: Session) -> None:
+    wait_for(lambda: len(mirror.update_times_s) > 1)
+    session.submit("step", lambda r: r.step(200)).result(20)
+    expected = session.frame.snapshot.link_poses["Robot"]["panda_link7"]
+    handle = mirror._handles["/robots/Robot/panda_link7"]
+    wait_for(lambda: np.allclose(handle.position, expected[:3, 3], atol=1e-6))
+
+
+def test_a_gizmo_drag_is_an_edit_through_the_queue(mirror: SceneMirror, session: Session) -> None:
+    target = SimpleNamespace(wxyz=np.array([1.0, 0, 0, 0]), position=np.array([0.45, 0.0, 0.0]))
+    mirror._object_dragged("Table", "/gizmos/objects/Table", SimpleNamespace(target=target))
+    wait_for(lambda: session.spec.objects[0].base.xyz == pytest.approx([0.45, 0.0, 0.0]))
+    frame_target = SimpleNamespace(
+        wxyz=np.array([1.0, 0, 0, 0]), position=np.array([0.45, 0.05, 0.3])
+    )
+    mirror._frame_dragged("top_table", "/gizmos/frames/top_table",
+                          SimpleNamespace(target=frame_target))
+    wait_for(lambda: session.spec.object_frames[1].offset.xyz == pytest.approx([0, 0.05, 0]))
+
+
+def test_the_mirror_loads_robot_meshes(session: Session) -> None:
+    view = SceneMirror(session, port=free_port(), meshes=True)
+    view.start()
+    try:
+        wait_for(lambda: len(view.update_times_s) > 0, timeout=60)
+        assert view.server is not None
+    finally:
+        view.close()
