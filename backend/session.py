@@ -15,7 +15,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
-import yaml
 from starlette.concurrency import run_in_threadpool
 
 from backend.commands import CommandError
@@ -23,8 +22,11 @@ from backend.edits import SpecTransform
 from backend.runner import Runner
 from backend.state import EventRecord, LiveFrame, RunState
 from studio.application import Application
+from studio.project.files import atomic_write_text
 from studio.project.io import PROJECT_FILE, ProjectError, build_application, load_project
 from studio.project.schema import ProjectSpec
+from studio.project.sync import apply_spec
+from studio.project.yaml_io import ProjectDocument, dump_yaml
 from studio.skills.project import ProjectSkills, load_project_skills
 
 T = TypeVar("T")
@@ -253,12 +255,22 @@ class Session:
         return await self.restructure(lambda _old: spec)
 
     def save(self, relative_path: str = PROJECT_FILE) -> Path:
-        """Write the running project as YAML inside the project folder; returns the path."""
+        """Write the running project into the project folder; returns the path.
+
+        The edits are applied to the project file as it is on disk
+        (:func:`studio.project.sync.apply_spec`), so comments, key order and formatting the
+        user wrote survive; the write is atomic and the previous version is kept as
+        ``<file>.bak``. A project folder without a file gets a freshly written one.
+        """
         path = confined_path(self.project_dir, relative_path)
         if path.suffix not in {".yaml", ".yml"}:
             raise CommandError("the project file must end in .yaml or .yml", path="path")
-        data: dict[str, Any] = self.spec.model_dump(mode="json", exclude_none=True)
-        text = "# saved by iTaSC Studio\n" + yaml.safe_dump(data, sort_keys=False)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text, encoding="utf-8")
+        source = self.project_dir / PROJECT_FILE
+        if source.is_file():
+            document = ProjectDocument.load(self.project_dir)
+            apply_spec(document, self.spec)
+            return document.save(path)
+        data: dict[str, Any] = self.spec.model_dump(mode="json", exclude_none=True)
+        atomic_write_text(path, dump_yaml(data), backup=True)
         return path

@@ -89,6 +89,10 @@ def _command_run(args: argparse.Namespace) -> int:
 
 
 def _command_bench(args: argparse.Namespace) -> int:
+    if args.live:  # the real-time benchmark belongs to the back end (`bench-live`)
+        project = args.project or str(DEFAULT_PROJECT)
+        live = ["bench-live", project, "--duration", str(args.duration)]
+        return main([*live, *(["--json", args.json] if args.json else [])])
     from studio.bench import format_benchmarks, run_benchmarks
 
     results = run_benchmarks(quick=args.quick)
@@ -155,6 +159,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     bench.add_argument("--quick", action="store_true", help="fewer samples (for smoke tests)")
+    bench.add_argument(
+        "--live",
+        action="store_true",
+        help="real-time run behind the web server with 3 WebSocket clients and the 3D view "
+        "(the same as `itasc-studio bench-live`)",
+    )
+    bench.add_argument("--project", metavar="PROJECT_DIR", help="project of --live")
+    bench.add_argument("--duration", type=_positive_float, default=60.0, metavar="S",
+                       help="real time of --live [s] (default 60)")
     bench.set_defaults(handler=_command_bench)
     project_commands.register(commands)  # validate, schema, export-task, import-task, import-lua
     _register_extensions(commands)

@@ -287,3 +287,21 @@ def test_save_defaults_to_project_yaml(client: TestClient, session: Session) -> 
     assert client.post("/api/project/save").json() == {"path": "project.yaml"}
     reloaded = Session.open(session.project_dir)
     assert reloaded.spec.name == "trace_line"
+
+
+def test_save_keeps_the_users_comments_and_changes_only_the_edit(
+    client: TestClient, session: Session
+) -> None:
+    project_file = session.project_dir / "project.yaml"
+    before = project_file.read_text()
+    project = client.get("/api/project").json()
+    project["constraint_controllers"][0]["kp"] = 25.0
+    assert client.put("/api/project", json=project).status_code == 200
+    assert client.post("/api/project/save").json() == {"path": "project.yaml"}
+    after = project_file.read_text()
+    removed = [line for line in before.splitlines() if line not in after.splitlines()]
+    added = [line for line in after.splitlines() if line not in before.splitlines()]
+    assert len(removed) == 1 and "kp: 10.0" in removed[0]
+    assert len(added) == 1 and "kp: 25.0" in added[0] and "# [1/s]" in added[0]
+    assert (session.project_dir / "project.yaml.bak").read_text() == before
+    assert yaml.safe_load(after)["constraint_controllers"][0]["kp"] == 25.0

@@ -39,3 +39,12 @@ def test_a_short_live_benchmark(project_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "figures.json"
     out.write_text(json.dumps(figures))
     assert json.loads(out.read_text())["project"] == "trace_line"
+
+
+def test_bench_live_flag_runs_the_live_benchmark(project_dir: Path, tmp_path: Path) -> None:
+    """`itasc-studio bench --live` is the same benchmark as `bench-live`."""
+    out = tmp_path / "live.json"
+    main(["bench", "--live", "--project", str(project_dir), "--duration", "1", "--json", str(out)])
+    figures = json.loads(out.read_text())
+    assert figures["project"] == "trace_line" and figures["clients"] == 3
+    assert figures["ticks"] > 0

@@ -1,0 +1,94 @@
+"""Writing an edited :class:`ProjectSpec` back into its file without losing anything.
+
+A session (the back end, a notebook) edits a project as a validated ``ProjectSpec``; the
+file on disk holds comments, key order and formatting that the spec does not know about.
+:func:`apply_spec` compares the spec the document holds now with the edited one and applies
+only the differences to the :class:`~studio.project.yaml_io.ProjectDocument` (value edits,
+list items added or removed by name), so everything the user wrote and nobody changed stays
+byte for byte as it was.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from studio.project.schema import ProjectSpec
+from studio.project.yaml_io import ProjectDocument
+
+Path = tuple[str | int, ...]
+
+
+def apply_spec(document: ProjectDocument, spec: ProjectSpec) -> bool:
+    """Make ``document`` describe ``spec``, changing only what differs.
+
+    Returns:
+        Whether anything changed.
+    """
+    current = document.spec.model_dump(mode="json")
+    target = spec.model_dump(mode="json")
+    compact = spec.model_dump(mode="json", exclude_defaults=True)
+    before = document.dumps()
+    _sync(document, (), current, target, compact)
+    return document.dumps() != before
+
+
+def _named(items: Sequence[Any]) -> bool:
+    return all(isinstance(item, Mapping) and isinstance(item.get("name"), str) for item in items)
+
+
+def _by_name(items: Sequence[Any] | None) -> dict[str, Any]:
+    return {item["name"]: item for item in items or () if isinstance(item, Mapping)}
+
+
+def _sync(document: ProjectDocument, path: Path, old: Any, new: Any, compact: Any) -> None:
+    if old == new:
+        return
+    if isinstance(old, Mapping) and isinstance(new, Mapping) and set(old) == set(new):
+        compact_map = compact if isinstance(compact, Mapping) else {}
+        for key, value in new.items():
+            _sync(document, (*path, key), old[key], value, compact_map.get(key, value))
+        return
+    if (
+        isinstance(old, list)
+        and isinstance(new, list)
+        and path
+        and _named(old)
+        and _named(new)
+        and _exists(document, path)
+    ):
+        old_items, new_items = _by_name(old), _by_name(new)
+        compact_items = _by_name(compact if isinstance(compact, list) else None)
+        for name in old_items.keys() - new_items.keys():
+            document.remove((*path, name))
+        for name, item in new_items.items():
+            if name in old_items:
+                _sync(document, (*path, name), old_items[name], item, compact_items.get(name, item))
+            else:
+                document.append(path, compact_items.get(name, item))
+        return
+    _set(document, path, new, compact)
+
+
+def _exists(document: ProjectDocument, path: Path) -> bool:
+    try:
+        document.get(path)
+    except KeyError:
+        return False
+    return True
+
+
+def _set(document: ProjectDocument, path: Path, value: Any, compact: Any) -> None:
+    """Set ``path``; where the file lacks a parent key, write the compact value there."""
+    for depth in range(1, len(path)):
+        if not _exists(document, path[:depth]):
+            # the file leaves this part to its default: write only what differs from it
+            document.set(path[:depth], _nest(path[depth:], compact))
+            return
+    document.set(path, value if _exists(document, path) else compact)
+
+
+def _nest(rest: Path, value: Any) -> Any:
+    for key in reversed(rest):
+        value = {key: value}
+    return value
