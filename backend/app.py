@@ -5,16 +5,23 @@ from __future__ import annotations
 import html
 from collections.abc import AsyncIterator, Callable, Sequence
 from contextlib import asynccontextmanager
+from pathlib import Path
 from typing import Protocol
 
-from fastapi import FastAPI, WebSocket
-from fastapi.responses import HTMLResponse
+from fastapi import FastAPI, Request, WebSocket
+from fastapi.responses import FileResponse, HTMLResponse, Response
+from fastapi.staticfiles import StaticFiles
 
 import backend
 from backend.errors import install_error_handlers
 from backend.live import FrameEncoder, serve_live
-from backend.routes import elements, project, run
-from backend.security import DEFAULT_MAX_BODY_BYTES, GuardMiddleware
+from backend.routes import elements, packages, project, run, studio
+from backend.security import (
+    DEFAULT_MAX_BODY_BYTES,
+    TOKEN_COOKIE,
+    GuardMiddleware,
+    presented_token,
+)
 from backend.session import Session
 from backend.viewer_proxy import install_viewer_proxy
 
@@ -27,6 +34,10 @@ class Service(Protocol):
 
     def close(self) -> None:
         """Stop and release resources."""
+
+
+#: The built browser studio (``npm run build`` in ``frontend/``; scripts/run builds it).
+FRONTEND_DIST = Path(__file__).resolve().parent.parent / "frontend" / "dist"
 
 
 def landing_page(project: str, viewer_url: str | None, proxied: bool) -> str:
@@ -44,7 +55,9 @@ def landing_page(project: str, viewer_url: str | None, proxied: bool) -> str:
 <html lang="en"><head><meta charset="utf-8"><title>iTaSC Studio</title></head>
 <body style="font-family: sans-serif; max-width: 40em; margin: 2em auto">
 <h1>iTaSC Studio</h1>
-<p>Project <b>{html.escape(project)}</b>. The browser studio is not built yet; meanwhile:</p>
+<p>Project <b>{html.escape(project)}</b>. The browser studio is not built: run
+<code>scripts/run</code> (it builds it), or <code>npm ci &amp;&amp; npm run build</code> in
+<code>frontend/</code>, then reload. Meanwhile:</p>
 <ul>
 <li><a href="/docs">REST API (OpenAPI docs)</a></li>
 {viewer}
@@ -62,6 +75,7 @@ def create_app(
     viewer_url: str | None = None,
     viewer_port: Callable[[], int | None] | None = None,
     services: Sequence[Service] = (),
+    frontend_dir: Path | None = FRONTEND_DIST,
 ) -> FastAPI:
     """Build the ASGI app serving ``session``.
 
@@ -76,6 +90,9 @@ def create_app(
         viewer_port: the port of the viser server (or None while it is not running): when
             given, its client is served at ``/viewer/`` and its WebSocket relayed.
         services: started after the session, closed before it.
+        frontend_dir: the built browser studio, served at ``/`` (its ``assets/`` at
+            ``/assets``); without a built ``index.html`` there, ``/`` is a page saying how
+            to build it.
     """
 
     @asynccontextmanager
@@ -104,6 +121,8 @@ def create_app(
     app.include_router(run.router)
     app.include_router(project.router)
     app.include_router(elements.router)
+    app.include_router(studio.router)
+    app.include_router(packages.router)
     encoder = FrameEncoder()
 
     @app.websocket("/api/live")
@@ -114,10 +133,19 @@ def create_app(
     if viewer_port is not None:
         install_viewer_proxy(app, viewer_port)
     page = landing_page(session.spec.name, viewer_url, viewer_port is not None)
+    built = frontend_dir / "index.html" if frontend_dir is not None else None
+    if frontend_dir is not None and (frontend_dir / "assets").is_dir():
+        app.mount("/assets", StaticFiles(directory=frontend_dir / "assets"), name="assets")
 
     @app.get("/", include_in_schema=False)
-    async def index() -> HTMLResponse:
-        return HTMLResponse(page)
+    async def index(request: Request) -> Response:
+        if built is None or not built.is_file():
+            return HTMLResponse(page)
+        response: Response = FileResponse(built, headers={"Cache-Control": "no-cache"})
+        token = presented_token(request.scope)
+        if token is not None:  # the page's assets and fetches then carry it
+            response.set_cookie(TOKEN_COOKIE, token, httponly=True, samesite="strict")
+        return response
 
     app.add_middleware(GuardMiddleware, token=token, max_body_bytes=max_body_bytes)
     return app

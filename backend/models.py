@@ -10,7 +10,15 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from studio.project.schema import CCSpec, ObjectFrameSpec, ObjectSpec, Pose, RobotSpec
+from studio.project.schema import (
+    CCSpec,
+    ObjectFrameSpec,
+    ObjectSpec,
+    PackageTaskSpec,
+    Pose,
+    RobotSpec,
+    VKCSpec,
+)
 
 NAME_PATTERN = r"^[A-Za-z0-9_.\-]{1,100}$"
 
@@ -168,4 +176,38 @@ class TaskPatch(_Strict):
     model_config = ConfigDict(
         extra="forbid",
         json_schema_extra={"examples": [{"kp": 20.0}, {"trajectory": {"speed": 0.05}}]},
+    )
+
+
+class ImportedTask(BaseModel):
+    """A task imported from a package: its ``tasks:`` entry and what it expanded into."""
+
+    entry: PackageTaskSpec = Field(description="the project's new (or updated) tasks: entry")
+    updated_from: str | None = Field(
+        default=None, examples=[None], description="the version replaced (with update)"
+    )
+    vkc: VKCSpec = Field(description="the VKC the package expanded into")
+    tasks: list[TaskView] = Field(description="its constraint-controllers, with live values")
+    fsm: str | None = Field(
+        default=None, examples=["packages/Line/fsm/line.yaml"],
+        description="the package's task FSM (unpacked, not wired into the skills)",
+    )
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "entry": {
+                        "name": "Line", "package": "packages/Line", "version": "1.0.0",
+                        "bind": {"o1": "endEffector_robot", "o2": "top_table"},
+                        "set": {"trajectory.speed": 0.05},
+                    },
+                    "updated_from": None,
+                    "vkc": {"name": "VKC_Line", "o1": "endEffector_robot", "o2": "top_table",
+                            "chain": "cartesian"},
+                    "tasks": [],
+                    "fsm": None,
+                }
+            ]
+        }
     )

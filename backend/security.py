@@ -25,6 +25,9 @@ ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 
 #: Largest request body accepted by default [bytes].
 DEFAULT_MAX_BODY_BYTES = 1 << 20
+#: Routes that take larger bodies [bytes]: task-package uploads (packages are limited to
+#: 10 MB unpacked; the route checks the file itself, this leaves room for the multipart form).
+LARGE_BODY_PATHS: dict[str, int] = {"/api/packages/import": 11 << 20}
 #: Paths open without the token: the landing page and the API's documentation.
 PUBLIC_PATHS = frozenset({"/", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json"})
 TOKEN_HEADER = "x-itasc-token"
@@ -127,24 +130,25 @@ class GuardMiddleware:
                                    "a valid token is required (Authorization: Bearer TOKEN)")
                 return
         if kind == "http":
+            limit = LARGE_BODY_PATHS.get(scope.get("path", ""), self.max_body_bytes)
             length = _header(scope, b"content-length")
             if length is not None:
                 try:
-                    too_large = int(length) > self.max_body_bytes
+                    too_large = int(length) > limit
                 except ValueError:
                     too_large = True
                 if too_large:
                     await self._refuse(scope, send, 413, "too_large",
-                                       f"request bodies are limited to {self.max_body_bytes} bytes")
+                                       f"request bodies are limited to {limit} bytes")
                     return
             else:
-                receive = self._limited(receive)
+                receive = self._limited(receive, limit)
         await self.app(scope, receive, send)
 
-    def _limited(self, receive: Receive) -> Receive:
-        """A ``receive`` that cuts a body without Content-Length at the limit."""
+    @staticmethod
+    def _limited(receive: Receive, limit: int) -> Receive:
+        """A ``receive`` that cuts a body without Content-Length at ``limit`` bytes."""
         seen = 0
-        limit = self.max_body_bytes
 
         async def limited_receive() -> Message:
             nonlocal seen

@@ -10,18 +10,23 @@ and always the latest pose.
 
 Drawn: each robot's URDF visual meshes (yourdfpy/trimesh) on frames placed at the engine's
 link poses; objects from their primitive shapes; object frames as labelled axes; each VKC as
-a line from o1 to o2; for every CC on all feature coordinates of its VKC, the trace of its
-o1 frame and, faintly, the desired path.
+a line from o1 to o2, except a laser VKC (``laser_on_plane``, ``laser_on_cylinder``), drawn
+as its beam from the laser (o2) to the spot; traces with, faintly, the desired path beside
+them: for every CC on all feature coordinates of its VKC, of its o1 frame; for a laser CC
+tracking the spot's coordinates, of the spot. The VKCs and CCs of imported task packages
+(``tasks:``) are drawn too.
 """
 
 from __future__ import annotations
 
 import collections
+import contextlib
 import logging
 import threading
 import time
 from concurrent.futures import Future
 from functools import partial
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,15 +37,25 @@ import viser
 from backend.edits import set_body_pose, set_frame_world_pose
 from backend.session import Session
 from backend.state import LiveFrame
-from studio.project.schema import Pose, ProjectSpec
+from studio.project.packages import PackageError, expand_task
+from studio.project.schema import CCSpec, Pose, ProjectSpec, VKCSpec
 from studio.scene.models import resolve_robot_model
+from studio.snapshot import EngineSnapshot
 from studio.spatial import FloatArray, pose_from_xyz_rpy, xyz_rpy_from_pose
+from studio.tasks.library import make_chain
 
 logger = logging.getLogger(__name__)
 
 TRACE_POINTS = 600
 TRACE_EVERY_S = 0.2
 POSE_TOLERANCE = 1e-6
+#: Laser chains: the feature coordinates that place the spot on the surface; every one
+#: has the beam length ``d`` (from the laser o2 along its +z axis to the spot).
+LASER_CHAINS: dict[str, tuple[str, str]] = {
+    "laser_on_plane": ("x", "y"),
+    "laser_on_cylinder": ("theta", "h"),
+}
+BEAM_LENGTH = "d"
 
 
 def wxyz_position(T: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -56,6 +71,91 @@ def pose_of_handle(wxyz: Any, position: Any) -> pin.SE3:
     return pin.SE3(rotation, np.asarray(position, dtype=float))
 
 
+def beam_endpoints(T_world_laser: FloatArray, d: float) -> tuple[FloatArray, FloatArray]:
+    """The laser beam of a laser VKC: from the laser's origin to the spot, ``d`` along the
+    laser's +z axis (``T_world_laser`` = the pose of its o2 frame)."""
+    origin = np.array(T_world_laser[:3, 3], dtype=float)
+    return origin, origin + float(d) * np.asarray(T_world_laser[:3, 2], dtype=float)
+
+
+class ChainGeometry:
+    """A private copy of a VKC's chain model, to evaluate its pose outside the control
+    thread (the engine's chain keeps its working data for the runner).
+
+    Args:
+        vkc: the VKC's spec (its ``chain`` and ``parameters``).
+
+    Raises:
+        ValueError: not a ready chain.
+    """
+
+    def __init__(self, vkc: VKCSpec) -> None:
+        definition = make_chain(vkc.chain, **vkc.parameters)
+        self.name = vkc.name
+        self.feature_names = list(definition.feature_names)
+        self.index = {name: i for i, name in enumerate(self.feature_names)}
+        self.laser = vkc.chain in LASER_CHAINS and BEAM_LENGTH in self.index
+        self.spot_coordinates = LASER_CHAINS.get(vkc.chain, ())
+        self._model, self._tip = definition.build_model()
+        self._data = self._model.createData()
+
+    def pose(self, chi: FloatArray) -> FloatArray:
+        """``T_o1_o2`` (4 × 4) at the feature coordinates ``chi``."""
+        pin.forwardKinematics(self._model, self._data, np.asarray(chi, dtype=float))
+        return np.array(pin.updateFramePlacement(self._model, self._data, self._tip).homogeneous)
+
+    def tracks_spot(self, outputs: tuple[str, ...] | list[str]) -> bool:
+        """Whether a CC with these outputs tracks the laser spot (both its coordinates)."""
+        return self.laser and all(c in outputs for c in self.spot_coordinates)
+
+    def desired_spot(
+        self,
+        T_world_o1: FloatArray,
+        features: FloatArray,
+        outputs: tuple[str, ...] | list[str],
+        yd: FloatArray,
+    ) -> FloatArray:
+        """Where the spot would be with the desired values ``yd`` of ``outputs`` in place of
+        the current ``features`` (the others kept): the chain's pose, then the beam."""
+        chi = np.array(features, dtype=float)
+        for name, value in zip(outputs, yd, strict=False):
+            index = self.index.get(name)
+            if index is not None:
+                chi[index] = value
+        T_world_o2 = np.asarray(T_world_o1) @ self.pose(chi)
+        return beam_endpoints(T_world_o2, chi[self.index[BEAM_LENGTH]])[1]
+
+
+def scene_tasks(spec: ProjectSpec, project_dir: Path) -> tuple[list[VKCSpec], list[CCSpec]]:
+    """The project's VKCs and CCs, with those of its imported task packages (a package that
+    cannot be read is left out: the session could not build it either)."""
+    vkcs = list(spec.virtual_kinematic_chains)
+    ccs = list(spec.constraint_controllers)
+    for task in spec.tasks:
+        try:
+            vkc, task_ccs = expand_task(task, project_dir)
+        except PackageError:
+            continue
+        vkcs.append(vkc)
+        ccs.extend(task_ccs)
+    return vkcs, ccs
+
+
+def laser_spots(
+    snapshot: EngineSnapshot, vkcs: list[VKCSpec], chains: dict[str, ChainGeometry]
+) -> dict[str, tuple[FloatArray, FloatArray]]:
+    """The beam (laser origin, spot) of every laser VKC in ``snapshot``."""
+    beams: dict[str, tuple[FloatArray, FloatArray]] = {}
+    for vkc in vkcs:
+        chain = chains.get(vkc.name)
+        T2 = snapshot.frame_poses.get(vkc.o2)
+        features = snapshot.features.get(vkc.name)
+        if chain is None or not chain.laser or T2 is None or features is None:
+            continue
+        beams[vkc.name] = beam_endpoints(T2, features[chain.index[BEAM_LENGTH]])
+    return beams
+
+
 def _structure_key(spec: ProjectSpec) -> tuple[Any, ...]:
     """What, when it changes, needs the scene rebuilt (not mere pose changes)."""
     return (
@@ -64,6 +164,7 @@ def _structure_key(spec: ProjectSpec) -> tuple[Any, ...]:
         tuple((f.name, f.body, f.segment) for f in spec.object_frames),
         tuple((v.name, v.o1, v.o2) for v in spec.virtual_kinematic_chains),
         tuple((c.name, c.vkc) for c in spec.constraint_controllers),
+        tuple((t.name, t.package, t.version, repr(t.bind), repr(t.set)) for t in spec.tasks),
     )
 
 
@@ -125,6 +226,10 @@ class SceneMirror:
         self._handles: dict[str, Any] = {}
         self._traces: dict[str, collections.deque[FloatArray]] = {}
         self._desired: dict[str, collections.deque[FloatArray]] = {}
+        #: the VKCs and CCs drawn (imported tasks' included) and the VKCs' chain models
+        self._vkcs: list[VKCSpec] = []
+        self._ccs: list[CCSpec] = []
+        self._chains: dict[str, ChainGeometry] = {}
         self._last_trace = 0.0
         self._dragging_until: dict[str, float] = {}
         self._sender = _LatestPoseSender(session)
@@ -205,15 +310,22 @@ class SceneMirror:
                     T_frame = snapshot.frame_poses.get(frame_spec.name)
                     if T_frame is not None:
                         self._place_gizmo(f"/gizmos/frames/{frame_spec.name}", T_frame)
-            for vkc in spec.virtual_kinematic_chains:
-                T1 = snapshot.frame_poses.get(vkc.o1)
-                T2 = snapshot.frame_poses.get(vkc.o2)
+            beams = laser_spots(snapshot, self._vkcs, self._chains)
+            for vkc in self._vkcs:
                 handle = self._handles.get(f"/vkcs/{vkc.name}")
-                if T1 is not None and T2 is not None and handle is not None:
-                    points = np.array([[T1[:3, 3], T2[:3, 3]]], dtype=np.float32)
-                    key_points = f"/vkcs/{vkc.name}"
-                    if not self._same(key_points, points):
-                        handle.points = points
+                if handle is None:
+                    continue
+                if vkc.name in beams:
+                    start, end = beams[vkc.name]
+                else:
+                    T1 = snapshot.frame_poses.get(vkc.o1)
+                    T2 = snapshot.frame_poses.get(vkc.o2)
+                    if T1 is None or T2 is None:
+                        continue
+                    start, end = T1[:3, 3], T2[:3, 3]
+                points = np.array([[start, end]], dtype=np.float32)
+                if not self._same(f"/vkcs/{vkc.name}", points):
+                    handle.points = points
             self._update_traces(server, spec, frame)
 
     # -------------------------------------------------------------------------- parts
@@ -274,10 +386,16 @@ class SceneMirror:
                 gizmo = server.scene.add_transform_controls(gizmo_name, scale=0.15)
                 gizmo.on_update(partial(self._frame_dragged, frame_spec.name, gizmo_name))
                 self._handles[gizmo_name] = gizmo
-        for vkc in spec.virtual_kinematic_chains:
+        self._vkcs, self._ccs = scene_tasks(spec, self.session.project_dir)
+        self._chains.clear()
+        for vkc in self._vkcs:
+            with contextlib.suppress(ValueError):  # not a ready chain: a line o1 -> o2
+                self._chains[vkc.name] = ChainGeometry(vkc)
+            laser = vkc.name in self._chains and self._chains[vkc.name].laser
             name = f"/vkcs/{vkc.name}"
             self._handles[name] = server.scene.add_line_segments(
-                name, np.zeros((1, 2, 3), dtype=np.float32), (255, 200, 0), thickness=0.003
+                name, np.zeros((1, 2, 3), dtype=np.float32),
+                (255, 40, 40) if laser else (255, 200, 0), thickness=0.003,
             )
 
     def _add_robot(self, server: viser.ViserServer, name: str, model: str) -> None:
@@ -324,18 +442,22 @@ class SceneMirror:
             return
         self._last_trace = now
         snapshot = frame.snapshot
-        vkcs = {v.name: v for v in spec.virtual_kinematic_chains}
-        for cc in spec.constraint_controllers:
-            desired = snapshot.desired_o1_poses.get(cc.name)
+        vkcs = {v.name: v for v in self._vkcs}
+        live = {t.name: t for t in snapshot.tasks}
+        beams = laser_spots(snapshot, self._vkcs, self._chains)
+        for cc in self._ccs:
             vkc = vkcs.get(cc.vkc or "")
-            if desired is None or vkc is None or vkc.o1 not in snapshot.frame_poses:
+            if vkc is None or vkc.o1 not in snapshot.frame_poses:
                 continue
-            actual = snapshot.frame_poses[vkc.o1][:3, 3]
+            points_now = self._trace_points(snapshot, vkc, live.get(cc.name), beams)
+            if points_now is None:
+                continue
+            actual, desired_point = points_now
             trace = self._traces.setdefault(cc.name, collections.deque(maxlen=TRACE_POINTS))
             wanted = self._desired.setdefault(cc.name, collections.deque(maxlen=TRACE_POINTS))
             if not trace or not np.allclose(trace[-1], actual, atol=1e-5):
                 trace.append(actual.copy())
-                wanted.append(desired[:3, 3].copy())
+                wanted.append(desired_point.copy())
             for label, points, color in (
                 ("trace", trace, (20, 120, 255)),
                 ("desired", wanted, (200, 200, 200)),
@@ -348,6 +470,39 @@ class SceneMirror:
                     f"/traces/{cc.name}/{label}", segments, color,
                     thickness=0.002 if label == "trace" else 0.001,
                 )
+
+    def _trace_points(
+        self,
+        snapshot: EngineSnapshot,
+        vkc: VKCSpec,
+        task: Any,
+        beams: dict[str, tuple[FloatArray, FloatArray]],
+    ) -> tuple[FloatArray, FloatArray] | None:
+        """The traced point now and where it should be, for a CC (None: not traced).
+
+        A CC on all the feature coordinates of its VKC traces its o1 frame (the desired
+        pose comes with the snapshot); a laser CC tracking the spot traces the spot, its
+        desired position from the chain evaluated here at the desired values (cheap: one
+        forward kinematics of a 6-joint chain per CC, every TRACE_EVERY_S).
+        """
+        if task is None:
+            return None
+        desired = snapshot.desired_o1_poses.get(task.name)
+        if desired is not None:
+            return snapshot.frame_poses[vkc.o1][:3, 3], desired[:3, 3]
+        chain = self._chains.get(vkc.name)
+        features = snapshot.features.get(vkc.name)
+        if (
+            chain is None
+            or vkc.name not in beams
+            or features is None
+            or not chain.tracks_spot(task.outputs)
+        ):
+            return None
+        wanted = chain.desired_spot(
+            snapshot.frame_poses[vkc.o1], features, task.outputs, task.yd
+        )
+        return beams[vkc.name][1], wanted
 
     # ------------------------------------------------------------------- gizmo drags
     def _note_drag(self, gizmo_name: str) -> None:

@@ -29,7 +29,7 @@ def main() -> None:
         notes = ", ".join(
             f"{key} = {value:.2f}"
             for key, value in figures.items()
-            if key.startswith("ratio") or key.startswith("pink_backend")
+            if key.startswith(("ratio", "pink_backend", "certified"))
         )
         print(
             f"{case:28s} {figures['tick_us_median']:9.1f} {figures['tick_us_p99']:9.1f} "

@@ -25,6 +25,11 @@ One tick (deterministic order):
    simulated robots apply it; the VKCs keep ``χ̇f = H q̇`` for the next prediction.
 
 Objects with a known motion are moved (and the frames on them refreshed) before step 1.
+With uncertainty coordinates (:meth:`Application.add_uncertainty`, docs/estimation.md) the
+estimation step (the notes' step 6: readings of the simulated sensors, EKF prediction and
+correction of ``χ̂u``) runs after step 1, so that the sensors see the tick's ``q`` and the
+tasks of step 3 the freshest estimate; the frames on uncertain objects follow ``χ̂u``, the
+VKCs predict ``χ̇f = H q̇ + Hu χ̂̇u`` and the CCs ask ``A q̇ = ẏ°d − Cf Hu χ̂̇u``.
 """
 
 from __future__ import annotations
@@ -38,11 +43,14 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from studio.estimation.estimator import Estimator
+from studio.estimation.uncertainty import UncertainObject, UncertaintyCoordinate
 from studio.scene.motion import MovingObject
 from studio.scene.objects import READY_OBJECTS, SceneObject, make_ready_object
 from studio.scene.robot import Robot
 from studio.scene.scene import Scene
 from studio.sim.robots import SimulatedRobots
+from studio.sim.sensors import LaserDistanceSensor
 from studio.solvers.base import PrioritySolver
 from studio.solvers.cascade_qp import CascadeQPSolver
 from studio.solvers.levels import PriorityLevel
@@ -100,6 +108,8 @@ class _LevelSlot:
     #: views of the level's inequality bounds (None: the CC has no range outputs)
     ydot_min: FloatArray | None = None
     ydot_max: FloatArray | None = None
+    #: ``B = Cf Hu`` needs refreshing each tick (the CC's VKC touches uncertain objects)
+    uncertain: bool = False
 
 
 @dataclass
@@ -173,6 +183,13 @@ class Application:
         self.joint_limits: JointLimits | None = None
         #: per level, per row: ``CC.output`` (to name what gave way in slack reports)
         self.row_labels: list[list[str]] = []
+        self._uncertainty: dict[str, list[UncertaintyCoordinate]] = {}
+        self._sensor_options: list[tuple[str, str, dict[str, Any]]] = []
+        #: the estimation (after configure, if any object has uncertainty coordinates)
+        self.estimator: Estimator | None = None
+        #: feed forward ``−B χ̂̇u`` into the CCs' right-hand sides (tests switch it off)
+        self.feed_forward = True
+        self._uncertain_vkcs: list[VirtualKinematicChain] = []
 
     # ================================================================= configuration calls
     def _check_stage(self, stage: Stage, what: str) -> None:
@@ -270,6 +287,84 @@ class Application:
         if not isinstance(body, SceneObject):
             raise ConfigurationError(f"{model!r} is a robot model, not an object")
         return body
+
+    def add_uncertainty(
+        self, name: str, coordinates: Sequence[UncertaintyCoordinate]
+    ) -> None:
+        """Give object ``name`` uncertainty coordinates ``χu`` (translations of its base
+        along world axes, with an initial estimate, σ, a process model and, in simulation,
+        the truth). Its nominal pose stays; the frames on it follow the estimate."""
+        if self._stage == Stage.CONFIGURED:
+            raise ConfigurationError(f"cannot add uncertainty to {name!r}: configured already")
+        if name not in self.scene.objects:
+            raise ConfigurationError(
+                f"uncertainty: unknown object {name!r} (objects: "
+                f"{', '.join(self.scene.objects) or 'none'})"
+            )
+        if name in self._motions:
+            raise ConfigurationError(
+                f"object {name!r}: a known motion and uncertainty coordinates together are not "
+                "supported (use a constant_velocity process model instead)"
+            )
+        if name in self._uncertainty:
+            raise ConfigurationError(f"object {name!r} has uncertainty coordinates already")
+        if not coordinates:
+            raise ConfigurationError(f"object {name!r}: uncertainty needs coordinates")
+        names = [c.name for c in coordinates]
+        if len(set(names)) != len(names):
+            raise ConfigurationError(f"object {name!r}: duplicate uncertainty coordinates")
+        self._uncertainty[name] = list(coordinates)
+
+    def add_laser_sensor(self, name: str, frame: str, **options: Any) -> None:
+        """A simulated laser distance sensor on object frame ``frame`` (beam along +z):
+        options ``sigma``, ``rate_hz``, ``dropout``, ``max_range``, ``seed``
+        (:class:`~studio.sim.sensors.LaserDistanceSensor`)."""
+        if self._stage == Stage.CONFIGURED:
+            raise ConfigurationError(f"cannot add sensor {name!r}: configured already")
+        if any(existing == name for existing, _, _ in self._sensor_options):
+            raise ConfigurationError(f"duplicate sensor {name!r}")
+        self._sensor_options.append((name, frame, dict(options)))
+
+    def _make_estimator(self) -> Estimator | None:
+        """The uncertain objects, sensors and EKF (None: no uncertainty coordinates)."""
+        if not self._uncertainty:
+            if self._sensor_options:
+                raise ConfigurationError(
+                    "sensors need uncertainty coordinates to correct (no object has any)"
+                )
+            return None
+        scene = self.scene
+        n_uncertain = sum(len(c) for c in self._uncertainty.values())
+        objects: list[UncertainObject] = []
+        column = 0
+        for name, coordinates in self._uncertainty.items():
+            frames = [f for f in scene.object_frames.values() if f.body == name]
+            columns = slice(column, column + len(coordinates))
+            column += len(coordinates)
+            objects.append(
+                UncertainObject(scene.objects[name], coordinates, frames, columns, n_uncertain)
+            )
+        sensors: list[LaserDistanceSensor] = []
+        for name, frame, options in self._sensor_options:
+            try:
+                sensors.append(LaserDistanceSensor(name, scene.frame(frame), **options))
+            except (TypeError, ValueError) as error:
+                raise ConfigurationError(f"sensor {name!r}: {error}") from error
+        estimator = Estimator(objects, sensors, scene.objects)
+        by_body = {obj.name: obj for obj in objects}
+        self._uncertain_vkcs = []
+        for vkc in self.vkcs.values():
+            u1 = by_body.get(vkc.o1.body) if not vkc.o1.on_robot else None
+            u2 = by_body.get(vkc.o2.body) if not vkc.o2.on_robot else None
+            if u1 is None and u2 is None:
+                continue
+            vkc.set_uncertainty(
+                None if u1 is None else u1.Ju_world, None if u2 is None else u2.Ju_world
+            )
+            self._uncertain_vkcs.append(vkc)
+        for slot in self._slots:
+            slot.uncertain = slot.cc.vkc is not None and slot.cc.vkc.Hu is not None
+        return estimator
 
     def add_object_frame(
         self, name: str, segment: str, body: str, T_segment_frame: pin.SE3 | None = None
@@ -485,6 +580,7 @@ class Application:
         ]
         for moving in self.moving_objects:
             moving.move_to(self.time)
+        self.estimator = self._make_estimator()
         scene.update(self.robots.q)
         for vkc in self.vkcs.values():
             vkc.initialize()  # may raise LoopClosureError: then nothing counts as configured
@@ -565,6 +661,12 @@ class Application:
             moving.move_to(t)
         # 1-2. robots and scene
         self.scene.update(q)
+        # (6.) estimation: readings at this q, EKF prediction and correction of χ̂u; the
+        # frames on uncertain objects follow the estimate
+        estimator = self.estimator
+        if estimator is not None:
+            estimator.step(t, dt)
+        feed_forward = estimator is not None and estimator.has_rates and self.feed_forward
         # 3. tasks: VKC prediction + correction, CCs
         for vkc in self.vkcs.values():
             vkc.update(dt)
@@ -579,6 +681,15 @@ class Application:
             if slot.ydot_min is not None and slot.ydot_max is not None:
                 slot.ydot_min[:] = cc.ydot_min
                 slot.ydot_max[:] = cc.ydot_max
+            if feed_forward and slot.uncertain:
+                # ẏ = A q̇ + B χ̇u with B = Cf Hu: ask A q̇ = ẏ°d − B χ̂̇u (and shift the
+                # range bounds alike)
+                assert estimator is not None and cc.vkc is not None and cc.vkc.Hu is not None
+                shift = cc.Cf @ (cc.vkc.Hu @ estimator.rates)
+                slot.ydot -= shift
+                if slot.ydot_min is not None and slot.ydot_max is not None:
+                    slot.ydot_min -= shift
+                    slot.ydot_max -= shift
         # 5. solver (with the joint limits as velocity bounds, if it takes bounds), robots,
         # and the twist for the next prediction
         limits = self.joint_limits
@@ -593,6 +704,11 @@ class Application:
         qdot = robots.step(qdot_desired, dt)
         for vkc in self.vkcs.values():
             vkc.set_joint_velocities(qdot)
+        if estimator is not None and estimator.has_rates:
+            rates = estimator.rates
+            for vkc in self._uncertain_vkcs:
+                assert vkc.Hu is not None
+                vkc.feature_velocities += vkc.Hu @ rates
         self.steps += 1
         self.time = self.steps * dt
         return qdot

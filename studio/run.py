@@ -21,6 +21,14 @@ often it was outside its range, beyond 1e-6) and ``slacks`` {constraint: {``tick
 ``max``}}: every constraint that gave way in the solver (its slack report) by more than
 1e-6, named ``CC.output`` or ``joint Robot.joint``, with the number of ticks and the largest
 amount.
+
+With uncertainty coordinates (docs/estimation.md) the report has ``estimation``
+{``Object.coordinate``: {``final_estimate``, ``truth`` (simulation), ``final_sigma``,
+``final_error``, ``initial_estimate``, ``initial_sigma``}} and ``measurements`` {sensor:
+{``readings``, ``used``, ``dropouts``, ``misses``, ``unmatched``, ``rejected``}} (both
+empty without), and the time series the columns ``est:``, ``sigma:``, ``truth:`` per
+coordinate and ``<sensor>:z``, ``:zhat`` (last reading and its prediction) and ``:status``
+(0 idle, 1 used, 2 dropout, 3 miss, 4 unmatched, 5 rejected) per sensor.
 """
 
 from __future__ import annotations
@@ -170,6 +178,8 @@ def run_application(
             header += [f"{cc.name}:error", f"{cc.name}:wy_global"]
             header += [f"{cc.name}:y:{o}" for o in cc.output_names]
             header += [f"{cc.name}:yd:{o}" for o in cc.output_names]
+        if app.estimator is not None:
+            header += app.estimator.series_header()
     warnings: list[str] = []
     logged_events: list[EventRecord] = []
     if session is not None:
@@ -227,6 +237,8 @@ def run_application(
             for cc in ccs:
                 row += [float(np.linalg.norm(cc.error)), cc.wy_global, *cc.y.tolist(),
                         *cc.yd.tolist()]
+            if app.estimator is not None:
+                row += app.estimator.series_row()
             series.append(row)
         if session is not None:
             # the sub-FSM part of the iTaSC Running state, after the algorithm coordination
@@ -335,6 +347,10 @@ def run_application(
             name: {"ticks": slack_ticks[name], "max": slack_max[name]} for name in slack_ticks
         },
         "finite": finite,
+        "estimation": app.estimator.report() if app.estimator is not None else {},
+        "measurements": (
+            app.estimator.measurement_report() if app.estimator is not None else {}
+        ),
         "skills_us": skills_us,
         "fsm_trace": fsm["fsm_trace"],
         "events": fsm["events"],
@@ -413,5 +429,16 @@ def format_summary(report: dict[str, Any]) -> str:
         )
     for name, slack in report.get("slacks", {}).items():
         lines.append(f"gave way: {name} in {slack['ticks']} ticks (max {slack['max']:.3e})")
+    for name, item in report.get("estimation", {}).items():
+        lines.append(
+            f"estimate {name}: {item['final_estimate']:+.6f} m (truth {item['truth']:+.6f}, "
+            f"sigma {item['final_sigma']:.2e})"
+        )
+    for name, counts in report.get("measurements", {}).items():
+        lines.append(
+            f"sensor {name}: {counts['readings']} readings, {counts['used']} used, "
+            f"{counts['dropouts']} dropouts, {counts['misses']} misses, "
+            f"{counts['unmatched']} unmatched, {counts['rejected']} rejected"
+        )
     lines += [f"warning: {w}" for w in report["warnings"]]
     return "\n".join(lines)

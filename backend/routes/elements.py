@@ -34,6 +34,7 @@ from backend.models import (
 )
 from backend.routes import SessionDep
 from backend.session import Session
+from studio.project.packages import PackageError, expand_task
 from studio.project.schema import (
     CCSpec,
     ObjectFrameSpec,
@@ -195,10 +196,23 @@ async def delete_vkc(name: Name, session: SessionDep) -> None:
 
 
 # ---------------------------------------------------------------------------------- tasks
+def _package_ccs(session: Session) -> list[CCSpec]:
+    """The CCs of the project's imported task packages (``tasks:``), as they were expanded."""
+    ccs: list[CCSpec] = []
+    for task in session.spec.tasks:
+        try:
+            _vkc, task_ccs = expand_task(task, session.project_dir)
+        except PackageError:
+            continue  # the project would not have built: nothing of it runs
+        ccs.extend(task_ccs)
+    return ccs
+
+
 @router.get("/tasks", tags=["tasks"], summary="Constraint-controllers")
 async def list_tasks(session: SessionDep) -> list[TaskView]:
-    """Every CC with its live values."""
-    return [_task_view(session, cc) for cc in session.spec.constraint_controllers]
+    """Every CC with its live values: the project's own, then those of imported packages."""
+    own = [_task_view(session, cc) for cc in session.spec.constraint_controllers]
+    return own + [_task_view(session, cc) for cc in _package_ccs(session)]
 
 
 @router.post("/tasks", tags=["tasks"], status_code=201, summary="Add a task")

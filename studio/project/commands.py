@@ -122,8 +122,15 @@ def command_import_task(args: argparse.Namespace) -> int:
         f"task {result.name} {verb} {result.version}: {', '.join(result.components)} "
         f"(package in {result.folder})"
     )
-    if result.fsm is not None:
-        print(f"its task FSM is {result.fsm}; copy it to skills/tasks/ to use it")
+    if result.fsm is not None and result.fsm_status == "removed":
+        print(f"task FSM {result.fsm} removed (this version of the package has none)")
+    elif result.fsm is not None:
+        print(f"task FSM {result.fsm_status} as {result.fsm}")
+        if not result.composite:
+            print(
+                "the project has no composite-task FSM (composite_task.yaml): the task FSM "
+                "runs on its own from the start; a composite FSM can sequence it with events"
+            )
     return 0
 
 

@@ -13,7 +13,7 @@ from studio.application import (
     JointLimitSettings,
 )
 from studio.project.errors import ProjectError, ProjectIssue, ProjectValidationError
-from studio.project.schema import JointLimitsSpec, ProjectSpec
+from studio.project.schema import JointLimitsSpec, ProjectSpec, UncertaintySpec
 from studio.project.yaml_io import PROJECT_FILE, ProjectDocument, project_file
 from studio.scene.motion import motion_from_spec
 from studio.spatial import pose_from_xyz_rpy
@@ -136,6 +136,8 @@ def build_application(
                 parameters=obj.parameters,
                 motion=motion,
             )
+            if obj.uncertainty is not None:
+                _add_uncertainty(app, obj.name, obj.uncertainty)
         for frame in spec.object_frames:
             app.add_object_frame(
                 frame.name,
@@ -191,6 +193,41 @@ def build_application(
     except (ConfigurationError, LoopClosureError) as error:
         raise ProjectError(f"{where}: {error}") from error
     return app
+
+
+def _add_uncertainty(app: Application, name: str, spec: UncertaintySpec) -> None:
+    """An object's uncertainty coordinates and its sensors (``objects[].uncertainty``)."""
+    from studio.estimation.uncertainty import UncertaintyCoordinate
+
+    try:
+        coordinates = [
+            UncertaintyCoordinate(
+                c.name,
+                c.axis,
+                initial=c.initial,
+                sigma=c.sigma,
+                process=c.process,
+                process_noise=c.process_noise,
+                velocity=c.velocity,
+                velocity_sigma=c.velocity_sigma,
+                truth=spec.truth.get(c.name),
+                truth_velocity=spec.truth_velocity.get(c.name, 0.0),
+            )
+            for c in spec.coordinates
+        ]
+    except ValueError as error:
+        raise ConfigurationError(f"object {name!r}: uncertainty: {error}") from error
+    app.add_uncertainty(name, coordinates)
+    for sensor in spec.sensors:
+        app.add_laser_sensor(
+            sensor.name,
+            sensor.frame,
+            sigma=sensor.sigma,
+            rate_hz=sensor.rate_hz,
+            dropout=sensor.dropout,
+            max_range=sensor.max_range,
+            seed=sensor.seed,
+        )
 
 
 def open_project(

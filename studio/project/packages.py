@@ -386,6 +386,24 @@ def expand_package(
     return vkc, ccs
 
 
+def task_fsm_text(package: Package, name: str) -> str | None:
+    """The package's task FSM as it is installed for task ``name`` (None: it has none).
+
+    ``{task}`` is replaced by ``name`` in the whole text, as in the VKC and CC names, so the
+    FSM's ``task:`` and the CC names it mentions are the imported task's.
+
+    Raises:
+        PackageError: the file is not UTF-8 text.
+    """
+    if package.manifest.fsm is None:
+        return None
+    try:
+        text = package.files[package.manifest.fsm].decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise PackageError(f"{package.manifest.fsm}: not UTF-8 text: {error}") from None
+    return text.replace(TASK, name)
+
+
 def package_folder(task: PackageTaskSpec, project_dir: Path | None) -> Path:
     """The folder of a task's package, which must lie inside the project."""
     base = (project_dir or Path.cwd()).resolve()
@@ -480,4 +498,5 @@ __all__: Sequence[str] = (
     "expand_task",
     "read_package_zip",
     "read_zip",
+    "task_fsm_text",
 )

@@ -46,6 +46,52 @@ class RobotSpec(_Strict):
     q: list[float] | None = Field(default=None, description="initial joint positions [rad, m]")
 
 
+class UncertaintyCoordinateSpec(_Strict):
+    """One uncertainty coordinate: a translation of the object's base along a world axis."""
+
+    name: str = Field(min_length=1, description="the coordinate's name on the object (x)")
+    axis: Literal["x", "y", "z"] = Field(description="world axis of the translation")
+    initial: float = Field(default=0.0, allow_inf_nan=False, description="initial estimate [m]")
+    sigma: float = Field(default=0.01, ge=0, allow_inf_nan=False, description="initial σ [m]")
+    process: Literal["constant", "constant_velocity"] = "constant"
+    process_noise: float = Field(
+        default=0.0, ge=0, allow_inf_nan=False,
+        description="random walk [m/√s] (constant) or acceleration noise [m/s^1.5]",
+    )
+    velocity: float = Field(default=0.0, allow_inf_nan=False, description="initial rate [m/s]")
+    velocity_sigma: float = Field(default=0.0, ge=0, allow_inf_nan=False)
+
+
+class LaserSensorSpec(_Strict):
+    """A simulated laser distance sensor on an object frame (beam along the frame's +z)."""
+
+    name: str = Field(min_length=1)
+    type: Literal["laser_distance"] = "laser_distance"
+    frame: str = Field(min_length=1, description="the laser's object frame")
+    sigma: float = Field(default=0.001, ge=0, allow_inf_nan=False, description="noise σ [m]")
+    rate_hz: float = Field(default=100.0, gt=0, allow_inf_nan=False)
+    dropout: float = Field(default=0.0, ge=0, lt=1, description="probability of a lost reading")
+    max_range: float = Field(default=2.0, gt=0, allow_inf_nan=False, description="[m]")
+    seed: int = 0
+
+
+class UncertaintySpec(_Strict):
+    """Uncertain pose of an object: coordinates χu, the simulation's truth, the sensors."""
+
+    coordinates: list[UncertaintyCoordinateSpec] = Field(min_length=1)
+    truth: dict[str, float] = Field(
+        default_factory=dict,
+        description="simulation only: the true value [m] of each coordinate (default: its "
+        "initial estimate)",
+    )
+    truth_velocity: dict[str, float] = Field(
+        default_factory=dict, description="simulation only: true constant rates [m/s]"
+    )
+    sensors: list[LaserSensorSpec] = Field(
+        default_factory=list, description="simulated sensors whose readings correct χu"
+    )
+
+
 class ObjectSpec(_Strict):
     """An object: a ready one (``table``, ``barrel``, ``sphere``, ``box``) and its pose."""
 
@@ -60,10 +106,10 @@ class ObjectSpec(_Strict):
         description="known motion of the base position: a trajectory (3 values) added to "
         "base.xyz over time, e.g. {type: circle, center: [0, 0, 0], ...}",
     )
-    uncertainty: dict[str, Any] | None = Field(
+    uncertainty: UncertaintySpec | None = Field(
         default=None,
-        description="reserved for uncertain object poses (a later issue defines it); "
-        "must be absent or null for now",
+        description="uncertain base position: coordinates χu estimated by an EKF from "
+        "simulated sensors (docs/estimation.md)",
     )
 
 

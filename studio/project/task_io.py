@@ -2,7 +2,8 @@
 
 A *task* is one virtual kinematic chain together with every constraint-controller on it
 (and the task FSM ``skills/tasks/*.yaml`` whose ``task:`` is one of those CCs). It is
-addressed by the VKC's name or by the name of one of its CCs.
+addressed by the VKC's name or by the name of one of its CCs. Importing a package installs
+its task FSM as ``<skills folder>/tasks/NAME.yaml`` of the importing project.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from typing import Any
 
 import yaml
 
-from studio.project.errors import ProjectValidationError
+from studio.project.errors import ProjectIssue, ProjectValidationError
+from studio.project.files import atomic_write_bytes
 from studio.project.packages import (
     DEFAULTS,
     MANIFEST,
@@ -29,15 +31,23 @@ from studio.project.packages import (
     PackageError,
     dump_yaml_text,
     expand_package,
+    package_folder,
+    read_package_dir,
     read_package_zip,
+    task_fsm_text,
     unpack,
     valid_task_name,
     valid_version,
     write_zip,
 )
-from studio.project.schema import CCSpec, ProjectSpec, VKCSpec
+from studio.project.schema import CCSpec, PackageTaskSpec, ProjectSpec, VKCSpec
 from studio.project.validation import validate_document
 from studio.project.yaml_io import ProjectDocument
+
+#: The folder of the task FSMs inside a project's skills folder (docs/skills.md).
+TASK_FSM_FOLDER = "tasks"
+#: The composite-task FSM of a project's skills folder (docs/skills.md).
+COMPOSITE_FSM_FILE = "composite_task.yaml"
 
 #: Units and bounds of the parameters an export exposes: (unit, minimum, description).
 _CC_PARAMETERS: dict[str, tuple[str, float | None, str]] = {
@@ -73,6 +83,22 @@ class ExportResult:
 
 def _template(name: str, task: str) -> str:
     return name.replace(task, TASK) if task in name else f"{TASK}_{name}"
+
+
+_FSM_NAME = re.compile(r"""(?m)^name:([ \t]*)(["']?)([A-Za-z_][A-Za-z0-9_]*)\2(?=[ \t]*(#|$))""")
+
+
+def _template_fsm_name(text: str, task: str) -> str:
+    """The task FSM's own ``name:`` as a template, so that each import gets its own FSM."""
+
+    def replace(match: re.Match[str]) -> str:
+        space, quote, value = match.group(1), match.group(2), match.group(3)
+        new = _template(value, task)
+        if not quote and new.startswith("{"):
+            quote = "'"
+        return f"name:{space}{quote}{new}{quote}"
+
+    return _FSM_NAME.sub(replace, text, count=1)
 
 
 def _find_task(spec: ProjectSpec, address: str) -> tuple[VKCSpec, list[CCSpec]]:
@@ -230,7 +256,11 @@ def _readme(
         )
     lines += [
         "",
-        f"Task FSM: `fsm/{fsm}`." if fsm else "No task FSM.",
+        (
+            f"Task FSM: `fsm/{fsm}`; importing installs it as `skills/tasks/NAME.yaml`."
+            if fsm
+            else "No task FSM."
+        ),
         "",
         "## Import",
         "",
@@ -333,7 +363,7 @@ def export_task(
         ).encode("utf-8"),
     }
     if fsm:
-        fsm_text = fsm[1]
+        fsm_text = _template_fsm_name(fsm[1], task_name)
         for old, new in renames.items():
             fsm_text = re.sub(rf"\b{re.escape(old)}\b", new, fsm_text)
         files[f"fsm/{fsm[0]}"] = fsm_text.encode("utf-8")
@@ -352,7 +382,12 @@ class ImportResult:
     folder: Path
     updated_from: str | None
     components: list[str]
-    fsm: Path | None
+    #: the task FSM installed into the project's skills (or removed, see ``fsm_status``)
+    fsm: Path | None = None
+    #: ``installed``, ``replaced`` (an update), ``removed`` (the new version has none) or None
+    fsm_status: str | None = None
+    #: whether the project has a composite-task FSM (``composite_task.yaml``)
+    composite: bool = False
 
 
 def parse_assignments(items: Sequence[str], what: str) -> dict[str, Any]:
@@ -444,16 +479,100 @@ def import_task(
     }
     if settings:
         entry["set"] = settings
-    _apply(doc, package, folder, entry, existing)
-    fsm = folder / package.manifest.fsm if package.manifest.fsm else None
+    previous = spec.tasks[existing] if existing is not None else None
+    fsm = _plan_fsm(doc, spec, package, name, previous, {c.name for c in ccs})
+    _apply(doc, package, folder, entry, existing, fsm)
+    skills = doc.project_dir / spec.skills
+    status = None
+    if fsm is not None:
+        status = "removed" if fsm.data is None else "replaced" if fsm.before else "installed"
     return ImportResult(
         name,
         package.manifest.version,
         folder,
         updated_from,
         [vkc.name, *(c.name for c in ccs)],
-        fsm,
+        fsm.path if fsm is not None else None,
+        status,
+        (skills / COMPOSITE_FSM_FILE).is_file(),
     )
+
+
+@dataclass
+class _FsmInstall:
+    """The task FSM file an import writes (``data``) or removes (``data`` None)."""
+
+    path: Path
+    data: bytes | None
+    before: bool  # the file exists (installed by the previous import of this task)
+
+
+def _installed_fsm_before(previous: PackageTaskSpec | None, project_dir: Path) -> bool:
+    """Whether the previous import of the task installed a task FSM (its package had one)."""
+    if previous is None:
+        return False
+    try:
+        return read_package_dir(package_folder(previous, project_dir)).manifest.fsm is not None
+    except PackageError:
+        return False
+
+
+def _plan_fsm(
+    doc: ProjectDocument,
+    spec: ProjectSpec,
+    package: Package,
+    name: str,
+    previous: PackageTaskSpec | None,
+    ccs: set[str],
+) -> _FsmInstall | None:
+    """Where the package's task FSM goes (``<skills>/tasks/NAME.yaml``), checked before
+    anything is written: it never replaces a file of another task."""
+    text = task_fsm_text(package, name)
+    folder = doc.project_dir / spec.skills / TASK_FSM_FOLDER
+    target = folder / f"{name}.yaml"
+    present = target.is_symlink() or target.exists()
+    ours = present and _installed_fsm_before(previous, doc.project_dir)
+    if text is None:
+        # the new version has no task FSM: remove the one the previous version installed
+        return _FsmInstall(target, None, True) if ours and target.is_file() else None
+    for parent in (folder.parent, folder):
+        if parent.exists() and not parent.is_dir():
+            raise PackageError(
+                f"{parent} is not a folder: the package's task FSM cannot be installed in it"
+            )
+    if target.is_symlink() or (present and not target.is_file()):
+        raise PackageError(f"{target} is a link or a folder: the task FSM is not installed there")
+    if present and not ours:
+        raise PackageError(
+            f"{target} exists and was not installed by task {name!r}: importing would replace "
+            "it with the package's task FSM; move that file, or choose another name with --as"
+        )
+    if folder.is_dir():
+        for other in sorted(folder.glob("*.yaml")):
+            if other == target:
+                continue
+            try:
+                data = yaml.safe_load(other.read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError, yaml.YAMLError):
+                continue
+            driven = data.get("task") if isinstance(data, dict) else None
+            if isinstance(driven, str) and driven in ccs:
+                raise PackageError(
+                    f"{other} already drives {driven}: the package's task FSM would be a second "
+                    f"one ({target}); remove that file, or choose another name with --as"
+                )
+    return _FsmInstall(target, text.encode("utf-8"), present)
+
+
+def _make_folders(folder: Path) -> list[Path]:
+    """Create ``folder`` and its missing parents; the created ones, outermost first."""
+    missing = []
+    while not folder.exists():
+        missing.append(folder)
+        folder = folder.parent
+    for path in reversed(missing):
+        path.mkdir()
+    return list(reversed(missing))
 
 
 def _apply(
@@ -462,8 +581,10 @@ def _apply(
     folder: Path,
     entry: dict[str, Any],
     existing: int | None,
+    fsm: _FsmInstall | None = None,
 ) -> None:
-    """Write the package and the project entry; roll both back if the project is invalid."""
+    """Write the package, the task FSM and the project entry; roll all back if the project
+    (its skills included) is invalid."""
     import shutil
 
     project_bytes = doc.path.read_bytes()
@@ -475,16 +596,33 @@ def _apply(
         if saved_old.exists():
             shutil.rmtree(saved_old)
         shutil.copytree(folder, saved_old, symlinks=True)
+    fsm_before = fsm.path.read_bytes() if fsm is not None and fsm.before else None
+    created: list[Path] = []
     try:
         unpack(package.files, folder)
+        if fsm is not None and fsm.data is None:
+            fsm.path.unlink()
+        elif fsm is not None and fsm.data is not None:
+            created = _make_folders(fsm.path.parent)
+            atomic_write_bytes(fsm.path, fsm.data, backup=False)
         if existing is None:
             doc.append(("tasks",), entry, after="constraint_controllers")
         else:
             for key, value in entry.items():
                 doc.set(("tasks", existing, key), value)
         doc.save()
+        # the skill files (the installed task FSM with them) are checked against the
+        # application: check_project_skills, through validate_document
         issues = validate_document(ProjectDocument.load(doc.project_dir), build=True)
         if issues:
+            if fsm is not None and fsm.data is not None and _names_file(issues, fsm.path):
+                issues.append(
+                    ProjectIssue(
+                        str(fsm.path),
+                        "the package's task FSM does not fit this project; nothing was "
+                        "imported (the file was removed again)",
+                    )
+                )
             raise ProjectValidationError(issues)
     except BaseException:
         doc.path.write_bytes(project_bytes)
@@ -499,6 +637,20 @@ def _apply(
         packages = folder.parent
         if packages.is_dir() and not any(packages.iterdir()):
             packages.rmdir()
+        if fsm is not None:
+            if fsm_before is not None:
+                atomic_write_bytes(fsm.path, fsm_before, backup=False)
+            else:
+                fsm.path.unlink(missing_ok=True)
+            for path in reversed(created):
+                if path.is_dir() and not any(path.iterdir()):
+                    path.rmdir()
         raise
     if saved_old.exists():
         shutil.rmtree(saved_old)
+
+
+def _names_file(issues: Sequence[ProjectIssue], path: Path) -> bool:
+    """Whether one of the issues is in the file ``path``."""
+    target = path.resolve()
+    return any(Path(issue.file).resolve() == target for issue in issues)

@@ -232,6 +232,8 @@ class _Checker:
         self.report = report
         self.bodies: dict[str, BodyInfo | None] = {}  # None: unknown (model invalid)
         self.frames: set[str] = set()
+        self.sensor_names: set[str] = set()
+        self.sensor_frames: list[tuple[DataPath, str]] = []
         self.vkc_features: dict[str, list[str] | None] = {}
         self.vkc_frames: dict[str, tuple[str, str]] = {}
         self.joints: list[str] = []
@@ -305,10 +307,39 @@ class _Checker:
                 except ValueError as error:
                     self.error((*path, "motion"), f"object {obj.name!r}: motion: {error}")
             if obj.uncertainty is not None:
-                self.error(
-                    (*path, "uncertainty"),
-                    "uncertainty is not supported yet (reserved for a later issue): remove it",
-                )
+                self.uncertainty(obj, path)
+
+    def uncertainty(self, obj: ObjectSpec, path: DataPath) -> None:
+        """An object's uncertainty block: unique coordinates, known truth keys, sensors."""
+        spec = obj.uncertainty
+        assert spec is not None
+        where: DataPath = (*path, "uncertainty")
+        names = [c.name for c in spec.coordinates]
+        for i, name in enumerate(names):
+            if name in names[:i]:
+                self.error((*where, "coordinates", i, "name"),
+                           f"object {obj.name!r}: duplicate uncertainty coordinate {name!r}")
+        for key in ("truth", "truth_velocity"):
+            for name in getattr(spec, key):
+                if name not in names:
+                    self.error((*where, key, name),
+                               f"object {obj.name!r}: {key} of unknown coordinate {name!r} "
+                               f"(coordinates: {', '.join(names)})")
+        if obj.motion is not None:
+            self.error(where, f"object {obj.name!r}: a known motion and uncertainty together "
+                       "are not supported (use process: constant_velocity)")
+        for i, sensor in enumerate(spec.sensors):
+            name = sensor.name
+            if name in self.sensor_names:
+                self.error((*where, "sensors", i, "name"), f"duplicate sensor {name!r}")
+            self.sensor_names.add(name)
+            self.sensor_frames.append(((*where, "sensors", i, "frame"), sensor.frame))
+
+    def sensor_frames_exist(self) -> None:
+        """Every sensor's frame is an object frame of the project."""
+        for path, frame in self.sensor_frames:
+            if frame not in self.frames and frame not in self.invalid_frames:
+                self.error(path, f"sensor frame {frame!r} is not an object frame")
 
     def body_names(self) -> list[str]:
         """Robots and objects, those that failed the schema included."""
@@ -479,6 +510,7 @@ class _Checker:
         self.robots()
         self.objects()
         self.object_frames()
+        self.sensor_frames_exist()
         self.tasks()
         self.solver()
 

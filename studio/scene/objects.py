@@ -37,14 +37,17 @@ class Shape:
     path: str = ""
     scale: float = 1.0
 
-    def to_trimesh(self) -> Any:
-        """The shape as a ``trimesh.Trimesh`` in the object's base frame."""
+    def to_trimesh(self, sections: int = 64) -> Any:
+        """The shape as a ``trimesh.Trimesh`` in the object's base frame (a cylinder with
+        ``sections`` sides)."""
         import trimesh
 
         if self.kind == "box":
             mesh = trimesh.creation.box(extents=self.size)
         elif self.kind == "cylinder":
-            mesh = trimesh.creation.cylinder(radius=self.radius, height=self.length, sections=64)
+            mesh = trimesh.creation.cylinder(
+                radius=self.radius, height=self.length, sections=sections
+            )
         elif self.kind == "sphere":
             mesh = trimesh.creation.icosphere(subdivisions=3, radius=self.radius)
         else:
@@ -99,11 +102,15 @@ class SceneObject:
 
     def trimesh(self) -> Any:
         """All shapes as one ``trimesh.Trimesh`` in world coordinates."""
-        import trimesh
-
-        mesh = trimesh.util.concatenate([shape.to_trimesh() for shape in self.shapes])
+        mesh = self.base_trimesh()
         mesh.apply_transform(self.T_world_base.homogeneous)
         return mesh
+
+    def base_trimesh(self, sections: int = 64) -> Any:
+        """All shapes as one ``trimesh.Trimesh`` in the object's base frame."""
+        import trimesh
+
+        return trimesh.util.concatenate([s.to_trimesh(sections) for s in self.shapes])
 
 
 # ---------------------------------------------------------------------------- ready objects

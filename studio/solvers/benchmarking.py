@@ -22,7 +22,8 @@ Cases:
   quadprog, osqp), only if ``pink`` can be imported.
 
 Every case times one *step*: kinematics (one pinocchio pass), the task rows and the solve
-for our solvers; ``Configuration.update`` and ``solve_ik`` for pink. ``solve_us_median`` is
+for our solvers; ``Configuration.update`` and ``solve_ik`` for pink. The target pose of the
+tick is computed before the step in both (pink's ``set_target``). ``solve_us_median`` is
 the solve alone (for pink: ``solve_ik`` alone, which still builds its task Jacobians).
 """
 
@@ -98,14 +99,19 @@ class PandaFrameProblem:
         wobble = np.array([0.3 * math.sin(0.5 * t), 0.2 * math.sin(0.4 * t + 1.0), 0.0])
         return pin.SE3(self.R0 @ pin.exp3(wobble), self.p0 + offset)
 
-    def update_levels(self) -> None:
-        """Kinematics at ``q`` and the task rows of the current target (into the levels)."""
+    def update_levels(self, goal: pin.SE3 | None = None) -> None:
+        """Kinematics at ``q`` and the task rows of the target ``goal`` (into the levels).
+
+        ``goal`` defaults to :meth:`target` at the current time; the benchmark computes it
+        before the timed step, as it does for pink (whose target is set before its step).
+        """
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, self.q)
         pin.updateFramePlacements(model, data)
         self.J = pin.getFrameJacobian(model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
         pose = data.oMf[self.frame_id]
-        goal = self.target(self.time)
+        if goal is None:
+            goal = self.target(self.time)
         e_pos = GAIN * (goal.translation - pose.translation)
         e_rot = GAIN * pin.log3(goal.rotation @ pose.rotation.T)
         if self.split:
@@ -149,9 +155,11 @@ def _time_ours(
     clock = time.perf_counter
     step_s: list[float] = []
     solve_s: list[float] = []
+    certified = 0
     for i in range(warmup + ticks):
+        goal = problem.target(problem.time)  # outside the step, as for pink
         t0 = clock()
-        problem.update_levels()
+        problem.update_levels(goal)
         if bounds:
             lo, hi = problem.bounds()
             t1 = clock()
@@ -164,7 +172,13 @@ def _time_ours(
         if i >= warmup:
             step_s.append(t2 - t0)
             solve_s.append(t2 - t1)
-    return _summary(step_s, solve_s)
+            report = getattr(solver, "last_report", None)
+            flags: list[bool] = list(getattr(report, "certified", None) or [])
+            certified += bool(flags) and all(flags)
+    summary = _summary(step_s, solve_s)
+    if isinstance(solver, WeightedQPSolver | CascadeQPSolver):
+        summary["certified_share"] = certified / ticks
+    return summary
 
 
 def pink_backend() -> str | None:
@@ -224,7 +238,9 @@ def qp_benchmark_cases(*, quick: bool = False) -> dict[str, dict[str, float]]:
         cases of the module docstring (``panda_frame/pink`` only where pink is importable,
         then also ``"pink_backend_is_" + name: 1.0`` in its entry, and the ratios
         ``"ratio_pink_over_weighted_qp"`` and ``"ratio_cascade_over_weighted_qp"`` of the
-        median ticks in the entries of pink and of the cascade).
+        median ticks in the entries of pink and of the cascade); the entries of our QP
+        solvers also give ``"certified_share"``, the share of ticks solved by the certified
+        shortcut (no ADMM run, see :mod:`studio.solvers.osqp_problem`).
     """
     ticks = 300 if quick else 3000
     warmup = 50 if quick else 200

@@ -31,9 +31,11 @@ closest to its warm start).
 
 The last level's QP is polished to its exact optimum (coarse ADMM, then the active-set
 KKT solve of :meth:`~studio.solvers.osqp_problem.PersistentQP._polish`); the levels above
-run ADMM to the full tolerance ``eps`` instead, which is cheaper and enough for what they
-hand on (their achieved outputs lie in their row space, where their cost is curved); a level
-whose ADMM does not converge is polished all the same. In the rare case that OSQP neither
+run ADMM to the full tolerance ``eps`` and are then polished too (their cost is only
+semidefinite, so their ``q̇`` is not unique, but their achieved outputs are; the polished
+point is one exact optimum). Every level takes the certified shortcut of
+:mod:`studio.solvers.osqp_problem` when the previous tick's active set still gives a KKT
+point of its QP (no ADMM run). In the rare case that OSQP neither
 converges nor can be polished (seen only with levels whose inequality rows are far out of
 reach), the level's result is used only if it keeps what the levels above achieved (to
 1e-7); otherwise the level keeps the q̇ of the levels above and its status says
@@ -85,6 +87,7 @@ class _CascadeLevel:
         slack_weight: float,
         settings: dict[str, object],
         polish: bool,
+        coarse_eps: float | None,
     ) -> None:
         n = stack.n
         self.start = int(stack.offsets[k])
@@ -102,7 +105,9 @@ class _CascadeLevel:
         mask[np.arange(nb), np.arange(nb)] = True
         mask[nb:, :n] = True
         mask[nb + self.prev + np.arange(ns), n + np.arange(ns)] = True
-        self.qp = PersistentQP(n, ns, mask, settings, polish=polish, coarse_eps=COARSE_EPS)
+        self.qp = PersistentQP(
+            n, ns, mask, settings, polish=polish, coarse_eps=coarse_eps, n_box=nb
+        )
         self.qp.C[np.arange(nb), np.arange(nb)] = 1.0
         self.qp.C[nb + self.prev + np.arange(ns), n + np.arange(ns)] = -1.0
         self.slack_weight = slack_weight
@@ -110,7 +115,20 @@ class _CascadeLevel:
         self.weff = np.zeros(rows)
         self.AtW = np.zeros((n, rows))
         self.g = np.zeros(n)
-        self.H_diag = self.qp.H.reshape(-1)[:: n + 1]
+        self.H_diag = self.qp.H_diag
+        qp = self.qp
+        #: Views of the buffers this level reads and writes every tick.
+        self.A_k = stack.A[self.start : self.stop]
+        self.wy_k = stack.wy[self.start : self.stop]
+        self.ydot_k = stack.ydot[self.start : self.stop]
+        self.all_eq = not own_ineq.size
+        self.A_prev = stack.A[: self.prev]
+        self.q_dense = qp.q[:n]
+        self.l_box = qp.l[:nb]
+        self.u_box = qp.u[:nb]
+        self.C_prev = qp.C[nb : nb + self.prev, :n]
+        self.l_prev = qp.l[nb : nb + self.prev]
+        self.u_prev = qp.u[nb : nb + self.prev]
 
 
 class _CascadeStructure:
@@ -130,7 +148,13 @@ class _CascadeStructure:
         self.nb = n if has_bounds else 0
         self.levels = [
             _CascadeLevel(
-                self.stack, k, self.nb, slack_weight, settings, polish and k == len(rows) - 1
+                self.stack,
+                k,
+                self.nb,
+                slack_weight,
+                settings,
+                polish,
+                COARSE_EPS if k == len(rows) - 1 else None,
             )
             for k in range(len(rows))
         ]
@@ -140,9 +164,10 @@ class _CascadeStructure:
         self._prox_for: tuple[float, list[float]] | None = None
 
     def set_prox(self, regularization: float, wq: FloatArray) -> None:
-        """Polishing proximal weight of the regularised (last) level, cached by ``wq``."""
+        """Polishing proximal weight and ``ε Wq`` of the regularised (last) level, cached."""
         wq_list: list[float] = wq.tolist()
         if self._prox_for != (regularization, wq_list):
+            np.multiply(regularization, wq, out=self.reg_wq)
             prox = 1e-8
             if regularization > 0.0 and wq_list:
                 prox = min(prox, 1e-2 * regularization * min(wq_list))
@@ -273,44 +298,47 @@ class CascadeQPSolver(PrioritySolver):
             if box[2].size:
                 report.add_amounts(box[2], np.full(n, -1, dtype=np.intp), np.arange(n), "bound")
         wy = stack.wy
-        active = [bool(wy[cl.start : cl.stop].any()) for cl in structure.levels]
-        last = max((k for k, on in enumerate(active) if on), default=-1)
+        levels_k = structure.levels
+        if stack.wy_positive:  # the usual case: every level has active rows
+            active = None
+            last = len(levels_k) - 1
+        else:
+            active = [bool(wy[cl.start : cl.stop].any()) for cl in levels_k]
+            last = max((k for k, on in enumerate(active) if on), default=-1)
         A = stack.A
         nb = structure.nb
-        for k, cl in enumerate(structure.levels):
-            if not active[k]:
+        for k, cl in enumerate(levels_k):
+            if active is not None and not active[k]:
                 continue
             qp = cl.qp
-            start = cl.start
-            stop = cl.stop
             # Cost of the level's equality rows (+ ε Wq on the last level).
-            A_k = A[start:stop]
-            np.multiply(wy[start:stop], cl.eq_mask, out=cl.weff)
-            np.multiply(A_k.T, cl.weff, out=cl.AtW)
+            A_k = cl.A_k
+            if cl.all_eq:
+                np.multiply(A_k.T, cl.wy_k, out=cl.AtW)
+            else:
+                np.multiply(cl.wy_k, cl.eq_mask, out=cl.weff)
+                np.multiply(A_k.T, cl.weff, out=cl.AtW)
             np.matmul(cl.AtW, A_k, out=qp.H)
             if k == last and self.regularization:
-                np.multiply(self.regularization, weights, out=structure.reg_wq)
                 np.add(cl.H_diag, structure.reg_wq, out=cl.H_diag)
                 if qp.prox != structure.prox:
                     qp.prox = structure.prox
             elif qp.prox != 1e-8:
                 qp.prox = 1e-8
-            np.matmul(cl.AtW, stack.ydot[start:stop], out=cl.g)
-            np.negative(cl.g, out=qp.q[:n])
+            np.matmul(cl.AtW, cl.ydot_k, out=cl.g)
+            np.negative(cl.g, out=cl.q_dense)
             if box is not None:
-                qp.l[:nb] = box[0]
-                qp.u[:nb] = box[1]
+                np.copyto(cl.l_box, box[0])
+                np.copyto(cl.u_box, box[1])
             # What the levels above achieved.
             prev = cl.prev
             if prev:
-                A_prev = A[:prev]
-                qp.C[nb : nb + prev, :n] = A_prev
-                v = A_prev @ qdot
-                if not cl.prev_has_ineq and wy[:prev].min() > 0.0:  # the usual case
-                    qp.l[nb : nb + prev] = v
-                    qp.u[nb : nb + prev] = v
+                np.copyto(cl.C_prev, cl.A_prev)
+                if not cl.prev_has_ineq and stack.wy_positive:  # the usual case
+                    np.matmul(cl.A_prev, qdot, out=cl.l_prev)
+                    np.copyto(cl.u_prev, cl.l_prev)
                 else:
-                    self._achieved_ranges(stack, cl, v, nb)
+                    self._achieved_ranges(stack, cl, cl.A_prev @ qdot, nb)
             # The level's own inequality rows, elastic.
             ineq_rows = cl.ineq_rows
             if ineq_rows.size:
@@ -320,17 +348,15 @@ class CascadeQPSolver(PrioritySolver):
                 qp.C[nb + prev :, :n] = A[ineq_rows]
                 qp.l[nb + prev :] = np.where(on_i, stack.ydot_min[ineq_rows], -np.inf)
                 qp.u[nb + prev :] = np.where(on_i, stack.ydot_max[ineq_rows], np.inf)
-            if k != len(structure.levels) - 1:
-                # A level above the last runs ADMM to the full tolerance (its achieved
-                # outputs, in its row space, are then accurate to ~eps); it is polished only
-                # when it is the last one solved (the lower levels are all off).
-                qp.polish = self.polishing and k == last
             x = qp.solve()
             report.statuses.append(qp.status)
             report.iterations.append(qp.iterations)
+            report.certified.append(qp.certified)
             candidate = x[:n]
-            total = float(candidate.sum())
-            trusted = total - total == 0.0  # finite (NaN or inf would give NaN)
+            trusted = True
+            if not qp.certified:  # a certified solution is finite (it passed the KKT checks)
+                total = float(candidate.sum())
+                trusted = total - total == 0.0  # finite (NaN or inf would give NaN)
             if trusted and not qp.polished and qp.status != "solved":
                 # ADMM did not converge and could not be polished: only a q̇ that keeps what
                 # the levels above achieved may replace theirs.
@@ -347,7 +373,7 @@ class CascadeQPSolver(PrioritySolver):
         if stack.M:
             residual = A @ qdot
             residual -= stack.ydot
-            if not structure.has_ineq and wy.min() > 0.0:  # the usual case
+            if not structure.has_ineq and stack.wy_positive:  # the usual case
                 np.abs(residual, out=residual)
                 report.add_amounts(residual, stack.level_of, stack.row_of, "equality")
             else:

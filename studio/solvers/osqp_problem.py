@@ -28,9 +28,33 @@ the polishing is tried again. Without polishing ADMM runs to ``eps`` directly. O
 settings: warm starting, no output, ``check_termination = 5``, adaptive ρ. ``l``/``u`` may
 hold ±inf (clamped to OSQP's ``OSQP_INFTY``).
 
+Certified shortcut (an exact, optimality-certified skip of ADMM). At 500 Hz the active set
+of the optimum rarely changes between ticks. So, with polishing, every solve after the
+first one first solves the KKT system on the active set of the previous accepted solution
+(the same :meth:`PersistentQP._kkt` as the polishing) and checks the result exactly as the
+polishing does: primal feasible (``l ≤ C x ≤ u`` to 1e-9 relative) and the multipliers of
+the active inequality rows of the right sign (1e-9 relative); stationarity holds because the
+KKT system was solved. Such a point is a KKT point of *this* QP, hence (convexity) its
+optimum — the same point ADMM + polishing would accept — and it is returned without running
+ADMM (:attr:`PersistentQP.certified`, counted in ``certified_solves`` and reported per QP in
+``SolveReport.certified``). If the check fails, the tick runs ADMM and polishing as above.
+OSQP is then brought up to date *before* that ADMM run: ``update()`` overwrites every value
+(``q``, ``l``, ``u``, ``Px``, ``Ax``), so writing the current tick's values just before the
+run leaves OSQP in the state it would have after updates on every tick, and it is
+warm-started from the last certified solution (primal and dual), which is closer than its
+own older iterate. Skipping the per-tick update on certified ticks saves ~7 µs per QP
+(the matrix update refactorises OSQP's KKT matrix).
+
+The KKT solves: where every active row is a box row (``n_box``), an active bound fixes its
+variable and the free variables solve a Cholesky system (:meth:`PersistentQP._kkt_box`);
+elsewhere, and where that block is (nearly) singular, the regularised LU of
+:meth:`PersistentQP._kkt_robust`. The index arrays of an active set are cached
+(:class:`_Plan`).
+
 Measured on the Panda frame-tracking benchmark (7 variables, 7 bound rows): OSQP itself
 takes ~6 µs per solve (update with refactorisation + ~7 warm-started iterations at the
-coarse tolerance), the polishing ~25–30 µs; the rest of a solver call is NumPy glue.
+coarse tolerance), the polishing ~25–30 µs; a certified tick needs neither (~10 µs for the
+KKT solve and its check).
 """
 
 from __future__ import annotations
@@ -64,6 +88,10 @@ _ACTIVE_SET_STEPS = 10
 #: Refinement steps of the polishing beyond the first two, while the KKT residual is large.
 _EXTRA_REFINEMENTS = 4
 _dgetrf = lapack.dgetrf
+_dpotrf = lapack.dpotrf
+_dpotrs = lapack.dpotrs
+#: Active-set plans kept per problem (the cache is cleared when full).
+_PLAN_CACHE = 64
 _dgetrs = lapack.dgetrs
 
 #: ADMM tolerance of the first solve when polishing (see PersistentQP.solve).
@@ -107,6 +135,67 @@ def qp_settings(*, eps: float, max_iter: int) -> dict[str, Any]:
     }
 
 
+class _Plan:
+    """Index arrays of one active set (cached: the active set rarely changes between ticks).
+
+    ``lower`` / ``upper``: (m,) row masks; ``active``: the active rows; ``sign``: −1 on
+    lower-active, +1 on upper-active rows (a multiplier times its sign is ≥ 0 at a KKT
+    point); ``box``: whether every active row is a box row (then the fast path of
+    :meth:`PersistentQP._kkt_box` applies); ``fixed`` / ``free``: the variables held at a
+    bound by an active box row / the others; ``ff``, ``fx``, ``xf``: flat indices of the
+    blocks ``P[free, free]``, ``P[free, fixed]``, ``P[fixed, :]`` into ``P``; ``bound``:
+    indices into ``(l, u)`` side by side of the value of every fixed variable.
+    """
+
+    __slots__ = (
+        "active",
+        "bound",
+        "box",
+        "ff",
+        "fixed",
+        "free",
+        "fx",
+        "k_prox",
+        "k_reg",
+        "k_size",
+        "k_take",
+        "lower",
+        "proximal",
+        "r_take",
+        "sign",
+        "upper",
+        "xf",
+    )
+
+    def __init__(
+        self, lower: NDArray[np.bool_], upper: NDArray[np.bool_], n_box: int, nv: int, m: int
+    ) -> None:
+        self.lower = lower.copy()
+        self.upper = upper.copy()
+        active = np.flatnonzero(lower | upper)
+        self.active = active
+        self.sign = np.where(lower[active], -1.0, 1.0)
+        self.box = bool(active.size == 0 or active[-1] < n_box)
+        #: Whether the free block of P was found (nearly) singular for this active set (the
+        #: box path then goes to its proximal iteration directly).
+        self.proximal = False
+        #: Take indices of the KKT matrix and right-hand side, ``K_δ − K``, and the δ_p it
+        #: was built for (set by PersistentQP._robust_plan on first use).
+        self.k_take: IndexArray | None = None
+        self.k_reg: FloatArray | None = None
+        self.k_size = 0
+        self.k_prox = 0.0
+        self.r_take: IndexArray | None = None
+        fixed = active if self.box else active[:0]
+        free = np.setdiff1d(np.arange(nv), fixed)
+        self.fixed = fixed
+        self.free = free
+        self.ff = (free[:, None] * nv + free[None, :]).reshape(-1)
+        self.fx = (free[:, None] * nv + fixed[None, :]).reshape(-1)
+        self.xf = (fixed[:, None] * nv + np.arange(nv)[None, :]).reshape(-1)
+        self.bound = np.where(lower[fixed], fixed, m + fixed) if fixed.size else fixed
+
+
 class PersistentQP:
     """One OSQP problem set up once, then updated with new values and re-solved.
 
@@ -120,18 +209,28 @@ class PersistentQP:
             converge (maximum iterations) is still polished if possible.
         coarse_eps: With ``polish``: the ADMM tolerance of the first solve (see
             :meth:`solve`); None: the settings' ``eps_abs`` throughout.
+        n_box: The first ``n_box`` rows of ``C`` are the box rows ``x_j`` (``j < n_box``);
+            their entries are set here (``C[j, j] = 1``) and the KKT solves treat an active
+            box row as a fixed variable (:meth:`_kkt_box`).
+        shortcut: Try the certified shortcut (module docstring) before ADMM; default
+            ``polish``.
 
     Attributes:
         C: (m, n_dense + n_diag) dense buffer of the constraint matrix; write the current
             values into it (entries outside ``c_mask`` are ignored) before :meth:`solve`.
-        H: (n_dense, n_dense) dense buffer of the ``q̇`` block of ``P`` (symmetric; only its
-            upper triangle is read).
-        p_diag: (n_diag,) buffer of the diagonal of the slack block of ``P`` (> 0).
+        P: (n_var, n_var) dense buffer of the cost matrix: ``H`` in its leading block, the
+            slack diagonal ``p_diag`` on the rest of the diagonal, zeros elsewhere.
+        H: (n_dense, n_dense) view of the ``q̇`` block of ``P`` (symmetric: write all of it).
+        H_diag: (n_dense,) view of the diagonal of ``H``.
+        p_diag: (n_diag,) view of the diagonal of the slack block of ``P`` (> 0).
         q: (n_dense + n_diag,) buffer of the linear cost.
         l, u: (m,) buffers of the constraint bounds (±inf allowed).
         setups: How many times OSQP was set up (1 after the first solve).
-        status, iterations, polished: OSQP status string, ADMM iterations and whether the
-            solution was polished, of the last :meth:`solve`.
+        status, iterations, polished, certified: OSQP status string, ADMM iterations,
+            whether the solution was polished, and whether it came from the certified
+            shortcut (no ADMM run; status ``solved``, 0 iterations), of the last
+            :meth:`solve`.
+        certified_solves: How many solves took the certified shortcut so far.
     """
 
     def __init__(
@@ -143,16 +242,24 @@ class PersistentQP:
         *,
         polish: bool = True,
         coarse_eps: float | None = None,
+        n_box: int = 0,
+        shortcut: bool | None = None,
     ) -> None:
         nv = n_dense + n_diag
         m = c_mask.shape[0]
         if c_mask.shape != (m, nv):
             raise ValueError(f"PersistentQP: c_mask must have shape (m, {nv}), got {c_mask.shape}")
+        if not 0 <= n_box <= min(m, n_dense) or (
+            n_box and not c_mask[np.arange(n_box), np.arange(n_box)].all()
+        ):
+            raise ValueError(f"PersistentQP: n_box = {n_box} does not fit the mask")
         self.n_dense = n_dense
         self.n_diag = n_diag
         self.n_var = nv
         self.m = m
+        self.n_box = n_box
         self.polish = polish
+        self.shortcut = polish if shortcut is None else bool(shortcut)
         self.settings = dict(settings)
         self.settings["polishing"] = False
         self.eps = float(self.settings.get("eps_abs", 1e-3))
@@ -165,10 +272,6 @@ class PersistentQP:
         self.settings["eps_rel"] = self.coarse_eps
         self.refinements = 0
         self._last_iterations = 0
-        nv_all = nv
-        m_all = m
-        self._nv_all = nv_all
-        self._m_all = m_all
         # P: upper triangle of the dense block, column by column (CSC), then the diagonal.
         p_rows: list[int] = []
         p_cols: list[int] = []
@@ -177,49 +280,61 @@ class PersistentQP:
             p_cols.extend([j] * (j + 1))
         tri_rows = np.array(p_rows, dtype=np.intp)
         tri_cols = np.array(p_cols, dtype=np.intp)
-        self._p_take: IndexArray = tri_rows * n_dense + tri_cols  # flat index into H
-        self._n_tri = tri_rows.size
-        diag = np.arange(n_dense, nv_all, dtype=np.intp)
+        diag = np.arange(n_dense, nv, dtype=np.intp)
+        self._p_take: IndexArray = np.concatenate([tri_rows * nv + tri_cols, diag * (nv + 1)])
         self._p_indices = np.concatenate([tri_rows, diag]).astype(np.int32)
-        p_counts = np.concatenate([np.arange(1, n_dense + 1), np.ones(nv_all - n_dense, np.intp)])
+        p_counts = np.concatenate([np.arange(1, n_dense + 1), np.ones(nv - n_dense, np.intp)])
         self._p_indptr = np.concatenate([[0], np.cumsum(p_counts)]).astype(np.int32)
         # C: np.nonzero of the transposed mask gives (column, row) pairs in CSC order.
         c_cols, c_rows = np.nonzero(c_mask.T)
-        self._c_take: IndexArray = (c_rows * nv_all + c_cols).astype(np.intp)
+        self._c_take: IndexArray = (c_rows * nv + c_cols).astype(np.intp)
         self._c_indices = c_rows.astype(np.int32)
-        self._c_indptr = np.concatenate(
-            [[0], np.cumsum(np.bincount(c_cols, minlength=nv_all))]
-        ).astype(np.int32)
-        self._C_all = np.zeros((m_all, nv_all))
-        self._q_all = np.zeros(nv_all)
-        self._lu_all = np.zeros(2 * m_all)  # l and u side by side: one clamp for both
-        self._l_all = self._lu_all[:m_all]
-        self._u_all = self._lu_all[m_all:]
-        self._lu_osqp = np.zeros(2 * m_all)
-        self._l_osqp = self._lu_osqp[:m_all]
-        self._u_osqp = self._lu_osqp[m_all:]
-        self.C = self._C_all[:m, :nv]
-        self.H = np.zeros((n_dense, n_dense))
-        self.q = self._q_all[:nv]
-        self.l = self._l_all[:m]
-        self.u = self._u_all[:m]
-        self.Px = np.zeros(self._n_tri + nv_all - n_dense)
-        self.Ax = np.zeros(self._c_take.size)
-        self._C_flat = self._C_all.reshape(-1)
-        self._H_flat = self.H.reshape(-1)
-        self._Px_tri = self.Px[: self._n_tri]
-        self.p_diag = self.Px[self._n_tri :]  # the slack diagonal lives in Px itself
+        self._c_indptr = np.concatenate([[0], np.cumsum(np.bincount(c_cols, minlength=nv))]).astype(
+            np.int32
+        )
+        # P and C in one buffer (and a 0 at its end), so that the KKT matrix of an active
+        # set is one np.take (see _kkt_robust); likewise −q, l and u.
+        self._PC = np.zeros(nv * nv + m * nv + 1)
+        self._P_flat = self._PC[: nv * nv]
+        self._C_flat = self._PC[nv * nv : nv * nv + m * nv]
+        self.C = self._C_flat.reshape(m, nv)
+        self.C[np.arange(n_box), np.arange(n_box)] = 1.0
+        self.P = self._P_flat.reshape(nv, nv)
+        self.H = self.P[:n_dense, :n_dense]
+        self.H_diag = self._P_flat[: n_dense * (nv + 1) : nv + 1]
+        self.p_diag = self._P_flat[n_dense * (nv + 1) :: nv + 1]
         self.p_diag[:] = 1.0
+        self.q = np.zeros(nv)
+        self._V = np.zeros(nv + 2 * m)  # −q, l, u
+        self._neg_q = self._V[:nv]
+        self._lu_all = self._V[nv:]  # l and u side by side: one clamp for both
+        self.l = self._lu_all[:m]
+        self.u = self._lu_all[m:]
+        self._lu_osqp = np.zeros(2 * m)
+        self._l_osqp = self._lu_osqp[:m]
+        self._u_osqp = self._lu_osqp[m:]
+        self.Px = np.zeros(self._p_take.size)
+        self.Ax = np.zeros(self._c_take.size)
         self._problem: osqp.OSQP | None = None
         self._raw: Any = None  # the compiled OSQP solver object (fast path), if available
         self.setups = 0
         self.status = ""
         self.iterations = 0
         self.polished = False
+        self.certified = False
+        self.certified_solves = 0
         #: Primal proximal weight δ_p of the numpy polishing (see :meth:`_polish`); keep it
         #: about 1/100 of the smallest positive curvature of the cost (the regularisation) so
         #: the refinement contracts by ~100 per step. :meth:`set_prox` sets it.
         self.prox = 1e-8
+        self._plans: dict[tuple[bytes, bytes], _Plan] = {}
+        #: Active set and multipliers of the last accepted KKT solution (None: none).
+        self._plan: _Plan | None = None
+        self._ys: FloatArray = _EMPTY
+        self._x_last: FloatArray = _EMPTY
+        self._warm_plan: _Plan | None = None
+        #: OSQP has not seen the values of the certified ticks since its last run.
+        self._stale = False
 
     def set_prox(self, regularization: float, wq: FloatArray) -> None:
         """Set :attr:`prox` for a cost regularised by ``regularization · Wq`` (0: none)."""
@@ -231,57 +346,34 @@ class PersistentQP:
     def solve(self) -> FloatArray:
         """Solve with the current buffer values; returns ``x`` (a fresh (n_var,) array).
 
-        The first call sets OSQP up; later calls update the values (``Px``, ``Ax``, ``q``,
-        ``l``, ``u``) in the fixed pattern and warm-start from the previous solution. After
-        the call :attr:`status` and :attr:`iterations` describe the solve. ``x`` may contain
-        NaN if OSQP failed (the callers guard against it).
+        With :attr:`shortcut` and an accepted solution in an earlier call, the KKT system
+        on that solution's active set is solved first; if its solution is a KKT point of
+        this QP (:meth:`_certify`) it is returned without an ADMM run (:attr:`certified`).
+        Otherwise the first call sets OSQP up; later calls write the values (``Px``,
+        ``Ax``, ``q``, ``l``, ``u``) into the fixed pattern and warm-start, from the last
+        certified solution if there was one since the last ADMM run, else from OSQP's own
+        last iterate; then the ADMM solution is polished (:meth:`_polish`). After the call
+        :attr:`status` and :attr:`iterations` describe the solve. ``x`` may contain NaN if
+        OSQP failed (the callers guard against it).
 
         The per-tick calls go straight to OSQP's compiled solver object (``update_data_vec``,
         ``update_data_mat``, ``solve``), skipping the Python wrapper, whose ``solve`` alone
         costs ~15 µs (it copies the whole info structure into a new namespace each call).
         """
-        np.take(self._H_flat, self._p_take, out=self._Px_tri)
-        if self._c_take.size:
-            np.take(self._C_flat, self._c_take, out=self.Ax)
-        np.minimum(self._lu_all, _OSQP_INFTY, out=self._lu_osqp)
-        np.maximum(self._lu_osqp, -_OSQP_INFTY, out=self._lu_osqp)
-        problem = self._problem
-        raw = self._raw
-        if problem is None:
-            P = sp.csc_matrix(
-                (self.Px.copy(), self._p_indices, self._p_indptr),
-                shape=(self._nv_all, self._nv_all),
-            )
-            C = sp.csc_matrix(
-                (self.Ax.copy(), self._c_indices, self._c_indptr),
-                shape=(self._m_all, self._nv_all),
-            )
-            problem = osqp.OSQP()
-            problem.setup(
-                P,
-                self._q_all.copy(),
-                C,
-                self._l_osqp.copy(),
-                self._u_osqp.copy(),
-                **self.settings,
-            )
-            self._problem = problem
-            raw = getattr(problem, "_solver", None)
-            if not all(
-                hasattr(raw, name) for name in ("update_data_vec", "update_data_mat", "solve")
-            ):
-                raw = None
-            self._raw = raw
-            self.setups += 1
-        elif raw is not None:
-            raw.update_data_vec(q=self._q_all, l=self._l_osqp, u=self._u_osqp)
-            raw.update_data_mat(
-                P_x=self.Px, P_i=None, A_x=self.Ax if self._m_all else None, A_i=None
-            )
-        elif self._m_all:
-            problem.update(q=self._q_all, l=self._l_osqp, u=self._u_osqp, Px=self.Px, Ax=self.Ax)
-        else:
-            problem.update(q=self._q_all, Px=self.Px)
+        plan = self._plan
+        if plan is not None and self.shortcut:
+            xs = self._certify(plan)
+            if xs is not None:
+                self.certified = True
+                self.certified_solves += 1
+                self.polished = True
+                self.status = "solved"
+                self.iterations = 0
+                self._stale = True
+                return xs
+        self.certified = False
+        self._plan = None
+        problem, raw = self._push()
         status_val, x, y = self._run(problem, raw)
         self.iterations = self._last_iterations
         self.polished = False
@@ -306,6 +398,55 @@ class PersistentQP:
                         return polished
         return x
 
+    def _push(self) -> tuple[osqp.OSQP, Any]:
+        """Write the current values into OSQP (set it up the first time); warm start."""
+        np.take(self._P_flat, self._p_take, out=self.Px)
+        if self._c_take.size:
+            np.take(self._C_flat, self._c_take, out=self.Ax)
+        np.minimum(self._lu_all, _OSQP_INFTY, out=self._lu_osqp)
+        np.maximum(self._lu_osqp, -_OSQP_INFTY, out=self._lu_osqp)
+        problem = self._problem
+        raw = self._raw
+        if problem is None:
+            P = sp.csc_matrix(
+                (self.Px.copy(), self._p_indices, self._p_indptr), shape=(self.n_var, self.n_var)
+            )
+            C = sp.csc_matrix(
+                (self.Ax.copy(), self._c_indices, self._c_indptr), shape=(self.m, self.n_var)
+            )
+            problem = osqp.OSQP()
+            problem.setup(
+                P, self.q.copy(), C, self._l_osqp.copy(), self._u_osqp.copy(), **self.settings
+            )
+            self._problem = problem
+            raw = getattr(problem, "_solver", None)
+            if not all(
+                hasattr(raw, name)
+                for name in ("update_data_vec", "update_data_mat", "solve", "warm_start")
+            ):
+                raw = None
+            self._raw = raw
+            self.setups += 1
+        elif raw is not None:
+            raw.update_data_vec(q=self.q, l=self._l_osqp, u=self._u_osqp)
+            raw.update_data_mat(P_x=self.Px, P_i=None, A_x=self.Ax if self.m else None, A_i=None)
+        elif self.m:
+            problem.update(q=self.q, l=self._l_osqp, u=self._u_osqp, Px=self.Px, Ax=self.Ax)
+        else:
+            problem.update(q=self.q, Px=self.Px)
+        if self._stale:
+            # The ticks since the last ADMM run were certified: start from the last of
+            # their solutions (a better start than OSQP's older iterate).
+            self._stale = False
+            y = np.zeros(self.m)
+            if self._warm_plan is not None:
+                y[self._warm_plan.active] = self._ys
+            if raw is not None:
+                raw.warm_start(self._x_last, y if self.m else None)
+            else:
+                problem.warm_start(x=self._x_last, y=y if self.m else None)
+        return problem, raw
+
     def _run(self, problem: osqp.OSQP, raw: Any) -> tuple[int, FloatArray, FloatArray]:
         """One OSQP solve: ``(status value, x, y)``; sets :attr:`status`."""
         if raw is not None:
@@ -325,29 +466,70 @@ class PersistentQP:
             np.array(solution.y, dtype=np.float64),
         )
 
+    def _get_plan(self, lower: NDArray[np.bool_], upper: NDArray[np.bool_]) -> _Plan:
+        """The (cached) :class:`_Plan` of an active set."""
+        key = (lower.tobytes(), upper.tobytes())
+        plan = self._plans.get(key)
+        if plan is None:
+            if len(self._plans) >= _PLAN_CACHE:
+                self._plans.clear()
+            plan = _Plan(lower, upper, self.n_box, self.n_var, self.m)
+            self._plans[key] = plan
+        return plan
+
+    def _accept(self, plan: _Plan, xs: FloatArray, ys: FloatArray) -> None:
+        """Remember an accepted KKT solution: its active set starts the next solve."""
+        self._plan = plan
+        self._warm_plan = plan
+        self._ys = ys
+        self._x_last = xs
+
+    def _certify(self, plan: _Plan) -> FloatArray | None:
+        """The KKT solution on ``plan``'s active set if it is a KKT point of the QP, or None.
+
+        A KKT point: primal feasible (``l ≤ C x ≤ u`` to 1e-9 relative) and the multipliers
+        of the active inequality rows of the right sign (1e-9 relative; equality rows, where
+        ``l = u``, take either sign); stationarity holds by construction (the KKT system was
+        solved). For a convex QP a KKT point is an optimum.
+        """
+        xs, ys = self._kkt(plan)
+        if xs is None:
+            return None
+        if self.m:
+            # z = C x (just the leading variables when every row is a box row)
+            zs = xs[: self.m] if self.m == self.n_box else self.C @ xs
+            tolerance = 1e-9 * (1.0 + np.abs(zs).max())
+            if not (
+                np.subtract(self.l, zs).max() <= tolerance
+                and np.subtract(zs, self.u).max() <= tolerance
+            ):
+                return None
+            active = plan.active
+            if active.size:
+                signed = plan.sign * ys
+                signed[self.l[active] == self.u[active]] = 0.0  # equality rows: either sign
+                if not signed.min() >= -1e-9 * (1.0 + np.abs(ys).max()):
+                    return None
+        else:
+            total = xs.sum()
+            if total - total != 0.0:  # NaN or inf (with rows, the checks above catch it)
+                return None
+        self._accept(plan, xs, ys)
+        return xs
+
     def _polish(self, x: FloatArray, y: FloatArray) -> FloatArray | None:
         """Exact solution on the active set guessed from the ADMM solution, or None.
 
         The active set comes from ADMM's ``z = C x`` and multipliers ``y`` as in OSQP's own
         polishing: a row is lower-active where ``z + y < l`` and upper-active where
-        ``z + y > u``. The equality-constrained QP on it is solved through its KKT system,
-        dense (the problems are small), by iterative refinement with a regularised matrix::
-
-            K = [P   Caᵀ]      K_δ = K + [δ_p I    0   ]      (δ_p = prox, δ_d = 1e-10)
-                [Ca   0 ]                [0    −δ_d I  ]
-            w ← 0;  w ← w + K_δ⁻¹ ((−q, b) − K w)   three times (up to seven while the
-                                                      residual exceeds 1e-12 relative)
-
-        This is the proximal-point iteration: each step shrinks the error by
-        ``δ_p / (δ_p + λ)`` in a direction of curvature λ (≤ 1/100 for the regularisation,
-        see :meth:`set_prox`), directions where ``P`` is singular and unconstrained stay at
-        0, and linearly dependent active rows are fine. The result is accepted when it is a
-        KKT point: primal feasible (1e-9 relative) and with multipliers of the right sign on
-        inequality rows (1e-9 relative); being a KKT point of a convex QP, it is then *the*
-        optimum, whichever active set ADMM suggested. If it is not, up to nine primal-dual
-        active-set steps follow (add the violated rows, drop the rows whose multiplier has the
-        wrong sign), which repair a guess from an ADMM run that did not converge; if that
-        does not give a KKT point either, None.
+        ``z + y > u``. The equality-constrained QP on it is solved through its KKT system
+        (:meth:`_kkt`), and the result is accepted when it is a KKT point: primal feasible
+        (1e-9 relative) and with multipliers of the right sign on inequality rows (1e-9
+        relative); being a KKT point of a convex QP, it is then *the* optimum, whichever
+        active set ADMM suggested. If it is not, up to nine primal-dual active-set steps
+        follow (add the violated rows, drop the rows whose multiplier has the wrong sign),
+        which repair a guess from an ADMM run that did not converge; if that does not give
+        a KKT point either, None.
 
         OSQP's own polishing is not used: in OSQP 1.1 it prints "Polishing not needed" on
         stdout whenever it finds no active set (whatever ``verbose`` says), its LDLᵀ
@@ -364,11 +546,17 @@ class PersistentQP:
         upper = w > hi
         equal = lo == hi
         for _ in range(_ACTIVE_SET_STEPS):
-            xs, ys, active = self._kkt_solve(lower, upper)
+            plan = self._get_plan(lower, upper)
+            xs, ys = self._kkt(plan)
             if xs is None:
                 return None
             if not self.m:
+                total = xs.sum()
+                if total - total != 0.0:  # NaN or inf
+                    return None
+                self._accept(plan, xs, ys)
                 return xs
+            active = plan.active
             # A KKT point? Else one primal-dual active-set step: add the violated rows,
             # drop the active inequality rows whose multiplier has the wrong sign.
             zs = C @ xs
@@ -376,20 +564,21 @@ class PersistentQP:
             primal_ok = np.maximum(lo - zs, zs - hi).max() <= tolerance
             dual_ok = True
             if active.size:
-                assert ys is not None
-                signed = np.where(lower[active], -ys, ys)  # ≥ 0 at a KKT point
+                signed = plan.sign * ys  # ≥ 0 at a KKT point
                 signed[equal[active]] = 0.0  # equality rows take either sign
                 dual_tolerance = 1e-9 * (1.0 + float(np.abs(ys).max()))
                 dual_ok = signed.min() >= -dual_tolerance
             if primal_ok and dual_ok:
+                self._accept(plan, xs, ys)
                 return xs
             below = zs < lo - tolerance
             beyond = zs > hi + tolerance
-            wrong = np.zeros(0, dtype=np.intp)
+            lower = plan.lower.copy()
+            upper = plan.upper.copy()
             if not dual_ok:
                 wrong = active[signed < -dual_tolerance]
-            lower[wrong] = False
-            upper[wrong] = False
+                lower[wrong] = False
+                upper[wrong] = False
             lower |= below
             upper |= beyond & ~below
         return None
@@ -401,53 +590,152 @@ class PersistentQP:
         z = self.C @ x
         return float(np.maximum(np.maximum(self.l - z, z - self.u), 0.0).max())
 
-    def _kkt_solve(
-        self, lower: NDArray[np.bool_], upper: NDArray[np.bool_]
-    ) -> tuple[FloatArray | None, FloatArray | None, IndexArray]:
-        """``(x, y_active, active rows)`` of the KKT system on the active set (see _polish)."""
-        n = self.n_dense
-        nv = self.n_var
-        C = self.C
-        active = np.flatnonzero(lower | upper)
-        na = active.size
-        size = nv + na
-        K = np.zeros((size, size))
-        K[:n, :n] = self.H
-        flat = K.reshape(-1)
-        step = size + 1
-        if nv > n:
-            flat[n * step : nv * step : step] = self.p_diag
-        rhs = np.empty(size)
-        np.negative(self.q, out=rhs[:nv])
-        if na:
-            Ca = C[active]
-            K[nv:, :nv] = Ca
-            K[:nv, nv:] = Ca.T
-            rhs[nv:] = np.where(lower[active], self.l[active], self.u[active])
-        Kd = K.copy()
-        flat_d = Kd.reshape(-1)
-        flat_d[: nv * step : step] += self.prox
-        if na:
-            flat_d[nv * step :: step] = -1e-10
-        lu, piv, info = _dgetrf(Kd, overwrite_a=1)
-        if info != 0:
-            return None, None, active
-        sol, info = _dgetrs(lu, piv, rhs)
-        for _ in range(2):
-            correction, info = _dgetrs(lu, piv, rhs - K @ sol)
-            sol += correction
-        # Stiff problems (large slack weights, dependent rows) may need a few more steps.
+    def _kkt(self, plan: _Plan) -> tuple[FloatArray | None, FloatArray]:
+        """``(x, y_active)`` of the KKT system on ``plan``'s active set (x None: failed).
+
+        Where every active row is a box row, :meth:`_kkt_box` (Cholesky of the free block
+        of ``P``); elsewhere, or if that fails, :meth:`_kkt_robust`.
+        """
+        if plan.box:
+            result = self._kkt_box(plan)
+            if result is not None:
+                return result
+        return self._kkt_robust(plan)
+
+    def _kkt_box(self, plan: _Plan) -> tuple[FloatArray, FloatArray] | None:
+        """KKT solution when every active row is a box row, or None (then robust).
+
+        An active box row fixes its variable at the bound; the free variables solve
+        ``P_FF x_F = −q_F − P_FX x_X`` (:meth:`_cholesky_solve`); the multiplier of a fixed
+        variable is ``−(P x + q)_j``.
+        """
+        q = self.q
+        fixed = plan.fixed
+        if not fixed.size:
+            x = self._cholesky_solve(self.P, np.negative(q), plan)
+            return None if x is None else (x, _EMPTY)  # NaN/inf: caught by the callers
+        flat = self._P_flat
+        free = plan.free
+        nf = free.size
+        nx = fixed.size
+        x = np.empty(self.n_var)
+        x_fixed = self._lu_all.take(plan.bound)
+        x[fixed] = x_fixed
+        if nf:
+            P_ff = flat.take(plan.ff).reshape(nf, nf)
+            rhs = flat.take(plan.fx).reshape(nf, nx) @ x_fixed
+            rhs += q[free]
+            np.negative(rhs, out=rhs)
+            x_free = self._cholesky_solve(P_ff, rhs, plan)
+            if x_free is None:
+                return None
+            x[free] = x_free
+        ys = flat.take(plan.xf).reshape(nx, self.n_var) @ x
+        ys += q[fixed]
+        np.negative(ys, out=ys)
+        return x, ys  # NaN or inf are caught by the callers' checks
+
+    def _cholesky_solve(self, M: FloatArray, rhs: FloatArray, plan: _Plan) -> FloatArray | None:
+        """``M⁻¹ rhs`` for a symmetric positive semidefinite ``M`` (None: not even that).
+
+        Where the pivots of the Cholesky factor of ``M`` stay above 1e-7 of the largest (a
+        condition number below ~1e14): that factor and one step of iterative refinement.
+        Otherwise (``M`` singular or nearly, e.g. the unregularised levels of the cascade;
+        remembered in the plan) the proximal-point iteration of :meth:`_kkt_robust` with the
+        Cholesky factor of ``M + δ_p I``: directions where ``M`` is singular stay at 0.
+        """
+        if not plan.proximal:
+            factor, info = _dpotrf(M, lower=0, clean=0)
+            if not info:
+                pivots = factor.diagonal()
+                if pivots.min() > 1e-7 * pivots.max():
+                    x: FloatArray
+                    x, info = _dpotrs(factor, rhs)
+                    correction, info = _dpotrs(factor, rhs - M @ x)
+                    x += correction
+                    return x
+            plan.proximal = True  # singular here: the proximal iteration from now on
+        Md = M.copy()
+        Md.reshape(-1)[:: M.shape[0] + 1] += self.prox
+        factor, info = _dpotrf(Md, lower=0, clean=0, overwrite_a=1)
+        if info:
+            return None
+        x_prox: FloatArray
+        x_prox, info = _dpotrs(factor, rhs)
         target = 1e-12 * (1.0 + float(np.abs(rhs).max()))
-        for _ in range(_EXTRA_REFINEMENTS):
+        for step in range(2 + _EXTRA_REFINEMENTS):
+            residual = rhs - M @ x_prox
+            if step >= 2 and not np.abs(residual).max() > target:
+                break
+            correction, info = _dpotrs(factor, residual)
+            x_prox += correction
+        return x_prox
+
+    def _kkt_robust(self, plan: _Plan) -> tuple[FloatArray | None, FloatArray]:
+        """KKT solution on any active set, by iterative refinement with a regularised matrix::
+
+            K = [P   Caᵀ]      K_δ = K + [δ_p I    0   ]      (δ_p = prox, δ_d = 1e-10)
+                [Ca   0 ]                [0    −δ_d I  ]
+            w ← 0;  w ← w + K_δ⁻¹ ((−q, b) − K w)   three times (up to seven while the
+                                                      residual exceeds 1e-12 relative)
+
+        This is the proximal-point iteration: each step shrinks the error by
+        ``δ_p / (δ_p + λ)`` in a direction of curvature λ (≤ 1/100 for the regularisation,
+        see :meth:`set_prox`), directions where ``P`` is singular and unconstrained stay at
+        0, and linearly dependent active rows are fine.
+        """
+        nv = self.n_var
+        if plan.k_take is None or plan.k_prox != self.prox:
+            self._robust_plan(plan)
+        assert plan.k_take is not None and plan.k_reg is not None and plan.r_take is not None
+        size = plan.k_size
+        K = self._PC.take(plan.k_take).reshape(size, size)
+        Kd = np.add(K, plan.k_reg)
+        np.negative(self.q, out=self._neg_q)
+        rhs = self._V.take(plan.r_take)
+        # K_δ is symmetric: its transpose is the Fortran-ordered matrix LAPACK wants.
+        lu, piv, info = _dgetrf(Kd.T, overwrite_a=1)
+        if info != 0:
+            return None, _EMPTY
+        sol: FloatArray
+        sol, info = _dgetrs(lu, piv, rhs)
+        # Two refinement steps; stiff problems (large slack weights, dependent rows) may
+        # need a few more.
+        target = 1e-12 * (1.0 + float(np.abs(rhs).max()))
+        for step in range(2 + _EXTRA_REFINEMENTS):
             residual = rhs - K @ sol
-            if not np.abs(residual).max() > target:
+            if step >= 2 and not np.abs(residual).max() > target:
                 break
             correction, info = _dgetrs(lu, piv, residual)
             sol += correction
         total = float(sol.sum())
         if total - total != 0.0:  # NaN or inf
-            return None, None, active
-        return sol[:nv], sol[nv:], active
+            return None, _EMPTY
+        return sol[:nv], sol[nv:]
+
+    def _robust_plan(self, plan: _Plan) -> None:
+        """The take indices of the KKT matrix and right-hand side of ``plan`` (and ``K_δ − K``)."""
+        nv = self.n_var
+        m = self.m
+        active = plan.active
+        na = active.size
+        size = nv + na
+        zero = self._PC.size - 1
+        take = np.full((size, size), zero, dtype=np.intp)
+        take[:nv, :nv] = np.arange(nv * nv).reshape(nv, nv)
+        rows = nv * nv + active[:, None] * nv + np.arange(nv)[None, :]
+        take[nv:, :nv] = rows
+        take[:nv, nv:] = rows.T
+        plan.k_take = take.reshape(-1)
+        plan.k_size = size
+        reg = np.zeros((size, size))
+        reg[np.arange(nv), np.arange(nv)] = self.prox
+        reg[np.arange(nv, size), np.arange(nv, size)] = -1e-10
+        plan.k_reg = reg
+        plan.k_prox = self.prox
+        plan.r_take = np.concatenate(
+            [np.arange(nv), nv + np.where(plan.lower[active], active, m + active)]
+        ).astype(np.intp)
 
 
 class LevelStack:
@@ -483,6 +771,13 @@ class LevelStack:
         self.level_of = np.zeros(M, dtype=np.intp)
         self.row_of = np.zeros(M, dtype=np.intp)
         self.ineq_levels: list[int] = []
+        #: Views of every level's rows in A, ydot and wy (filled by :meth:`fill`).
+        bounds = list(zip(self.offsets[:-1].tolist(), self.offsets[1:].tolist(), strict=True))
+        self._A_of = [self.A[a:b] for a, b in bounds]
+        self._ydot_of = [self.ydot[a:b] for a, b in bounds]
+        self._wy_of = [self.wy[a:b] for a, b in bounds]
+        #: Whether every ``wy`` was > 0 in the last :meth:`fill`.
+        self.wy_positive = True
         for i, (m, flags) in enumerate(zip(rows, inequality, strict=True)):
             start = int(self.offsets[i])
             self.level_of[start : start + m] = i
@@ -499,11 +794,15 @@ class LevelStack:
         """
         if self.M == 0:
             return
-        np.concatenate([level.A for level in levels], axis=0, out=self.A)
-        np.concatenate([level.ydot for level in levels], out=self.ydot)
-        np.concatenate([level.wy for level in levels], out=self.wy)
-        if not self.wy.min() >= 0.0:  # also catches NaN
+        copyto = np.copyto
+        for level, A, ydot, wy in zip(levels, self._A_of, self._ydot_of, self._wy_of, strict=True):
+            copyto(A, level.A)
+            copyto(ydot, level.ydot)
+            copyto(wy, level.wy)
+        wy_min = self.wy.min()
+        if not wy_min >= 0.0:  # also catches NaN
             raise ValueError(f"QP solver: every wy must be ≥ 0, got {self.wy}")
+        self.wy_positive = bool(wy_min > 0.0)
         offsets = self.offsets
         for i in self.ineq_levels:
             level = levels[i]

@@ -54,7 +54,10 @@ class SolveReport:
         solver: Name of the solver (``weighted_qp``, ``cascade_qp``, ``wdls``).
         statuses: OSQP status string of every QP solved in this call (in order; one for the
             weighted QP, one per solved level for the cascade; empty for WDLS).
-        iterations: ADMM iterations of every QP solved in this call.
+        iterations: ADMM iterations of every QP solved in this call (0 for a certified one).
+        certified: For every QP solved in this call, whether its solution came from the
+            certified shortcut (the KKT solution on the previous tick's active set, verified
+            to be the optimum; no ADMM run: see :mod:`studio.solvers.osqp_problem`).
         setup: Whether the OSQP problem(s) were (re)built in this call (the structure of the
             levels changed, or this was the first call).
         setup_count: How many times the solver has built its OSQP problems so far.
@@ -67,6 +70,7 @@ class SolveReport:
         "_rows",
         "_slacks",
         "_thresholds",
+        "certified",
         "iterations",
         "setup",
         "setup_count",
@@ -86,6 +90,7 @@ class SolveReport:
         self.solver = solver
         self.statuses: list[str] = [] if statuses is None else statuses
         self.iterations: list[int] = [] if iterations is None else iterations
+        self.certified: list[bool] = []
         self.setup = setup
         self.setup_count = setup_count
         self._amounts: list[FloatArray] = []
@@ -158,6 +163,7 @@ class SolveReport:
     def __repr__(self) -> str:
         return (
             f"SolveReport(solver={self.solver!r}, statuses={self.statuses!r}, "
-            f"iterations={self.iterations!r}, setup={self.setup!r}, "
+            f"iterations={self.iterations!r}, certified={self.certified!r}, "
+            f"setup={self.setup!r}, "
             f"setup_count={self.setup_count!r}, slacks={self.slacks!r})"
         )

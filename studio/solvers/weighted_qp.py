@@ -26,7 +26,10 @@ inequality rows use ``ẏmin ≤ a q̇ ≤ ẏmax`` (±inf for a one-sided range
 
 OSQP (see :mod:`studio.solvers.osqp_problem`) is set up once per structure of the levels
 (number of levels, rows per level, which rows are inequalities, n, bounds given or not) and
-then only updated with new values and warm-started. After OSQP the solution is clipped into
+then only updated with new values and warm-started; a tick whose optimum keeps the previous
+tick's active set is solved by the certified shortcut (the KKT solution on that set,
+verified to be the optimum, no ADMM run; ``last_report.certified``). After OSQP the
+solution is clipped into
 ``[lower, upper]`` (a box: the clip is the exact projection, and it removes the last
 ~1e-9 of ADMM tolerance from the bounds); a non-finite OSQP result (never seen in practice)
 is replaced by the clipped zero velocity and shows in the report's status.
@@ -98,15 +101,27 @@ class _WeightedStructure:
         mask[np.arange(nb), np.arange(nb)] = True
         mask[nb:, :n] = True
         mask[nb + np.arange(ns), n + np.arange(ns)] = True
-        self.qp = PersistentQP(n, ns, mask, settings, polish=polish, coarse_eps=COARSE_EPS)
+        self.qp = PersistentQP(
+            n, ns, mask, settings, polish=polish, coarse_eps=COARSE_EPS, n_box=nb
+        )
         self.qp.C[np.arange(nb), np.arange(nb)] = 1.0
         self.qp.C[nb + np.arange(ns), n + np.arange(ns)] = -1.0
         self.weff = np.zeros(M)
         self.AtW = np.zeros((n, M))
         self.g = np.zeros(n)
-        self.H_diag = self.qp.H.reshape(-1)[:: n + 1]
+        self.H_diag = self.qp.H_diag
         self.reg_wq = np.zeros(n)
         self.prox_for: list[float] | None = None
+        self.prox_source: FloatArray | None = None
+        self.q_dense = self.qp.q[:n]
+        self.l_box = self.qp.l[:nb]
+        self.u_box = self.qp.u[:nb]
+        self.hard_level = stack.level_of[self.hard_eq_rows]
+        self.hard_row = stack.row_of[self.hard_eq_rows]
+        #: The hard rows are rows 0 … hard_stop − 1 (the first level, all equalities), or 0.
+        self.hard_stop = 0
+        if self.hard_eq_rows.size and self.hard_eq_rows.size == rows[0]:
+            self.hard_stop = rows[0]
 
 
 class WeightedQPSolver(PrioritySolver):
@@ -227,20 +242,27 @@ class WeightedQPSolver(PrioritySolver):
         stack.fill(levels)
         qp = structure.qp
         report = SolveReport(self.name, setup=setup, setup_count=self._setup_count)
+        # (the cached read-only ones of wq=None need no value comparison)
+        if weights is not structure.prox_source or weights.flags.writeable:
+            wq_list: list[float] = weights.tolist()
+            if structure.prox_for != wq_list:
+                qp.set_prox(self.regularization, weights)
+                np.multiply(self.regularization, weights, out=structure.reg_wq)
+                structure.prox_for = wq_list
+            structure.prox_source = weights
 
         # Cost: H = Aᵀ diag(c wy) A + ε Wq, q = −Aᵀ diag(c wy) ẏ°d (equality rows).
         np.multiply(stack.wy, structure.cost_coef, out=structure.weff)
         np.multiply(stack.A.T, structure.weff, out=structure.AtW)
         np.matmul(structure.AtW, stack.A, out=qp.H)
-        np.multiply(self.regularization, weights, out=structure.reg_wq)
         np.add(structure.H_diag, structure.reg_wq, out=structure.H_diag)
         np.matmul(structure.AtW, stack.ydot, out=structure.g)
-        np.negative(structure.g, out=qp.q[:n])
+        np.negative(structure.g, out=structure.q_dense)
 
         nb = structure.nb
         if box is not None:
-            qp.l[:nb] = box[0]
-            qp.u[:nb] = box[1]
+            np.copyto(structure.l_box, box[0])
+            np.copyto(structure.u_box, box[1])
         elastic = structure.elastic_rows
         if elastic.size:
             # ẏmin ≤ a q̇ − s ≤ ẏmax with slack cost c wy s² (c = slack_weight on the hard
@@ -252,17 +274,16 @@ class WeightedQPSolver(PrioritySolver):
             qp.l[nb:] = np.where(on, stack.ydot_min[elastic], -np.inf)
             qp.u[nb:] = np.where(on, stack.ydot_max[elastic], np.inf)
 
-        if structure.prox_for != weights.tolist():
-            qp.set_prox(self.regularization, weights)
-            structure.prox_for = weights.tolist()
         x = qp.solve()
         report.statuses.append(qp.status)
         report.iterations.append(qp.iterations)
+        report.certified.append(qp.certified)
         qdot = x[:n]
-        total = float(qdot.sum())
-        if total - total != 0.0:  # NaN or inf somewhere (one NumPy call instead of two)
-            qdot = np.zeros(n)
-            report.statuses[-1] = f"{qp.status} (non-finite result replaced by 0)"
+        if not qp.certified:  # a certified solution is finite (it passed the KKT checks)
+            total = float(qdot.sum())
+            if total - total != 0.0:  # NaN or inf somewhere (one NumPy call instead of two)
+                qdot = np.zeros(n)
+                report.statuses[-1] = f"{qp.status} (non-finite result replaced by 0)"
         if box is not None:
             np.maximum(qdot, box[0], out=qdot)
             np.minimum(qdot, box[1], out=qdot)
@@ -273,9 +294,17 @@ class WeightedQPSolver(PrioritySolver):
         # rows' slacks |s| (the distance of a q̇ outside [ẏmin, ẏmax]; 0 for rows that are off).
         hard = structure.hard_eq_rows
         if hard.size:
-            residual = np.abs(stack.A[hard] @ qdot - stack.ydot[hard])
-            residual[stack.wy[hard] == 0.0] = 0.0
-            report.add_amounts(residual, stack.level_of[hard], stack.row_of[hard], "equality")
+            stop = structure.hard_stop
+            if stop:  # the usual case: the hard rows are the first level's, all equalities
+                residual = stack.A[:stop] @ qdot
+                residual -= stack.ydot[:stop]
+                np.abs(residual, out=residual)
+                if not stack.wy_positive:
+                    residual[stack.wy[:stop] == 0.0] = 0.0
+            else:
+                residual = np.abs(stack.A[hard] @ qdot - stack.ydot[hard])
+                residual[stack.wy[hard] == 0.0] = 0.0
+            report.add_amounts(residual, structure.hard_level, structure.hard_row, "equality")
         if elastic.size:
             report.add_amounts(
                 np.abs(x[n:]), structure.elastic_level, structure.elastic_row, "inequality"

@@ -16,6 +16,11 @@ Conventions (all exact, all tested against finite differences):
 * Loop closure ``T(χf) = T_o1_o2(q)`` differentiated gives ``Jf χ̇f = J_rel q̇``, hence the
   prediction ``χ̇f = Jf⁻¹ J_rel q̇`` (= ``−Jf⁻¹ Jq q̇`` of the notes), and
   ``H = Jf⁻¹ J_rel`` (nf × n) is what the scene needs for ``A = Cq + Cf H``.
+* Uncertainty coordinates ``χu`` (objects whose pose is estimated, docs/estimation.md):
+  with ``Ju_o1``, ``Ju_o2`` the world Jacobians of the frames w.r.t. ``χu`` (6 × nu),
+  ``J_rel_u = Ad(T_o2_world)(Ju_o2 − Ju_o1)`` and ``Hu = Jf⁻¹ J_rel_u``, the prediction
+  is ``χ̇f = H q̇ + Hu χ̇u``; a CC's rows then have ``B = Cf Hu`` and ask
+  ``A q̇ = ẏ°d − B χ̂̇u`` (the notes' ``Ju`` is ``−J_rel_u``).
 * Correction: Newton iterations ``χf ← χf + Jf⁻¹ log6(T(χf)⁻¹ T_o1_o2)``, warm-started
   from the prediction, until the pose error norm ``‖log6(T(χf)⁻¹ T_o1_o2)‖`` is below the
   tolerance (default 1e-10).
@@ -220,6 +225,12 @@ class VirtualKinematicChain:
         self.J_rel: FloatArray = np.zeros((6, n_joints))
         self._zero_twist: FloatArray = np.zeros((6, n_joints))
         self.H: FloatArray = np.zeros((self.n_features, n_joints))
+        #: world Jacobians of o1, o2 w.r.t. the uncertainty coordinates (None: none)
+        self.Ju_o1: FloatArray | None = None
+        self.Ju_o2: FloatArray | None = None
+        #: ``J_rel_u`` (6 × nu) and ``Hu = Jf⁻¹ J_rel_u`` (nf × nu), if uncertain
+        self.J_rel_u: FloatArray | None = None
+        self.Hu: FloatArray | None = None
         self.T_o1_o2 = pin.SE3.Identity()
         self.residual = 0.0
         self.iterations = 0
@@ -340,6 +351,22 @@ class VirtualKinematicChain:
             np.asarray(pin.getFrameJacobian(model, data, tip, pin.LOCAL))
         )
 
+    def set_uncertainty(self, Ju_o1: FloatArray | None, Ju_o2: FloatArray | None) -> None:
+        """Declare that o1 and/or o2 move with the uncertainty coordinates ``χu``: their
+        (constant) world Jacobians w.r.t. ``χu`` (6 × nu), None for a frame that does not.
+        """
+        if Ju_o1 is None and Ju_o2 is None:
+            self.Ju_o1 = self.Ju_o2 = self.J_rel_u = self.Hu = None
+            return
+        nu = (Ju_o1 if Ju_o1 is not None else Ju_o2).shape[1]  # type: ignore[union-attr]
+        zero = np.zeros((6, nu))
+        self.Ju_o1 = zero if Ju_o1 is None else np.array(Ju_o1, dtype=float)
+        self.Ju_o2 = zero if Ju_o2 is None else np.array(Ju_o2, dtype=float)
+        self.J_rel_u = np.zeros((6, nu))
+        self.Hu = np.zeros((self.n_features, nu))
+        if self.initialized:
+            self._refresh_jacobians(self.Jf)
+
     def set_joint_velocities(self, qdot: FloatArray) -> None:
         """Store the applied ``q̇`` as feature velocities ``χ̇f = H q̇`` for the next prediction."""
         self.feature_velocities = self.H @ qdot
@@ -373,5 +400,9 @@ class VirtualKinematicChain:
             J_twist = -o1.J_world_frame
         else:
             J_twist = self._zero_twist
-        self.J_rel = o2.T_world_frame.toActionMatrixInverse() @ J_twist
+        Ad_o2_world = o2.T_world_frame.toActionMatrixInverse()
+        self.J_rel = Ad_o2_world @ J_twist
         self.H = Jf_inv @ self.J_rel
+        if self.Ju_o2 is not None and self.Ju_o1 is not None:
+            self.J_rel_u = Ad_o2_world @ (self.Ju_o2 - self.Ju_o1)
+            self.Hu = Jf_inv @ self.J_rel_u
