@@ -48,7 +48,7 @@ from studio.estimation.uncertainty import UncertainObject, UncertaintyCoordinate
 from studio.scene.motion import MovingObject
 from studio.scene.objects import READY_OBJECTS, SceneObject, make_ready_object
 from studio.scene.robot import Robot
-from studio.scene.scene import Scene
+from studio.scene.scene import Scene, joint_column
 from studio.sim.robots import SimulatedRobots
 from studio.sim.sensors import LaserDistanceSensor
 from studio.solvers.base import PrioritySolver
@@ -603,7 +603,7 @@ class Application:
         gain = np.full(n, float(settings.gain))
         enabled = np.ones(n, dtype=bool)
         for joint, override in settings.overrides.items():
-            column = _joint_column(joint, names)
+            column = joint_column(joint, names)
             if column is None:
                 raise ConfigurationError(
                     f"joint_limits: unknown joint {joint!r} (joints: {', '.join(names)})"
@@ -713,13 +713,6 @@ class Application:
         self.time = self.steps * dt
         return qdot
 
-
-def _joint_column(joint: str, joint_names: Sequence[str]) -> int | None:
-    """Column of a qualified (``Robot.joint``) or unique bare joint name."""
-    if joint in joint_names:
-        return list(joint_names).index(joint)
-    matches = [i for i, name in enumerate(joint_names) if name.split(".", 1)[-1] == joint]
-    return matches[0] if len(matches) == 1 else None
 
 
 def body_pose_setter(body: Robot | SceneObject, T_world_base: pin.SE3) -> None:

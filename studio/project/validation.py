@@ -493,13 +493,13 @@ class _Checker:
                 self.cc(cc, (), where=("tasks", index))
 
     def solver(self) -> None:
-        from studio.application import _joint_column
+        from studio.scene.scene import joint_column
 
         solver = self.parts.solver
         if solver is None or not self.joints or any(v is None for v in self.bodies.values()):
             return
         for joint in solver.joint_limits.overrides:
-            if _joint_column(joint, self.joints) is None:
+            if joint_column(joint, self.joints) is None:
                 self.error(
                     ("solver", "joint_limits", "overrides", joint),
                     f"unknown joint {joint!r} (joints: {', '.join(self.joints)})",

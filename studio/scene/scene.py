@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -11,6 +11,14 @@ from studio.scene.frames import ObjectFrame
 from studio.scene.objects import SceneObject
 from studio.scene.robot import Robot
 from studio.spatial import FloatArray
+
+
+def joint_column(joint: str, joint_names: Sequence[str]) -> int | None:
+    """Column in ``q`` of a qualified (``Robot.joint``) or unique bare joint name, else None."""
+    if joint in joint_names:
+        return list(joint_names).index(joint)
+    matches = [i for i, name in enumerate(joint_names) if name.split(".", 1)[-1] == joint]
+    return matches[0] if len(matches) == 1 else None
 
 
 class Scene:

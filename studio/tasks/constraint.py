@@ -34,6 +34,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from studio.scene.scene import joint_column
 from studio.spatial import FloatArray, wrap_angle
 from studio.tasks.trajectories import TrajectoryGenerator
 from studio.tasks.vkc import VirtualKinematicChain
@@ -115,8 +116,8 @@ class ConstraintController:
                 self.Cf[row, column] = 1.0
                 angular[row] = vkc.angular[column]
                 continue
-            joint_column = _joint_index(output, joint_names)
-            if joint_column is None:
+            joint_column_index = joint_column(output, joint_names)
+            if joint_column_index is None:
                 features = ""
                 if vkc is not None:
                     features = f"feature coordinates: {', '.join(vkc.feature_names)}; "
@@ -124,8 +125,8 @@ class ConstraintController:
                     f"CC {name!r}: unknown output {output!r} ({features}joints: "
                     f"{', '.join(joint_names)})"
                 )
-            self.Cq[row, joint_column] = 1.0
-            angular[row] = joint_angular[joint_column]
+            self.Cq[row, joint_column_index] = 1.0
+            angular[row] = joint_angular[joint_column_index]
         self.angular = angular
         self.dimension = m
         self.kp = _per_output(name, "kp", kp, m)
@@ -322,12 +323,6 @@ class ConstraintController:
         """Effective output weights ``Wy = Wy_global · Wy_local`` (m,)."""
         return self.wy_global * self.wy_local
 
-
-def _joint_index(output: str, joint_names: Sequence[str]) -> int | None:
-    if output in joint_names:
-        return list(joint_names).index(output)
-    matches = [i for i, name in enumerate(joint_names) if name.split(".", 1)[-1] == output]
-    return matches[0] if len(matches) == 1 else None
 
 
 def _per_output(cc: str, what: str, value: float | Sequence[float], m: int) -> FloatArray:
