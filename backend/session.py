@@ -53,6 +53,24 @@ def confined_path(root: Path, relative: str) -> Path:
     return resolved
 
 
+def save_spec(project_dir: Path, spec: ProjectSpec, path: Path) -> Path:
+    """Write ``spec`` to ``path`` without losing what the user wrote in the project file.
+
+    The differences between the project file on disk and ``spec`` are applied to the file
+    (:func:`studio.project.sync.apply_spec`), so comments, key order and formatting survive;
+    the write is atomic and keeps the previous version as ``<file>.bak``. A folder without a
+    project file gets a freshly written one.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if (project_dir / PROJECT_FILE).is_file():
+        document = ProjectDocument.load(project_dir)
+        apply_spec(document, spec)
+        return document.save(path)
+    data: dict[str, Any] = spec.model_dump(mode="json", exclude_none=True)
+    atomic_write_text(path, dump_yaml(data), backup=True)
+    return path
+
+
 def current_joint_positions(app: Application) -> dict[str, list[float]]:
     """The current joint positions of every robot of ``app``, by robot name."""
     robots_state = app.robots
@@ -265,12 +283,4 @@ class Session:
         path = confined_path(self.project_dir, relative_path)
         if path.suffix not in {".yaml", ".yml"}:
             raise CommandError("the project file must end in .yaml or .yml", path="path")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        source = self.project_dir / PROJECT_FILE
-        if source.is_file():
-            document = ProjectDocument.load(self.project_dir)
-            apply_spec(document, self.spec)
-            return document.save(path)
-        data: dict[str, Any] = self.spec.model_dump(mode="json", exclude_none=True)
-        atomic_write_text(path, dump_yaml(data), backup=True)
-        return path
+        return save_spec(self.project_dir, self.spec, path)

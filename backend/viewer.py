@@ -248,6 +248,13 @@ class SceneMirror:
             return
         self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False)
         self.port = self.server.get_port()
+        # the studio shows the view in a panel: viser's own controls start collapsed, and the
+        # camera starts close to a robot's workspace (about 2 m around the world origin)
+        self.server.gui.configure_theme(
+            control_layout="collapsible", show_logo=False, show_share_button=False
+        )
+        self.server.initial_camera.position = (1.8, -1.4, 1.2)
+        self.server.initial_camera.look_at = (0.3, 0.0, 0.3)
         self._thread = threading.Thread(target=self._loop, name="itasc-viewer", daemon=True)
         self._thread.start()
 

@@ -14,9 +14,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any
 
-import yaml
 from fastapi import APIRouter
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
@@ -25,7 +23,7 @@ from backend.commands import CommandError
 from backend.errors import ERROR_RESPONSES
 from backend.routes import SessionDep
 from backend.runner import Runner
-from backend.session import confined_path
+from backend.session import confined_path, save_spec
 from studio.project.io import PROJECT_FILE, ProjectError, load_project
 from studio.project.schema import ProjectSpec
 from studio.scene.models import ROBOT_MODELS
@@ -138,16 +136,11 @@ async def saved(session: SessionDep) -> ProjectSpec:
 
 @router.post("/save", summary="Save a draft as the project file")
 async def save_draft(body: SaveDraft, session: SessionDep) -> dict[str, str]:
-    """Write ``project`` to ``project.yaml`` (the previous file kept as
-    ``project.yaml.bak``); the running session is not touched."""
+    """Write ``project`` to ``project.yaml``, changing only what differs from the file on disk
+    (comments and formatting survive; the previous file is kept as ``project.yaml.bak``); the
+    running session is not touched."""
     path = confined_path(session.project_dir, PROJECT_FILE)
-    data: dict[str, Any] = body.project.model_dump(mode="json", exclude_none=True)
-    text = "# saved by iTaSC Studio\n" + yaml.safe_dump(data, sort_keys=False)
-    if path.exists():
-        path.with_name(path.name + ".bak").write_bytes(path.read_bytes())
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
+    await run_in_threadpool(save_spec, session.project_dir, body.project, path)
     return {"path": PROJECT_FILE}
 
 

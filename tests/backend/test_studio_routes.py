@@ -34,8 +34,12 @@ def test_save_writes_the_draft_not_the_session(client: TestClient, project_dir: 
     draft["object_frames"].append({"name": "mount", "body": "Robot", "segment": "panda_link8"})
     assert client.post("/api/studio/save", json={"project": draft}).json() == {
         "path": "project.yaml"}
-    on_disk = yaml.safe_load((project_dir / "project.yaml").read_text())
+    text = (project_dir / "project.yaml").read_text()
+    on_disk = yaml.safe_load(text)
     assert "mount" in {f["name"] for f in on_disk["object_frames"]}
+    # the user's comments survive a save from the studio
+    assert "# starts with the tool at the line's first end" in text
+    assert "segment: panda_hand_tcp        # the manual's \"ee\"" in text
     assert (project_dir / "project.yaml.bak").read_text().startswith("# trace_line")
     assert "mount" not in {f["name"] for f in client.get("/api/project").json()["object_frames"]}
     assert "mount" in {f["name"] for f in client.get("/api/studio/saved").json()["object_frames"]}

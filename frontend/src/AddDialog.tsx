@@ -1,0 +1,130 @@
+// Dialogs that add an element to the draft: forms from the JSON Schema, choices from the
+// running session (bodies, segments, features, joints) and the catalog.
+import { useMemo, useState } from "react";
+import type { Json, ProjectSpec } from "./api";
+import { clone } from "./draft";
+import { fieldsFromSchema, Form, parseForm, type FieldDef, type FormValues } from "./forms";
+import type { StudioContext } from "./App";
+import type { Selection } from "./Inspector";
+
+export type AddKind = "robot" | "object" | "frame" | "vkc" | "cc";
+
+const LISTS = { robot: "robots", object: "objects", frame: "object_frames", vkc: "virtual_kinematic_chains", cc: "constraint_controllers" } as const;
+const DEFS = { robot: "RobotSpec", object: "ObjectSpec", frame: "ObjectFrameSpec", vkc: "VKCSpec", cc: "CCSpec" } as const;
+const TITLES = { robot: "Add a robot", object: "Add an object", frame: "Add an object frame", vkc: "Add a virtual kinematic chain", cc: "Add a constraint-controller" } as const;
+
+/** Feature coordinates of a VKC: from the live stream, or the ready chain's names. */
+const CHAIN_FEATURES: Record<string, string[]> = {
+  cartesian: ["x", "y", "z", "rx", "ry", "rz"], cylindrical: ["theta", "r", "z", "rx", "ry", "rz"],
+  spherical: ["polar", "azimuth", "distance", "rx", "ry", "rz"],
+};
+
+export function featuresOf(ctx: StudioContext, vkc: string): string[] {
+  const fromRun = ctx.live.hello?.vkcs[vkc];
+  if (fromRun) return fromRun;
+  const spec = ctx.draft.virtual_kinematic_chains.find((v) => v.name === vkc);
+  return CHAIN_FEATURES[spec?.chain ?? "cartesian"] ?? [];
+}
+
+export function buildFields(kind: AddKind, ctx: StudioContext, values: FormValues): FieldDef[] {
+  const { draft, schema, bodies, catalog } = ctx;
+  const bodyNames = [...draft.robots.map((r) => r.name), ...draft.objects.map((o) => o.name)];
+  const frames = draft.object_frames.map((f) => f.name);
+  switch (kind) {
+    case "robot": return fieldsFromSchema(schema, DEFS.robot, { model: { kind: "select", options: catalog?.robot_models.map((m) => m.name) ?? [], help: "example-robot-data model (or a URDF path in the project: type it in the YAML)" }, q: { kind: "numlist", unit: "rad" } });
+    case "object": return fieldsFromSchema(schema, DEFS.object, { model: { kind: "select", options: catalog?.object_models ?? [], help: "primitive shape; default size" } }, ["motion", "uncertainty"]);
+    case "frame": {
+      const body = values.body as string;
+      const segments = bodies[body]?.segments;
+      return fieldsFromSchema(schema, DEFS.frame, {
+        body: { kind: "select", options: bodyNames },
+        segment: segments ? { kind: "select", options: segments, help: `a link or frame of ${body}` } : { help: "pick the body first (a body not yet running: type the segment)" },
+      });
+    }
+    case "vkc": return fieldsFromSchema(schema, DEFS.vkc, { o1: { kind: "select", options: frames }, o2: { kind: "select", options: frames }, chain: { kind: "select", options: catalog?.chains ?? [] } }, ["initial"]);
+    case "cc": {
+      const vkc = values.vkc as string;
+      const joints = Object.values(bodies).flatMap((b) => b.joints);
+      const fields = fieldsFromSchema(schema, DEFS.cc, {
+        vkc: { kind: "select", options: draft.virtual_kinematic_chains.map((v) => v.name), help: "the VKC whose feature coordinates it constrains (none: joints only)" },
+        outputs: { kind: "multi", options: [...(vkc ? featuresOf(ctx, vkc) : []), ...joints], required: true, help: "feature coordinates of the VKC and/or joints" },
+      }, ["o1", "o2", "ranges", "max_error"]);
+      const ttype = values["trajectory.type"] as string;
+      fields.push({ key: "trajectory.type", label: "Trajectory", kind: "select", options: Object.keys(catalog?.trajectories ?? {}), help: "none: hold the outputs where they start" });
+      for (const [param, type] of Object.entries(catalog?.trajectories[ttype] ?? {})) {
+        if (type === "repeat") fields.push({ key: `trajectory.${param}`, label: `  ${param}`, kind: "select", options: ["once", "back_and_forth"] });
+        else fields.push({ key: `trajectory.${param}`, label: `  ${param}`, kind: type === "vector" ? "vector" : "number", required: true, help: type === "vector" ? "one value per output" : undefined, exclusiveMin: ["speed", "frequency", "max_velocity", "max_acceleration", "radius", "side"].includes(param) ? 0 : undefined });
+      }
+      return fields;
+    }
+  }
+}
+
+/** Map the validator's messages ("constraint_controllers.3.kp: …") to form fields. */
+export function mapErrors(messages: string[], list: string, index: number, fields: FieldDef[]): { fieldErrors: Record<string, string>; other: string[] } {
+  const fieldErrors: Record<string, string> = {}; const other: string[] = [];
+  for (const m of messages) {
+    const match = m.match(new RegExp(`${list}\\.${index}\\.([A-Za-z_]+)(?:\\.([A-Za-z_]+))?[^:]*:\\s*(.*)`));
+    let key = match && (fields.find((f) => f.key === `${match[1]}.${match[2]}`)?.key ?? fields.find((f) => f.key === match[1] || f.key.startsWith(`${match[1]}.`))?.key);
+    if (match && match[1] === "trajectory") { // "trajectory 'line': 'start' must be …": the parameter's field
+      for (const quoted of match[3].matchAll(/'([A-Za-z_]+)'/g)) {
+        const f = fields.find((x) => x.key === `trajectory.${quoted[1]}`);
+        if (f) key = f.key;
+      }
+    }
+    const text = match ? match[3].replace(/^trajectory:\s*/, "") : m.replace(/^.*?project\.yaml:\s*/, "");
+    if (match && key) fieldErrors[key] = text;
+    else other.push(text);
+  }
+  return { fieldErrors, other };
+}
+
+export function AddDialog({ kind, ctx, close, select }: { kind: AddKind; ctx: StudioContext; close: () => void; select: (s: Selection) => void }) {
+  const [values, setValues] = useState<FormValues>(() => (kind === "cc" ? { priority: "2", kp: "1.0", weights: "1.0", active: true } : kind === "frame" ? { "offset.xyz": "0, 0, 0", "offset.rpy": "0, 0, 0" } : kind === "vkc" ? { chain: "cartesian" } : {}) as FormValues);
+  const [errors, setErrors] = useState<Record<string, string>>({});
+  const [other, setOther] = useState<string[]>([]);
+  const [checking, setChecking] = useState(false);
+  const fields = useMemo(() => buildFields(kind, ctx, values), [kind, ctx, values]);
+  const list = LISTS[kind];
+
+  const change = (key: string, value: FormValues[string]) => {
+    setValues((v) => ({ ...v, [key]: value }));
+    setErrors((e) => { const n = { ...e }; delete n[key]; return n; });
+  };
+
+  const submit = async () => {
+    const { value, errors: found } = parseForm(fields, values);
+    const existing = (ctx.draft[list] as { name: string }[]).map((i) => i.name);
+    if (value.name && existing.includes(value.name as string)) found.name = `${value.name} already exists`;
+    setErrors(found); setOther([]);
+    if (Object.keys(found).length) return;
+    if (kind === "cc" && value.trajectory && !(value.trajectory as Record<string, Json>).type) delete value.trajectory;
+    const next: ProjectSpec = clone(ctx.draft);
+    (next[list] as unknown[]).push(value);
+    setChecking(true);
+    try {
+      const messages = await ctx.validate(next);
+      const index = (next[list] as unknown[]).length - 1;
+      const mapped = mapErrors(messages, list, index, fields);
+      if (messages.length) { setErrors(mapped.fieldErrors); setOther(mapped.other); return; }
+      ctx.edit(() => next, `added ${kind} ${value.name}`);
+      select({ kind, name: value.name as string });
+      close();
+    } catch (e) { setOther([String(e)]); } finally { setChecking(false); }
+  };
+
+  return (
+    <div className="modal-bg" onKeyDown={(e) => { if (e.key === "Escape") close(); }}>
+      <div className="modal" data-testid={`add-${kind}-dialog`}>
+        <h3>{TITLES[kind]}</h3>
+        <p className="muted">Added to the draft; <b>Configure</b> or <b>Start</b> puts it in the running session, <b>Save</b> in the file.</p>
+        <Form fields={fields} values={values} errors={errors} onChange={change} idPrefix={`add-${kind}`} />
+        {other.length > 0 && <div className="error block" role="alert">{other.map((m) => <div key={m}>{m}</div>)}</div>}
+        <div className="buttons">
+          <button onClick={close}>Cancel</button>
+          <button className="primary" onClick={submit} disabled={checking} data-testid="add-submit">{checking ? "checking…" : "Add"}</button>
+        </div>
+      </div>
+    </div>
+  );
+}

@@ -1,0 +1,346 @@
+// The studio: toolbar, scene tree, 3D view, inspector, plots and log, status bar.
+// Three projects are kept apart: `saved` (the file), `draft` (edited here, undoable) and
+// `running` (the session's project, with values live-tuned into it).
+import { useCallback, useEffect, useMemo, useReducer, useRef, useState, useSyncExternalStore } from "react";
+import { api, ApiError, liveUrl, tokenQuery, type BodyInfo, type Catalog, type CcSpec, type ProjectSpec, type RunStatus } from "./api";
+import { LiveClient } from "./live";
+import { draftReducer, diff, same, withTuned, clone, type Change } from "./draft";
+import { Plot, taskPlots, type PlotSpec } from "./plots";
+import { Inspector, type Selection } from "./Inspector";
+import { AddDialog, type AddKind } from "./AddDialog";
+import type { SchemaNode } from "./forms";
+
+export interface LogEntry { id: number; time: string; level: "info" | "error" | "event"; text: string }
+export type Tuned = Record<string, Record<string, unknown>>;
+
+export interface StudioContext {
+  draft: ProjectSpec; saved: ProjectSpec | null; running: ProjectSpec | null; schema: SchemaNode | null;
+  bodies: Record<string, BodyInfo>; catalog: Catalog | null; live: LiveClient; tuned: Tuned;
+  edit: (change: (spec: ProjectSpec) => ProjectSpec, what: string) => void;
+  patchTask: (name: string, patch: Record<string, unknown>) => Promise<void>;
+  saveAsDefault: (name: string) => Promise<void>;
+  log: (level: LogEntry["level"], text: string) => void;
+  validate: (spec: ProjectSpec) => Promise<string[]>;
+}
+
+let logId = 0;
+const live = new LiveClient(liveUrl(30));
+
+function useLive(): number {
+  const version = useRef(0);
+  const subscribe = useCallback((fn: () => void) => live.subscribe(() => { version.current += 1; fn(); }), []);
+  return useSyncExternalStore(subscribe, () => version.current);
+}
+
+export function App() {
+  const [history, dispatch] = useReducer(draftReducer, { past: [], present: null, future: [] });
+  const draft = history.present;
+  const [saved, setSaved] = useState<ProjectSpec | null>(null);
+  const [running, setRunning] = useState<ProjectSpec | null>(null);
+  const [schema, setSchema] = useState<SchemaNode | null>(null);
+  const [bodies, setBodies] = useState<Record<string, BodyInfo>>({});
+  const [catalog, setCatalog] = useState<Catalog | null>(null);
+  const [tuned, setTuned] = useState<Tuned>({});
+  const [selection, setSelection] = useState<Selection | null>(null);
+  const [adding, setAdding] = useState<AddKind | null>(null);
+  const [saving, setSaving] = useState<Change[] | null>(null);
+  const [logs, setLogs] = useState<LogEntry[]>([]);
+  const [busy, setBusy] = useState<string | null>(null);
+  const [banner, setBanner] = useState<string | null>(null);
+  const [paused, setPaused] = useState(false);
+  const [bottomTab, setBottomTab] = useState<string>("plots");
+  const [plotTask, setPlotTask] = useState<string>("");
+  const [loadError, setLoadError] = useState<string | null>(null);
+  useLive();
+  const frame = live.frame;
+
+  const log = useCallback((level: LogEntry["level"], text: string) => {
+    const entry = { id: ++logId, time: new Date().toLocaleTimeString(), level, text };
+    setLogs((l) => [...l.slice(-300), entry]);
+  }, []);
+  const fail = useCallback((what: string, error: unknown) => {
+    const text = error instanceof ApiError ? `${what}: ${error.message}${error.path ? ` (at ${error.path})` : ""}` : `${what}: ${String(error)}`;
+    log("error", text); setBanner(text);
+  }, [log]);
+
+  const refreshRunning = useCallback(async () => {
+    const [spec, b] = await Promise.all([api<ProjectSpec>("GET", "/api/project"), api<Record<string, BodyInfo>>("GET", "/api/studio/bodies")]);
+    setRunning(spec); setBodies(b); return spec;
+  }, []);
+
+  useEffect(() => {
+    (async () => {
+      try {
+        const [s, sc, cat] = await Promise.all([
+          api<ProjectSpec>("GET", "/api/studio/saved").catch(() => null),
+          api<SchemaNode>("GET", "/api/project/schema"), api<Catalog>("GET", "/api/studio/catalog"),
+        ]);
+        const run = await refreshRunning();
+        setSchema(sc); setCatalog(cat); setSaved(s);
+        const base = s ?? run;
+        dispatch({ type: "load", spec: base });
+        // values that differ between the run and the file in live fields count as live-tuned
+        const t: Tuned = {};
+        for (const cc of run.constraint_controllers) {
+          const d = base.constraint_controllers.find((c) => c.name === cc.name);
+          if (!d) continue;
+          for (const f of ["kp", "weights", "active"] as const) if (!same(cc[f], d[f])) (t[cc.name] ??= {})[f] = cc[f];
+        }
+        setTuned(t);
+        log("info", `opened project ${run.name}`);
+      } catch (e) { setLoadError(e instanceof Error ? e.message : String(e)); }
+    })();
+  }, [refreshRunning, log]);
+
+  // the session's project changes behind the draft too (gizmo drags in the 3D view, other
+  // clients): poll it, cheaply, so "run differs" and the inspector's live values are true
+  useEffect(() => {
+    const timer = window.setInterval(() => {
+      api<ProjectSpec>("GET", "/api/project").then((spec) => setRunning((old) => (old && same(old, spec) ? old : spec))).catch(() => undefined);
+    }, 2000);
+    return () => window.clearInterval(timer);
+  }, []);
+
+  // events of the session into the log
+  const seenEvents = useRef(-1);
+  useEffect(() => {
+    for (const e of live.events) if (e.seq > seenEvents.current) { seenEvents.current = e.seq; log("event", `event ${e.name} at t = ${e.t.toFixed(2)} s (${e.source})`); }
+  });
+  const lastFault = useRef<string | null>(null);
+  useEffect(() => {
+    const msg = frame?.error ? `${frame.error.kind}: ${frame.error.message} (tick ${frame.error.tick})` : null;
+    if (msg && msg !== lastFault.current) { log("error", `engine fault: ${msg}. Reset to run again.`); setBanner(`Engine fault: ${msg}. Press Reset to rebuild and run again.`); }
+    lastFault.current = msg;
+  });
+
+  const unsaved = useMemo(() => (draft && saved ? diff(saved, draft) : []), [draft, saved]);
+  const applied = useMemo(() => (draft && running ? withTuned(draft, tuned) : null), [draft, running, tuned]);
+  const runDiffers = Boolean(applied && running && !same(applied, running));
+  const tunedCount = Object.values(tuned).reduce((n, t) => n + Object.keys(t).length, 0);
+
+  useEffect(() => {
+    const warn = (e: BeforeUnloadEvent) => { if (unsaved.length) { e.preventDefault(); e.returnValue = ""; } };
+    window.addEventListener("beforeunload", warn);
+    return () => window.removeEventListener("beforeunload", warn);
+  }, [unsaved.length]);
+  useEffect(() => { document.title = `${unsaved.length ? "● " : ""}${draft?.name ?? "iTaSC Studio"} — iTaSC Studio`; }, [unsaved.length, draft?.name]);
+
+  const edit = useCallback((change: (spec: ProjectSpec) => ProjectSpec, what: string) => { dispatch({ type: "edit", change }); log("info", `draft: ${what}`); }, [log]);
+
+  const configure = useCallback(async (): Promise<boolean> => {
+    if (!draft) return false;
+    setBusy("applying the draft to the session…");
+    try {
+      const spec = await api<ProjectSpec>("PUT", "/api/project", withTuned(draft, tuned));
+      setRunning(spec); setBodies(await api<Record<string, BodyInfo>>("GET", "/api/studio/bodies"));
+      // the draft as the back end reads it (defaults filled in), live-tuned values left out
+      const normal = clone(spec);
+      for (const cc of normal.constraint_controllers) {
+        const d = draft.constraint_controllers.find((c) => c.name === cc.name);
+        if (d && tuned[cc.name]) for (const f of Object.keys(tuned[cc.name])) (cc as Record<string, unknown>)[f] = d[f];
+      }
+      normal.robots = normal.robots.map((r) => ({ ...r, q: draft.robots.find((x) => x.name === r.name)?.q ?? r.q }));
+      dispatch({ type: "normalize", spec: normal });
+      log("info", "session configured from the draft"); setBanner(null); return true;
+    } catch (e) { fail("configure", e); return false; } finally { setBusy(null); }
+  }, [draft, tuned, log, fail]);
+
+  const run = useCallback(async (action: string) => {
+    try {
+      if (action === "start" && runDiffers && !(await configure())) return;
+      const body = action === "step" ? { count: 10 } : undefined;
+      const status = await api<RunStatus>("POST", `/api/run/${action}`, body);
+      log("info", `${action}: session ${status.state} at t = ${status.time.toFixed(2)} s`);
+      if (action === "reset") { setBanner(null); await refreshRunning(); }
+    } catch (e) { fail(action, e); }
+  }, [runDiffers, configure, log, fail, refreshRunning]);
+
+  const doSave = useCallback(async () => {
+    if (!draft) return;
+    try {
+      await api("POST", "/api/studio/save", { project: draft });
+      setSaved(clone(draft)); setSaving(null); log("info", "saved project.yaml");
+    } catch (e) { fail("save", e); }
+  }, [draft, log, fail]);
+
+  const patchTask = useCallback(async (name: string, patch: Record<string, unknown>) => {
+    try {
+      const view = await api<{ spec: CcSpec }>("PATCH", `/api/tasks/${encodeURIComponent(name)}`, patch);
+      setRunning((r) => r && { ...r, constraint_controllers: r.constraint_controllers.map((c) => (c.name === name ? view.spec : c)) });
+      setTuned((t) => {
+        const d = draft?.constraint_controllers.find((c) => c.name === name);
+        const entry = { ...(t[name] ?? {}) };
+        for (const f of ["kp", "weights", "active"] as const) {
+          if (f in patch) { if (d && same(view.spec[f], d[f])) delete entry[f]; else entry[f] = view.spec[f]; }
+        }
+        const next = { ...t, [name]: entry };
+        if (!Object.keys(entry).length) delete next[name];
+        return next;
+      });
+    } catch (e) { fail(`live edit of ${name}`, e); throw e; }
+  }, [draft, fail]);
+
+  const saveAsDefault = useCallback(async (name: string) => {
+    if (!draft) return;
+    const values = tuned[name]; if (!values) return;
+    const next = clone(draft);
+    const cc = next.constraint_controllers.find((c) => c.name === name); if (!cc) return;
+    Object.assign(cc, values);
+    dispatch({ type: "edit", change: () => next });
+    setTuned((t) => { const n = { ...t }; delete n[name]; return n; });
+    try { await api("POST", "/api/studio/save", { project: next }); setSaved(clone(next)); log("info", `${name}: live values saved as the project's defaults`); }
+    catch (e) { fail("save as default", e); }
+  }, [draft, tuned, log, fail]);
+
+  const validate = useCallback(async (spec: ProjectSpec) => {
+    const v = await api<{ valid: boolean; errors: string[] }>("POST", "/api/project/validate", spec);
+    return v.errors;
+  }, []);
+
+  useEffect(() => {
+    const key = (e: KeyboardEvent) => {
+      const mod = e.ctrlKey || e.metaKey;
+      if (!mod) return;
+      const k = e.key.toLowerCase();
+      if (k === "s") { e.preventDefault(); setSaving(unsaved); }
+      else if (k === "z" && !e.shiftKey && !(e.target instanceof HTMLInputElement)) { e.preventDefault(); dispatch({ type: "undo" }); }
+      else if ((k === "z" && e.shiftKey) || k === "y") { if (!(e.target instanceof HTMLInputElement)) { e.preventDefault(); dispatch({ type: "redo" }); } }
+    };
+    window.addEventListener("keydown", key);
+    return () => window.removeEventListener("keydown", key);
+  }, [unsaved]);
+
+  if (loadError) return <div className="fatal">The studio could not load the project: {loadError}</div>;
+  if (!draft) return <div className="fatal">Loading the project…</div>;
+
+  const ctx: StudioContext = { draft, saved, running, schema, bodies, catalog, live, tuned, edit, patchTask, saveAsDefault, log, validate };
+  const state = frame?.state ?? "connecting";
+  const tasksInRun = live.hello ? Object.keys(live.hello.tasks) : [];
+  const shownTask = plotTask && tasksInRun.includes(plotTask) ? plotTask : selection?.kind === "cc" && tasksInRun.includes(selection.name) ? selection.name : tasksInRun[0] ?? "";
+  const plots: PlotSpec[] = shownTask ? taskPlots(live, shownTask, live.hello?.tasks[shownTask] ?? []) : [];
+  const joints = live.hello?.joints ?? [];
+  const limits = Object.values(bodies).flatMap((b) => b.velocity_limits);
+  const vmax = Math.max(0, ...limits.filter((v): v is number => v !== null));
+  plots.push({ id: "qdot", title: "joint velocities (limits dotted)", unit: "rad/s", series: joints.map((j, i) => ({ label: j.split(".").pop() ?? j, col: `j${i}` })), source: () => live.qdot, constants: vmax ? [{ label: "+limit", value: vmax }, { label: "−limit", value: -vmax }] : [] });
+  const stats = frame?.stats;
+
+  return (
+    <div className="studio">
+      <header className="toolbar">
+        <span className="brand">iTaSC Studio</span>
+        <span className="project" data-testid="project-name">{draft.name}{unsaved.length ? <span className="dirty" title={`${unsaved.length} unsaved change(s)`} data-testid="unsaved"> ●</span> : null}</span>
+        <div className="group">
+          <button onClick={() => dispatch({ type: "undo" })} disabled={!history.past.length} title="Undo (Ctrl+Z)">↶ Undo</button>
+          <button onClick={() => dispatch({ type: "redo" })} disabled={!history.future.length} title="Redo (Ctrl+Shift+Z)">↷ Redo</button>
+          <button onClick={() => setSaving(unsaved)} title="Save the draft to project.yaml (Ctrl+S)" data-testid="save">Save</button>
+        </div>
+        <div className="group">
+          <button onClick={configure} className={runDiffers ? "attention" : ""} title="Build the session from the draft (configure)" data-testid="configure">⚙ Configure</button>
+          <button onClick={() => run("start")} data-testid="start" disabled={state === "running"}>▶ Start</button>
+          <button onClick={() => run("pause")} data-testid="pause" disabled={state !== "running"}>❚❚ Pause</button>
+          <button onClick={() => run("step")} data-testid="step" title="10 ticks">▸| Step</button>
+          <button onClick={() => run("stop")} data-testid="stop">■ Stop</button>
+          <button onClick={() => run("reset")} data-testid="reset" title="Rebuild from the session's project: time 0">⟲ Reset</button>
+        </div>
+        <span className={`state state-${state}`} data-testid="state">{state}</span>
+        <div className="versions" title="saved file / edited draft / running session">
+          <span className={unsaved.length ? "warn" : "ok"}>file: {unsaved.length ? `${unsaved.length} unsaved change(s)` : "saved"}</span>
+          <span className={runDiffers ? "warn" : "ok"} data-testid="run-differs">run: {runDiffers ? "differs from draft — Configure" : "= draft"}</span>
+          <span className={tunedCount ? "live" : "ok"}>live-tuned: {tunedCount}</span>
+        </div>
+        {runDiffers && running && <button className="small" data-testid="take-run" title="Make the draft what runs now (after moving things in the 3D view)" onClick={() => { edit(() => clone(running), "took the running project into the draft"); setTuned({}); }}>take run into draft</button>}
+        {busy && <span className="busy">{busy}</span>}
+      </header>
+      {banner && <div className="banner" role="alert" data-testid="banner">{banner}<button className="small" onClick={() => setBanner(null)}>✕</button></div>}
+      <main className="main">
+        <SceneTree ctx={ctx} selection={selection} select={setSelection} add={setAdding} />
+        <section className="viewport">
+          <iframe title="3D view" src={`/viewer/${tokenQuery ? "?" + tokenQuery : ""}`} data-testid="viewer" />
+        </section>
+        <aside className="inspector">
+          <Inspector ctx={ctx} selection={selection} select={setSelection} />
+        </aside>
+      </main>
+      <section className="bottom">
+        <div className="tabs">
+          <button className={bottomTab === "plots" ? "active" : ""} onClick={() => setBottomTab("plots")}>Plots</button>
+          <button className={bottomTab === "log" ? "active" : ""} onClick={() => setBottomTab("log")} data-testid="log-tab">Log ({logs.length})</button>
+          {bottomTab === "plots" && <>
+            <label className="inline">task <select value={shownTask} onChange={(e) => setPlotTask(e.target.value)} data-testid="plot-task">{tasksInRun.map((t) => <option key={t}>{t}</option>)}</select></label>
+            <button className="small" onClick={() => setPaused(!paused)} data-testid="pause-plots">{paused ? "▶ resume plots" : "❚❚ pause plots"}</button>
+            <span className="muted">drag to zoom, double-click to reset, click a legend entry to hide it</span>
+          </>}
+        </div>
+        {bottomTab === "plots" ? (
+          <div className="plots">{plots.map((p) => <Plot key={p.id} spec={p} paused={paused} />)}</div>
+        ) : (
+          <div className="log" data-testid="log">
+            {logs.slice().reverse().map((l) => <div key={l.id} className={`log-${l.level}`}><span className="muted">{l.time}</span> {l.text}</div>)}
+          </div>
+        )}
+      </section>
+      <footer className="status" data-testid="status">
+        <span>{live.connected ? "● live" : "○ reconnecting…"}</span>
+        <span>t = {(frame?.t ?? 0).toFixed(2)} s</span>
+        <span data-testid="tick-rate">tick rate {live.tickRate.toFixed(0)} / {live.hello?.rate_hz ?? running?.rate_hz ?? "?"} Hz</span>
+        <span data-testid="missed">missed deadlines {stats ? (stats.missed_fraction * 100).toFixed(2) : "0.00"} % ({stats?.late ?? 0} late, {stats?.skipped ?? 0} skipped, worst {(stats?.worst_lateness_ms ?? 0).toFixed(1)} ms)</span>
+        <span>tick {(stats?.tick_mean_us ?? 0).toFixed(0)} µs mean</span>
+        <span data-testid="fsm">FSM: {frame?.fsm.length ? frame.fsm.join(", ") : "—"}</span>
+      </footer>
+      {adding && <AddDialog kind={adding} ctx={ctx} close={() => setAdding(null)} select={setSelection} />}
+      {saving && (
+        <div className="modal-bg"><div className="modal" data-testid="save-dialog">
+          <h3>Save project.yaml</h3>
+          {saving.length ? <><p>These changes will be written to the file:</p>
+            <table className="changes"><thead><tr><th>where</th><th>file now</th><th>after saving</th></tr></thead>
+              <tbody>{saving.map((c) => <tr key={c.path}><td>{c.path}</td><td>{c.before}</td><td>{c.after}</td></tr>)}</tbody></table></>
+            : <p>The draft is the same as the file.</p>}
+          {tunedCount > 0 && <p className="muted">Live-tuned values are not saved: use “save as default” on the task.</p>}
+          <div className="buttons"><button onClick={() => setSaving(null)}>Cancel</button><button className="primary" onClick={doSave} data-testid="confirm-save" autoFocus>Save</button></div>
+        </div></div>
+      )}
+    </div>
+  );
+}
+
+function Marker({ ctx, list, name }: { ctx: StudioContext; list: "object_frames" | "virtual_kinematic_chains" | "constraint_controllers" | "robots" | "objects"; name: string }) {
+  const find = (spec: ProjectSpec | null) => (spec?.[list] as { name: string }[] | undefined)?.find((i) => i.name === name);
+  const d = find(ctx.draft), s = find(ctx.saved), r = find(ctx.running);
+  const marks = [];
+  if (!s) marks.push(<span key="n" className="mark new" title="new, not saved">new</span>);
+  else if (!same(s, d)) marks.push(<span key="m" className="mark mod" title="changed, not saved">●</span>);
+  if (!r) marks.push(<span key="r" className="mark off" title="not in the running session: Configure">not running</span>);
+  if (list === "constraint_controllers" && ctx.tuned[name]) marks.push(<span key="l" className="mark live" title="live-tuned values in the session">live</span>);
+  return <>{marks}</>;
+}
+
+function SceneTree({ ctx, selection, select, add }: { ctx: StudioContext; selection: Selection | null; select: (s: Selection) => void; add: (k: AddKind) => void }) {
+  const { draft } = ctx;
+  const item = (kind: Selection["kind"], name: string, list: Parameters<typeof Marker>[0]["list"] | null, label?: string) => (
+    <li key={`${kind}-${name}`} className={selection?.kind === kind && selection.name === name ? "selected" : ""} onClick={(e) => { e.stopPropagation(); select({ kind, name }); }} data-tree={`${kind}:${name}`} title={label ?? name}>
+      <span className={`icon icon-${kind}`} />{label ?? name} {list && <Marker ctx={ctx} list={list} name={name} />}
+    </li>
+  );
+  return (
+    <nav className="tree" data-testid="scene-tree">
+      <div className="tree-head">Robots <button className="small" onClick={() => add("robot")} title="Add a robot">+</button></div>
+      <ul>{draft.robots.map((r) => item("robot", r.name, "robots", `${r.name} (${r.model})`))}</ul>
+      <div className="tree-head">Objects <button className="small" onClick={() => add("object")} title="Add an object">+</button></div>
+      <ul>{draft.objects.map((o) => item("object", o.name, "objects", `${o.name} (${o.model})`))}</ul>
+      <div className="tree-head">Object frames <button className="small" onClick={() => add("frame")} data-testid="add-frame" title="Add an object frame">+</button></div>
+      <ul>{draft.object_frames.map((f) => item("frame", f.name, "object_frames", `${f.name} — ${f.body}.${f.segment}`))}</ul>
+      <div className="tree-head">Tasks <span className="spacer" /><button className="small" onClick={() => add("vkc")} data-testid="add-vkc" title="Add a VKC">+ VKC</button><button className="small" onClick={() => add("cc")} data-testid="add-cc" title="Add a constraint-controller">+ CC</button></div>
+      <ul>
+        {draft.virtual_kinematic_chains.map((v) => (
+          <li key={`v-${v.name}`} className="group-item">
+            <ul>{[item("vkc", v.name, "virtual_kinematic_chains", `${v.name} (${v.chain ?? "cartesian"}: ${v.o1} → ${v.o2})`),
+              ...draft.constraint_controllers.filter((c) => c.vkc === v.name).map((c) => item("cc", c.name, "constraint_controllers", `↳ ${c.name} (priority ${c.priority ?? 1})`))]}</ul>
+          </li>
+        ))}
+        {draft.constraint_controllers.filter((c) => !c.vkc).map((c) => item("cc", c.name, "constraint_controllers", `${c.name} (joints, priority ${c.priority ?? 1})`))}
+      </ul>
+      <div className="tree-head">Solver</div>
+      <ul>{item("solver", draft.solver.name, null, `${draft.solver.name} (${draft.solver.type ?? "wdls"})`)}</ul>
+    </nav>
+  );
+}

@@ -1,0 +1,198 @@
+// The inspector: the selected element's definition (draft, from the JSON Schema) and,
+// for a running constraint-controller, live tuning of Kp, weights, activation, setpoint.
+import { useEffect, useMemo, useRef, useState } from "react";
+import { api, type CcSpec, type ProjectSpec } from "./api";
+import { buildFields, featuresOf, type AddKind } from "./AddDialog";
+import { same } from "./draft";
+import { Form, formValues, parseForm, type FormValues } from "./forms";
+import type { StudioContext } from "./App";
+
+export interface Selection { kind: AddKind | "solver"; name: string }
+
+const LISTS = { robot: "robots", object: "objects", frame: "object_frames", vkc: "virtual_kinematic_chains", cc: "constraint_controllers" } as const;
+
+function fmt(v: unknown): string {
+  if (Array.isArray(v)) return v.map((x) => fmt(x)).join(", ");
+  if (typeof v === "number") return Number.isInteger(v) ? String(v) : Math.abs(v) < 1e-3 ? v.toExponential(2) : String(+v.toPrecision(4));
+  return v === undefined || v === null ? "—" : String(v);
+}
+function first(v: unknown, fallback: number): number { return Array.isArray(v) ? Number(v[0]) : typeof v === "number" ? v : fallback; }
+
+export function Inspector({ ctx, selection, select }: { ctx: StudioContext; selection: Selection | null; select: (s: Selection | null) => void }) {
+  if (!selection) return <div className="empty">Select an element in the scene tree.<br /><br />Add object frames, VKCs and constraint-controllers with the <b>+</b> buttons; <b>Start</b> runs the draft.</div>;
+  if (selection.kind === "solver") return <SolverInspector ctx={ctx} />;
+  const list = LISTS[selection.kind];
+  const item = (ctx.draft[list] as { name: string }[]).find((i) => i.name === selection.name);
+  if (!item) return <div className="empty">{selection.name} is not in the draft (undone?).</div>;
+  return (
+    <div data-testid="inspector">
+      <h3>{selection.name} <span className="muted">{selection.kind}</span></h3>
+      {selection.kind === "cc" && <LiveTuning ctx={ctx} cc={item as CcSpec} />}
+      {selection.kind === "vkc" && <FeatureValues ctx={ctx} vkc={selection.name} />}
+      {selection.kind === "frame" && <LiveOffset ctx={ctx} name={selection.name} />}
+      <Definition key={`${selection.kind}:${selection.name}`} ctx={ctx} kind={selection.kind} item={item as Record<string, unknown>} select={select} />
+    </div>
+  );
+}
+
+function Definition({ ctx, kind, item, select }: { ctx: StudioContext; kind: AddKind; item: Record<string, unknown>; select: (s: Selection | null) => void }) {
+  const list = LISTS[kind];
+  const [values, setValues] = useState<FormValues>({});
+  const fields = useMemo(() => buildFields(kind, ctx, values), [kind, ctx, values]);
+  const [errors, setErrors] = useState<Record<string, string>>({});
+  const original = useRef<string>("");
+  useEffect(() => {
+    const v = formValues(buildFields(kind, ctx, formValues(buildFields(kind, ctx, {}), item)), item);
+    const traj = item.trajectory as Record<string, unknown> | undefined;
+    if (traj) for (const [k, x] of Object.entries(traj)) v[`trajectory.${k}`] = Array.isArray(x) ? x.join(", ") : String(x);
+    setValues(v); original.current = JSON.stringify(item);
+  }, [JSON.stringify(item)]); // eslint-disable-line react-hooks/exhaustive-deps
+
+  const commit = () => {
+    const { value, errors: found } = parseForm(fields, values);
+    setErrors(found);
+    if (Object.keys(found).length) return;
+    const merged: Record<string, unknown> = { ...item, ...value };
+    for (const f of fields) if (!(f.key.split(".")[0] in value) && !f.key.includes(".")) delete merged[f.key];
+    if (kind === "cc" && !(value.trajectory as Record<string, unknown> | undefined)?.type) delete merged.trajectory;
+    if (same(merged, item)) return;
+    const name = item.name as string;
+    ctx.edit((spec: ProjectSpec) => {
+      const arr = spec[list] as Record<string, unknown>[];
+      const i = arr.findIndex((x) => x.name === name);
+      arr[i] = merged;
+      if (merged.name !== name) rename(spec, kind, name, merged.name as string);
+      return spec;
+    }, `changed ${kind} ${name}`);
+    if (merged.name !== name) select({ kind, name: merged.name as string });
+    const runningFrame = ctx.running?.object_frames.find((f) => f.name === name);
+    if (kind === "frame" && runningFrame && runningFrame.body === merged.body && runningFrame.segment === merged.segment && merged.name === name && !same(runningFrame.offset, merged.offset)) {
+      // an offset moves the running frame at once (no rebuild); the 3D view follows
+      api("PUT", `/api/scene/object-frames/${encodeURIComponent(name)}/offset`, merged.offset ?? {}).then(() => ctx.log("info", `${name}: offset changed live`)).catch((e) => ctx.log("error", `${name}: ${e.message ?? e}`));
+    }
+  };
+  const remove = () => {
+    const name = item.name as string;
+    ctx.edit((spec) => { (spec[list] as unknown[]) = (spec[list] as { name: string }[]).filter((x) => x.name !== name); return spec; }, `removed ${kind} ${name}`);
+    select(null);
+  };
+  return (
+    <div className="section" onBlur={commit} onKeyDown={(e) => { if (e.key === "Enter") commit(); }} onChange={() => undefined}>
+      <div className="section-head">Definition <span className="muted">(draft — Configure to run, Save to keep)</span></div>
+      <Form fields={fields} values={values} errors={errors} idPrefix={`edit-${kind}`} onChange={(k, v) => {
+        setValues((old) => ({ ...old, [k]: v }));
+        const field = fields.find((f) => f.key === k);
+        if (field) { const r = parseForm([field], { [k]: v }); setErrors((e) => { const n = { ...e }; if (r.errors[k]) n[k] = r.errors[k]; else delete n[k]; return n; }); }
+        if (typeof v !== "string") window.setTimeout(commit, 0);
+      }} />
+      <div className="buttons"><button className="danger small" onClick={remove}>Remove from the draft</button></div>
+    </div>
+  );
+}
+
+/** A rename changes only names: references follow (the run is not restarted until Configure). */
+function rename(spec: ProjectSpec, kind: AddKind, from: string, to: string): void {
+  if (kind === "frame") for (const v of spec.virtual_kinematic_chains) { if (v.o1 === from) v.o1 = to; if (v.o2 === from) v.o2 = to; }
+  if (kind === "vkc") for (const c of spec.constraint_controllers) if (c.vkc === from) c.vkc = to;
+  if (kind === "robot" || kind === "object") for (const f of spec.object_frames) if (f.body === from) f.body = to;
+}
+
+function FeatureValues({ ctx, vkc }: { ctx: StudioContext; vkc: string }) {
+  const values = ctx.live.frame?.features[vkc];
+  const names = featuresOf(ctx, vkc);
+  return (
+    <div className="section">
+      <div className="section-head">Feature coordinates (live)</div>
+      {values ? <table className="values"><tbody>{names.map((n, i) => <tr key={n}><td>{n}</td><td>{fmt(values[i])}</td></tr>)}</tbody></table> : <div className="muted">not in the running session</div>}
+    </div>
+  );
+}
+
+function LiveTuning({ ctx, cc }: { ctx: StudioContext; cc: CcSpec }) {
+  const task = ctx.live.frame?.tasks[cc.name];
+  const runningSpec = ctx.running?.constraint_controllers.find((c) => c.name === cc.name);
+  const savedSpec = ctx.saved?.constraint_controllers.find((c) => c.name === cc.name);
+  const liveKp = first(runningSpec?.kp, 1);
+  const [kp, setKp] = useState(liveKp);
+  const [weight, setWeight] = useState(String(first(runningSpec?.weights, 1)));
+  const [setpoint, setSetpoint] = useState<string>("");
+  const [error, setError] = useState<string | null>(null);
+  const pending = useRef<number | null>(null);
+  const dragging = useRef(false);
+  useEffect(() => { if (!dragging.current) setKp(liveKp); }, [liveKp]);
+  const outputs = ctx.live.hello?.tasks[cc.name] ?? cc.outputs ?? [];
+  if (!runningSpec || !task) return <div className="section"><div className="section-head">Live tuning</div><div className="muted">Not in the running session yet: Configure or Start.</div></div>;
+
+  const sendKp = (value: number) => {
+    setKp(value);
+    if (pending.current !== null) window.clearTimeout(pending.current);
+    pending.current = window.setTimeout(() => { pending.current = null; ctx.patchTask(cc.name, { kp: value }).then(() => setError(null)).catch((e) => setError(String(e.message ?? e))); }, 80);
+  };
+  const max = Math.max(20, Math.ceil(liveKp * 2));
+  return (
+    <div className="section live-section" data-testid="live-tuning">
+      <div className="section-head">Live tuning <span className="muted">(the running session, next tick)</span></div>
+      <div className="field"><label htmlFor="live-kp">Kp [1/s]</label>
+        <div className="control row">
+          <input id="live-kp" type="range" min={0} max={max} step={0.1} value={kp} data-testid="kp-slider"
+            onPointerDown={() => { dragging.current = true; }} onPointerUp={() => { dragging.current = false; }}
+            onChange={(e) => sendKp(Number(e.target.value))} />
+          <input className="num" type="text" value={String(kp)} data-testid="kp-field" onChange={(e) => { const v = Number(e.target.value); if (Number.isFinite(v) && v >= 0) sendKp(v); else setError("Kp must be a number ≥ 0"); }} />
+        </div>
+      </div>
+      <div className="field"><label htmlFor="live-w">weight</label>
+        <div className="control row"><input id="live-w" className="num" type="text" value={weight} onChange={(e) => setWeight(e.target.value)} />
+          <button className="small" onClick={() => { const v = Number(weight); if (!Number.isFinite(v) || v < 0) { setError("the weight must be a number ≥ 0"); return; } ctx.patchTask(cc.name, { weights: v }).then(() => setError(null)).catch((e) => setError(String(e.message ?? e))); }}>set</button>
+          <label className="inline"><input type="checkbox" checked={task.active} onChange={(e) => ctx.patchTask(cc.name, { active: e.target.checked }).catch(() => undefined)} /> active</label>
+        </div>
+      </div>
+      <div className="field"><label htmlFor="live-sp">setpoint</label>
+        <div className="control row"><input id="live-sp" type="text" placeholder={task.yd.map((v) => v.toFixed(3)).join(", ")} value={setpoint} onChange={(e) => setSetpoint(e.target.value)} data-testid="setpoint-field" />
+          <button className="small" onClick={() => { const v = setpoint.split(/[\s,;]+/).filter(Boolean).map(Number); if (v.length !== outputs.length || !v.every(Number.isFinite)) { setError(`the setpoint needs ${outputs.length} numbers`); return; } ctx.patchTask(cc.name, { setpoint: v }).then(() => setError(null)).catch((e) => setError(String(e.message ?? e))); }}>hold</button>
+        </div>
+      </div>
+      {error && <div className="error" role="alert">{error}</div>}
+      <table className="values three"><thead><tr><th></th><th>file</th><th>draft</th><th>live</th></tr></thead><tbody>
+        {(["kp", "weights", "active"] as const).map((f) => <tr key={f} className={ctx.tuned[cc.name]?.[f] !== undefined ? "tuned" : ""}><td>{f}</td><td>{fmt(savedSpec?.[f])}</td><td>{fmt(cc[f])}</td><td data-testid={`live-${f}`}>{fmt(runningSpec[f])}</td></tr>)}
+      </tbody></table>
+      <div className="buttons">
+        <button className="small" disabled={!ctx.tuned[cc.name]} onClick={() => ctx.patchTask(cc.name, { kp: cc.kp ?? 1, weights: cc.weights ?? 1, active: cc.active ?? false }).catch(() => undefined)}>revert to draft</button>
+        <button className="small primary" disabled={!ctx.tuned[cc.name]} data-testid="save-default" onClick={() => ctx.saveAsDefault(cc.name)}>save as default</button>
+      </div>
+      <table className="values"><thead><tr><th>output</th><th>y</th><th>yd</th><th>e</th></tr></thead><tbody>
+        {outputs.map((o, i) => <tr key={o}><td>{o}</td><td>{fmt(task.y[i])}</td><td>{fmt(task.yd[i])}</td><td>{fmt(task.e[i])}</td></tr>)}
+      </tbody></table>
+    </div>
+  );
+}
+
+function SolverInspector({ ctx }: { ctx: StudioContext }) {
+  const type = ctx.draft.solver.type ?? "wdls";
+  return (
+    <div data-testid="inspector">
+      <h3>{ctx.draft.solver.name} <span className="muted">solver</span></h3>
+      <div className="field"><label htmlFor="solver-type">type</label>
+        <div className="control"><select id="solver-type" value={type} onChange={(e) => ctx.edit((s) => { s.solver.type = e.target.value; s.solver.options = {}; return s; }, `solver type ${e.target.value}`)}>
+          {["wdls", "weighted_qp", "cascade_qp"].map((t) => <option key={t}>{t}</option>)}</select>
+          <div className="help">wdls: the manual's weighted damped least squares; the QP solvers honour joint limits and ranges</div></div>
+      </div>
+    </div>
+  );
+}
+
+function LiveOffset({ ctx, name }: { ctx: StudioContext; name: string }) {
+  const run = ctx.running?.object_frames.find((f) => f.name === name);
+  const draft = ctx.draft.object_frames.find((f) => f.name === name);
+  if (!run) return <div className="section"><div className="section-head">In the session</div><div className="muted">not running yet: Configure or Start</div></div>;
+  const differs = !same(run.offset ?? {}, draft?.offset ?? {});
+  return (
+    <div className="section live-section">
+      <div className="section-head">Offset in the session <span className="muted">(drag the gizmo in the 3D view)</span></div>
+      <table className="values"><tbody>
+        <tr><td>xyz [m]</td><td>{fmt(run.offset?.xyz ?? [0, 0, 0])}</td></tr>
+        <tr><td>rpy [rad]</td><td>{fmt(run.offset?.rpy ?? [0, 0, 0])}</td></tr>
+      </tbody></table>
+      {differs && <div className="buttons"><button className="small primary" onClick={() => ctx.edit((spec) => { const f = spec.object_frames.find((x) => x.name === name); if (f) f.offset = run.offset; return spec; }, `${name}: offset from the 3D view`)}>use in the draft</button></div>}
+    </div>
+  );
+}

@@ -1,0 +1,100 @@
+"""Browser tests of the studio: a real uvicorn on a loopback port serving a private copy of
+projects/trace_line (with the 3D view), driven by Playwright through Debian's chromium.
+
+The front end must be built (``frontend/dist``; ``scripts/test`` builds it). Without the
+build, or without chromium, the tests fail with a message saying what to install, unless
+``ITASC_SKIP_E2E=1`` is set.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from backend.app import FRONTEND_DIST, create_app
+from backend.server import ServerThread, free_port
+from backend.session import Session
+from backend.viewer import SceneMirror
+
+ROOT = Path(__file__).resolve().parents[2]
+TRACE_LINE = ROOT / "projects" / "trace_line"
+ARTIFACTS = ROOT / "test-artifacts"
+CHROMIUM = os.environ.get("ITASC_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync", "--no-first-run",
+]
+
+
+def _require() -> None:
+    if os.environ.get("ITASC_SKIP_E2E") == "1":
+        pytest.skip("ITASC_SKIP_E2E=1")
+    if not (FRONTEND_DIST / "index.html").is_file():
+        pytest.fail("the front end is not built: cd frontend && npm ci && npm run build "
+                    "(scripts/test does it)")
+    if not Path(CHROMIUM).is_file():
+        pytest.fail(f"no chromium at {CHROMIUM}: apt-get install -y chromium "
+                    "(scripts/test does it)")
+
+
+class Studio:
+    """A running studio server on a copy of trace_line."""
+
+    def __init__(self, project_dir: Path) -> None:
+        self.project_dir = project_dir
+        self.session = Session.open(project_dir)
+        self.mirror = SceneMirror(self.session, port=free_port())
+        self.mirror.start()
+        mirror = self.mirror
+        self.server = ServerThread(create_app(
+            self.session,
+            viewer_port=lambda: mirror.port if mirror.server is not None else None,
+        ))
+        self.server.start()
+
+    @property
+    def url(self) -> str:
+        return self.server.url
+
+    def close(self) -> None:
+        self.server.stop()
+        self.mirror.close()
+
+
+@pytest.fixture(scope="module")
+def studio(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Studio]:
+    """The studio server, one per test module."""
+    _require()
+    target = tmp_path_factory.mktemp("e2e") / "trace_line"
+    shutil.copytree(TRACE_LINE, target)
+    server = Studio(target)
+    try:
+        yield server
+    finally:
+        server.close()
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[object]:
+    """Debian's chromium under Playwright (no browser download)."""
+    _require()
+    os.environ.setdefault("PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD", "1")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        chromium = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        try:
+            yield chromium
+        finally:
+            chromium.close()
+
+
+@pytest.fixture
+def artifacts() -> Path:
+    """Where screenshots go (gitignored)."""
+    ARTIFACTS.mkdir(exist_ok=True)
+    return ARTIFACTS
