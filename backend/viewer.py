@@ -180,23 +180,29 @@ class _LatestPoseSender:
     def send(self, name: str, action: Any) -> None:
         with self._lock:
             self._pending = (name, action)
-            if self._in_flight is None or self._in_flight.done():
-                self._submit_locked()
+            idle = self._in_flight is None or self._in_flight.done()
+            future = self._take_locked() if idle else None
+        # outside the lock: a future that is done already runs the callback right here
+        if future is not None:
+            future.add_done_callback(self._done)
 
-    def _submit_locked(self) -> None:
+    def _take_locked(self) -> Future[Any] | None:
+        """Submit the pending pose (the caller holds the lock); the future, or None."""
         if self._pending is None:
-            return
+            return None
         name, action = self._pending
         self._pending = None
         future = self._session.submit(name, action)
         self._in_flight = future
-        future.add_done_callback(self._done)
+        return future
 
     def _done(self, future: Future[Any]) -> None:
         if future.exception() is not None:
             logger.info("3D view edit refused: %s", future.exception())
         with self._lock:
-            self._submit_locked()
+            following = self._take_locked()
+        if following is not None:
+            following.add_done_callback(self._done)
 
 
 class SceneMirror:

@@ -61,6 +61,7 @@ from studio.solvers.osqp_problem import (
     LevelStack,
     PersistentQP,
     StructureKey,
+    check_qp_options,
     joint_count,
     joint_weights,
     qp_settings,
@@ -216,14 +217,13 @@ class CascadeQPSolver(PrioritySolver):
         Raises:
             ValueError: On an out-of-range argument.
         """
-        if not (np.isfinite(regularization) and regularization >= 0.0):
-            raise ValueError(f"CascadeQPSolver: regularization must be ≥ 0, got {regularization}")
-        if not (np.isfinite(slack_weight) and slack_weight > 0.0):
-            raise ValueError(f"CascadeQPSolver: slack_weight must be > 0, got {slack_weight}")
-        if not (np.isfinite(eps) and eps > 0.0):
-            raise ValueError(f"CascadeQPSolver: eps must be > 0, got {eps}")
-        if int(max_iter) < 1:
-            raise ValueError(f"CascadeQPSolver: max_iter must be ≥ 1, got {max_iter}")
+        check_qp_options(
+            "CascadeQPSolver",
+            regularization=regularization,
+            slack_weight=slack_weight,
+            eps=eps,
+            max_iter=max_iter,
+        )
         self.regularization = float(regularization)
         self.slack_weight = float(slack_weight)
         self.eps = float(eps)

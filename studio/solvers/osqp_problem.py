@@ -119,6 +119,20 @@ _STATUS_NAMES = {
 }
 
 
+def check_qp_options(
+    owner: str, *, regularization: float, slack_weight: float, eps: float, max_iter: int
+) -> None:
+    """Raise ``ValueError`` naming ``owner`` for an out-of-range QP solver option."""
+    if not (np.isfinite(regularization) and regularization >= 0.0):
+        raise ValueError(f"{owner}: regularization must be ≥ 0, got {regularization}")
+    if not (np.isfinite(slack_weight) and slack_weight > 0.0):
+        raise ValueError(f"{owner}: slack_weight must be > 0, got {slack_weight}")
+    if not (np.isfinite(eps) and eps > 0.0):
+        raise ValueError(f"{owner}: eps must be > 0, got {eps}")
+    if int(max_iter) < 1:
+        raise ValueError(f"{owner}: max_iter must be ≥ 1, got {max_iter}")
+
+
 def qp_settings(*, eps: float, max_iter: int) -> dict[str, Any]:
     """The OSQP settings of the QP solvers (see the module docstring)."""
     return {

@@ -49,6 +49,7 @@ from studio.solvers.osqp_problem import (
     LevelStack,
     PersistentQP,
     StructureKey,
+    check_qp_options,
     joint_count,
     joint_weights,
     qp_settings,
@@ -166,14 +167,13 @@ class WeightedQPSolver(PrioritySolver):
         Raises:
             ValueError: On an out-of-range argument.
         """
-        if not (np.isfinite(regularization) and regularization >= 0.0):
-            raise ValueError(f"WeightedQPSolver: regularization must be ≥ 0, got {regularization}")
-        if not (np.isfinite(slack_weight) and slack_weight > 0.0):
-            raise ValueError(f"WeightedQPSolver: slack_weight must be > 0, got {slack_weight}")
-        if not (np.isfinite(eps) and eps > 0.0):
-            raise ValueError(f"WeightedQPSolver: eps must be > 0, got {eps}")
-        if int(max_iter) < 1:
-            raise ValueError(f"WeightedQPSolver: max_iter must be ≥ 1, got {max_iter}")
+        check_qp_options(
+            "WeightedQPSolver",
+            regularization=regularization,
+            slack_weight=slack_weight,
+            eps=eps,
+            max_iter=max_iter,
+        )
         self.hard_first_level = bool(hard_first_level)
         self.regularization = float(regularization)
         self.slack_weight = float(slack_weight)

@@ -69,3 +69,31 @@ def test_the_mirror_loads_robot_meshes(session: Session) -> None:
         assert view.server is not None
     finally:
         view.close()
+
+
+def test_pose_sender_does_not_deadlock_when_the_command_is_done_at_once() -> None:
+    """A command the runner finished before the callback was added runs the callback in the
+    sender's own thread: it must not wait for the sender's lock (it used to hang)."""
+    import threading
+    from concurrent.futures import Future
+    from typing import Any
+
+    from backend.viewer import _LatestPoseSender
+
+    submitted: list[str] = []
+
+    class DoneAtOnce:
+        def submit(self, name: str, action: Any) -> Future[Any]:
+            submitted.append(name)
+            future: Future[Any] = Future()
+            future.set_result(None)
+            return future
+
+    sender = _LatestPoseSender(DoneAtOnce())  # type: ignore[arg-type]
+    worker = threading.Thread(
+        target=lambda: [sender.send(f"pose{i}", None) for i in range(3)], daemon=True
+    )
+    worker.start()
+    worker.join(5.0)
+    assert not worker.is_alive(), "send() deadlocked"
+    assert submitted == ["pose0", "pose1", "pose2"]
