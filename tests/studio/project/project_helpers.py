@@ -7,7 +7,8 @@ from pathlib import Path
 REPOSITORY = Path(__file__).resolve().parents[3]
 PROJECTS = REPOSITORY / "projects"
 TRACE_LINE = PROJECTS / "trace_line"
-MANUAL_LUA = Path("/work/shared/reference/itasc_configuration.lua")
+#: The iTaSC 2.0 manual's example configuration (a copy of the reference file).
+MANUAL_LUA = Path(__file__).resolve().parent / "data" / "itasc_configuration.lua"
 
 
 def write_project(folder: Path, text: str) -> Path:

@@ -13,8 +13,6 @@ from studio.project.io import load_project, open_project
 from studio.project.lua_config import LuaImportError, import_lua, run_configuration
 from studio.run import run_application
 
-pytestmark = pytest.mark.skipif(not MANUAL_LUA.is_file(), reason="reference folder missing")
-
 ROBOTS = {"Robot": "panda", "Table": "table"}
 SEGMENTS = {"Robot.ee": "panda_hand"}
 
