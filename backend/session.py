@@ -63,9 +63,13 @@ def save_spec(project_dir: Path, spec: ProjectSpec, path: Path) -> Path:
     """
     path.parent.mkdir(parents=True, exist_ok=True)
     if (project_dir / PROJECT_FILE).is_file():
-        document = ProjectDocument.load(project_dir)
-        apply_spec(document, spec)
-        return document.save(path)
+        try:
+            document = ProjectDocument.load(project_dir)
+            apply_spec(document, spec)
+        except ValueError:  # the file on disk is not a valid project now: write afresh
+            pass
+        else:
+            return document.save(path)
     data: dict[str, Any] = spec.model_dump(mode="json", exclude_none=True)
     atomic_write_text(path, dump_yaml(data), backup=True)
     return path

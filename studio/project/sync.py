@@ -13,8 +13,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from studio.project.schema import ProjectSpec
-from studio.project.yaml_io import ProjectDocument
+from studio.project.schema import FORMAT_VERSION, ProjectSpec
+from studio.project.yaml_io import ProjectDocument, dump_yaml
 
 Path = tuple[str | int, ...]
 
@@ -29,8 +29,30 @@ def apply_spec(document: ProjectDocument, spec: ProjectSpec) -> bool:
     target = spec.model_dump(mode="json")
     compact = spec.model_dump(mode="json", exclude_defaults=True)
     before = document.dumps()
-    _sync(document, (), current, target, compact)
+    try:
+        _sync(document, (), current, target, compact)
+        faithful = _describes(document, spec)
+    except (ValueError, KeyError):  # an edit of the text that does not parse back
+        faithful = False
+    if not faithful:
+        # ruamel cannot re-emit every edited structure (e.g. a folded scalar emptied, a list
+        # emptied under its comments): never write a file that does not say what was asked
+        # for, write the project afresh instead (the previous file stays in the backup)
+        fresh = {"format": FORMAT_VERSION, **compact}
+        document.replace_text(FRESH_HEADER + dump_yaml(fresh))
     return document.dumps() != before
+
+
+#: First line of a project file written afresh by :func:`apply_spec`.
+FRESH_HEADER = "# written by iTaSC Studio (the previous version is kept as project.yaml.bak)\n"
+
+
+def _describes(document: ProjectDocument, spec: ProjectSpec) -> bool:
+    """Whether the document's text parses back into exactly ``spec``."""
+    try:
+        return ProjectDocument(document.path, document.dumps()).spec == spec
+    except ValueError:  # ProjectError / ProjectValidationError: not YAML or not the schema
+        return False
 
 
 def _named(items: Sequence[Any]) -> bool:

@@ -293,6 +293,14 @@ class ProjectDocument:
         container, key, _ = self._resolve(path)
         return to_plain(container[key])
 
+    def replace_text(self, text: str) -> None:
+        """Take ``text`` as the whole new content (parsed; written by the next :meth:`save`).
+
+        Raises:
+            ProjectValidationError: ``text`` is not YAML.
+        """
+        self._reload(text)
+
     def _reload(self, text: str) -> None:
         """Take ``text`` as the current content (after an edit made in the text)."""
         data, _ = load_yaml_text(text, self.file)

@@ -83,3 +83,44 @@ def test_default_valued_parts_are_written_compactly(tmp_path: Path) -> None:
     changed = _changed_lines(before, document.dumps())
     assert all("bound_max" in line or "options" in line for line in changed), changed
     assert document.spec == edited
+
+
+def test_an_edit_ruamel_cannot_reemit_still_writes_a_valid_file(tmp_path: Path) -> None:
+    """Found by schemathesis: emptying every list and the folded description used to give a
+    file that did not parse; the result must always read back as the spec asked for."""
+    project = _copy(tmp_path)
+    document = ProjectDocument.load(project)
+    edited = document.spec.model_copy(
+        update={
+            "name": "0",
+            "description": "",
+            "robots": [],
+            "objects": [],
+            "object_frames": [],
+            "virtual_kinematic_chains": [],
+            "constraint_controllers": [],
+        }
+    )
+    apply_spec(document, edited)
+    document.save()
+    assert ProjectDocument.load(project).spec == edited
+
+
+def test_an_edit_whose_text_splice_breaks_the_file_falls_back(tmp_path: Path) -> None:
+    """Found by schemathesis: replacing every CC by a joint-only CC used to raise from inside
+    the edit (a text splice that did not parse back)."""
+    project = _copy(tmp_path)
+    document = ProjectDocument.load(project)
+    spec = document.spec
+    cc = spec.constraint_controllers[0].model_copy(
+        update={"name": "0", "vkc": None, "outputs": [""], "kp": 1.0, "active": False,
+                "trajectory": None}
+    )
+    edited = spec.model_copy(
+        update={"name": "0", "description": "", "robots": [], "objects": [],
+                "object_frames": [], "virtual_kinematic_chains": [],
+                "constraint_controllers": [cc]}
+    )
+    apply_spec(document, edited)
+    document.save()
+    assert ProjectDocument.load(project).spec == edited
