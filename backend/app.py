@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import html
+import os
 from collections.abc import AsyncIterator, Callable, Sequence
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -37,7 +38,11 @@ class Service(Protocol):
 
 
 #: The built browser studio (``npm run build`` in ``frontend/``; scripts/run builds it).
-FRONTEND_DIST = Path(__file__).resolve().parent.parent / "frontend" / "dist"
+#: ``ITASC_FRONTEND_DIST`` points it elsewhere (a build kept apart from ``frontend/dist``).
+FRONTEND_DIST = Path(
+    os.environ.get("ITASC_FRONTEND_DIST")
+    or Path(__file__).resolve().parent.parent / "frontend" / "dist"
+)
 
 
 def landing_page(project: str, viewer_url: str | None, proxied: bool) -> str:

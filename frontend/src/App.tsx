@@ -9,6 +9,8 @@ import { Plot, taskPlots, type PlotSpec } from "./plots";
 import { Inspector, type Selection } from "./Inspector";
 import { AddDialog, type AddKind } from "./AddDialog";
 import type { SchemaNode } from "./forms";
+import { WORKSPACES } from "./workspaces";
+import { GlossaryPanel, Term, openGlossary } from "./glossary";
 
 export interface LogEntry { id: number; time: string; level: "info" | "error" | "event"; text: string }
 export type Tuned = Record<string, Record<string, unknown>>;
@@ -51,6 +53,13 @@ export function App() {
   const [bottomTab, setBottomTab] = useState<string>("plots");
   const [plotTask, setPlotTask] = useState<string>("");
   const [loadError, setLoadError] = useState<string | null>(null);
+  const [workspace, setWorkspace] = useState<string>(() => window.location.hash.replace(/^#/, "") || "design");
+  useEffect(() => {
+    const onHash = () => setWorkspace(window.location.hash.replace(/^#/, "") || "design");
+    window.addEventListener("hashchange", onHash);
+    return () => window.removeEventListener("hashchange", onHash);
+  }, []);
+  const showWorkspace = (id: string) => { window.location.hash = id === "design" ? "" : id; setWorkspace(id); };
   useLive();
   const frame = live.frame;
 
@@ -242,6 +251,11 @@ export function App() {
           <button onClick={() => run("stop")} data-testid="stop">■ Stop</button>
           <button onClick={() => run("reset")} data-testid="reset" title="Rebuild from the session's project: time 0">⟲ Reset</button>
         </div>
+        <div className="group workspaces" role="tablist" aria-label="workspaces">
+          <button role="tab" className={workspace === "design" ? "active" : ""} aria-selected={workspace === "design"} onClick={() => showWorkspace("design")} data-testid="workspace-design" title="Robots, objects, object frames, VKCs, CCs and the solver, with the 3D view">Scene &amp; tasks</button>
+          {WORKSPACES.map((w) => <button key={w.id} role="tab" className={workspace === w.id ? "active" : ""} aria-selected={workspace === w.id} onClick={() => showWorkspace(w.id)} data-testid={`workspace-${w.id}`} title={w.hint}>{w.title}</button>)}
+          <button onClick={() => openGlossary("scene")} title="The iTaSC terms" data-testid="open-glossary">Glossary</button>
+        </div>
         <span className={`state state-${state}`} data-testid="state">{state}</span>
         <div className="versions" title="saved file / edited draft / running session">
           <span className={unsaved.length ? "warn" : "ok"}>file: {unsaved.length ? `${unsaved.length} unsaved change(s)` : "saved"}</span>
@@ -252,7 +266,14 @@ export function App() {
         {busy && <span className="busy">{busy}</span>}
       </header>
       {banner && <div className="banner" role="alert" data-testid="banner">{banner}<button className="small" onClick={() => setBanner(null)}>✕</button></div>}
-      <main className="main">
+      {(() => {
+        const other = WORKSPACES.find((w) => w.id === workspace);
+        if (!other) return null;
+        const Component = other.component;
+        return <main className="main workspace-main" data-testid={`workspace-${other.id}-view`}><Component ctx={ctx} /></main>;
+      })()}
+      {/* the design workspace stays mounted (the 3D view keeps its connection) and is hidden */}
+      <main className="main" style={WORKSPACES.some((w) => w.id === workspace) ? { display: "none" } : undefined}>
         <SceneTree ctx={ctx} selection={selection} select={setSelection} add={setAdding} />
         <section className="viewport">
           <iframe title="3D view" src={`/viewer/${tokenQuery ? "?" + tokenQuery : ""}`} data-testid="viewer" />
@@ -287,6 +308,7 @@ export function App() {
         <span>tick {(stats?.tick_mean_us ?? 0).toFixed(0)} µs mean</span>
         <span data-testid="fsm">FSM: {frame?.fsm.length ? frame.fsm.join(", ") : "—"}</span>
       </footer>
+      <GlossaryPanel />
       {adding && <AddDialog kind={adding} ctx={ctx} close={() => setAdding(null)} select={setSelection} />}
       {saving && (
         <div className="modal-bg"><div className="modal" data-testid="save-dialog">
@@ -327,9 +349,9 @@ function SceneTree({ ctx, selection, select, add }: { ctx: StudioContext; select
       <ul>{draft.robots.map((r) => item("robot", r.name, "robots", `${r.name} (${r.model})`))}</ul>
       <div className="tree-head">Objects <button className="small" onClick={() => add("object")} title="Add an object">+</button></div>
       <ul>{draft.objects.map((o) => item("object", o.name, "objects", `${o.name} (${o.model})`))}</ul>
-      <div className="tree-head">Object frames <button className="small" onClick={() => add("frame")} data-testid="add-frame" title="Add an object frame">+</button></div>
+      <div className="tree-head"><Term term="object frame">Object frames</Term> <button className="small" onClick={() => add("frame")} data-testid="add-frame" title="Add an object frame">+</button></div>
       <ul>{draft.object_frames.map((f) => item("frame", f.name, "object_frames", `${f.name} — ${f.body}.${f.segment}`))}</ul>
-      <div className="tree-head">Tasks <span className="spacer" /><button className="small" onClick={() => add("vkc")} data-testid="add-vkc" title="Add a VKC">+ VKC</button><button className="small" onClick={() => add("cc")} data-testid="add-cc" title="Add a constraint-controller">+ CC</button></div>
+      <div className="tree-head"><Term term="task">Tasks</Term> <span className="spacer" /><button className="small" onClick={() => add("vkc")} data-testid="add-vkc" title="Add a VKC">+ VKC</button><button className="small" onClick={() => add("cc")} data-testid="add-cc" title="Add a constraint-controller">+ CC</button></div>
       <ul>
         {draft.virtual_kinematic_chains.map((v) => (
           <li key={`v-${v.name}`} className="group-item">
@@ -339,7 +361,7 @@ function SceneTree({ ctx, selection, select, add }: { ctx: StudioContext; select
         ))}
         {draft.constraint_controllers.filter((c) => !c.vkc).map((c) => item("cc", c.name, "constraint_controllers", `${c.name} (joints, priority ${c.priority ?? 1})`))}
       </ul>
-      <div className="tree-head">Solver</div>
+      <div className="tree-head"><Term term="solver">Solver</Term></div>
       <ul>{item("solver", draft.solver.name, null, `${draft.solver.name} (${draft.solver.type ?? "wdls"})`)}</ul>
     </nav>
   );
