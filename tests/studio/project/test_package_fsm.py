@@ -4,14 +4,13 @@ a task FSM that does not fit the project undoes the whole import."""
 
 from __future__ import annotations
 
-import hashlib
 import io
 import zipfile
 from pathlib import Path
 
 import pytest
 import yaml
-from project_helpers import TRACE_LINE, write_project
+from project_helpers import PACKAGE_TARGET, TRACE_LINE, snapshot, write_project
 
 from studio.cli import main
 from studio.project.io import load_project, open_project
@@ -42,47 +41,10 @@ monitors:
     state: Tracing
 """
 
-#: A project of other names (as in test_packages.py), into which the task is imported.
-TARGET = """\
-format: 1
-name: target
-rate_hz: 500
-
-robots:
-  - name: Arm
-    model: panda
-    q: [-0.08197, -0.39602, -0.25369, -2.41234, -0.10797, 2.02545, 0.51619]
-
-objects:
-  - name: Desk
-    model: table
-    base: {xyz: [0.4, 0.0, 0.0]}
-    parameters: {size: [0.6, 0.8], height: 0.3}
-
-object_frames:
-  - name: tool
-    body: Arm
-    segment: panda_hand_tcp
-  - name: desk_top
-    body: Desk
-    segment: top
-
-solver:
-  name: Solver
-  type: wdls
-"""
+#: The project of other names, into which the task is imported.
+TARGET = PACKAGE_TARGET.format(name="target")
 
 BIND = {"o1": "tool", "o2": "desk_top"}
-
-
-def snapshot(folder: Path) -> dict[str, str]:
-    """Every file and folder under ``folder`` (files with a hash of their bytes)."""
-    return {
-        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-        if p.is_file()
-        else "folder"
-        for p in sorted(folder.rglob("*"))
-    }
 
 
 def _source(folder: Path, fsm: str = TRACE_FSM) -> Path:

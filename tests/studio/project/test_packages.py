@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from project_helpers import TRACE_LINE, write_project
+from project_helpers import PACKAGE_TARGET, TRACE_LINE, snapshot, write_project
 
 from studio.cli import main
 from studio.project.io import load_project, open_project
@@ -22,44 +22,7 @@ from studio.project.validation import validate_document
 from studio.project.yaml_io import ProjectDocument
 from studio.run import run_application
 
-FRESH = """\
-# A fresh project: other names everywhere; its task comes from a package.
-format: 1
-name: fresh
-rate_hz: 500
-
-robots:
-  - name: Arm
-    model: panda
-    q: [-0.08197, -0.39602, -0.25369, -2.41234, -0.10797, 2.02545, 0.51619]
-
-objects:
-  - name: Desk
-    model: table
-    base: {xyz: [0.4, 0.0, 0.0]}
-    parameters: {size: [0.6, 0.8], height: 0.3}
-
-object_frames:
-  - name: tool
-    body: Arm
-    segment: panda_hand_tcp
-  - name: desk_top
-    body: Desk
-    segment: top
-
-solver:
-  name: Solver
-  type: wdls
-"""
-
-
-def snapshot(folder: Path) -> dict[str, str]:
-    """Every file under ``folder`` and a hash of its bytes."""
-    return {
-        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(folder.rglob("*"))
-        if p.is_file()
-    }
+FRESH = PACKAGE_TARGET.format(name="fresh")
 
 
 @pytest.fixture
