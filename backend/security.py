@@ -27,7 +27,10 @@ ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 DEFAULT_MAX_BODY_BYTES = 1 << 20
 #: Routes that take larger bodies [bytes]: task-package uploads (packages are limited to
 #: 10 MB unpacked; the route checks the file itself, this leaves room for the multipart form).
-LARGE_BODY_PATHS: dict[str, int] = {"/api/packages/import": 11 << 20}
+LARGE_BODY_PATHS: dict[str, int] = {
+    path: 11 << 20
+    for path in ("/api/packages/import", "/api/packages/inspect", "/api/packages/check")
+}
 #: Paths open without the token: the landing page and the API's documentation.
 PUBLIC_PATHS = frozenset({"/", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json"})
 TOKEN_HEADER = "x-itasc-token"

@@ -102,3 +102,16 @@ def test_request_bodies_are_limited(guarded: TestClient) -> None:
     answer = guarded.post("/api/events", content=big, headers=headers)
     assert answer.status_code == 413 and answer.json()["error"]["code"] == "too_large"
     assert guarded.post("/api/events", json={"name": "ok"}, headers=headers).status_code == 202
+
+
+@pytest.mark.parametrize(
+    "path", ["/api/packages/import", "/api/packages/inspect", "/api/packages/check"]
+)
+def test_package_uploads_take_larger_bodies(guarded: TestClient, path: str) -> None:
+    """Package routes read zips of up to 10 MB: a body over the default limit reaches the
+    route (which refuses the non-zip as bad input, not as too large); elsewhere it is 413."""
+    headers = {"Authorization": "Bearer s3cret"}
+    files = {"file": ("task.zip", b"not a zip" * 1000, "application/zip")}
+    answer = guarded.post(path, files=files, headers=headers)
+    assert answer.status_code != 413 and 400 <= answer.status_code < 500, answer.text
+    assert guarded.post("/api/events", files=files, headers=headers).status_code == 413
