@@ -28,13 +28,14 @@ Objects with a known motion are moved (and the frames on them refreshed) before 
 With uncertainty coordinates (:meth:`Application.add_uncertainty`, docs/estimation.md) the
 estimation step (the notes' step 6: readings of the simulated sensors, EKF prediction and
 correction of ``χ̂u``) runs after step 1, so that the sensors see the tick's ``q`` and the
-tasks of step 3 the freshest estimate; the frames on uncertain objects follow ``χ̂u``, the
-VKCs predict ``χ̇f = H q̇ + Hu χ̂̇u`` and the CCs ask ``A q̇ = ẏ°d − Cf Hu χ̂̇u``.
+tasks of step 3 the freshest estimate; the frames on uncertain objects and robot bases
+follow ``χ̂u`` (a robot's sensors see its true base), the VKCs predict
+``χ̇f = H q̇ + Hu χ̂̇u`` and the CCs ask ``A q̇ = ẏ°d − Cf Hu χ̂̇u``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
@@ -44,7 +45,8 @@ import numpy as np
 import pinocchio as pin
 
 from studio.estimation.estimator import Estimator
-from studio.estimation.uncertainty import UncertainObject, UncertaintyCoordinate
+from studio.estimation.robot_base import UncertainRobot
+from studio.estimation.uncertainty import UncertainBody, UncertainObject, UncertaintyCoordinate
 from studio.scene.motion import MovingObject
 from studio.scene.objects import READY_OBJECTS, SceneObject, make_ready_object
 from studio.scene.robot import Robot
@@ -190,6 +192,17 @@ class Application:
         #: feed forward ``−B χ̂̇u`` into the CCs' right-hand sides (tests switch it off)
         self.feed_forward = True
         self._uncertain_vkcs: list[VirtualKinematicChain] = []
+        #: the scene hooks of the uncertain robots (studio/estimation/robot_base.py)
+        self._estimation_hooks: list[Callable[[], None]] = []
+        #: the solver's constructor options (to build a twin for inspection)
+        self.solver_options: dict[str, Any] = {}
+        #: read-only record of the last control tick, for :mod:`studio.introspection`:
+        #: its step number (None: no tick solved yet), the joint positions ``q`` it used,
+        #: the solver's ``q̇d`` and the joint-velocity bounds it was given (None: none)
+        self.last_tick_step: int | None = None
+        self.last_tick_q: FloatArray = np.zeros(0)
+        self.last_tick_qdot: FloatArray = np.zeros(0)
+        self.last_tick_bounds: tuple[FloatArray, FloatArray] | None = None
 
     # ================================================================= configuration calls
     def _check_stage(self, stage: Stage, what: str) -> None:
@@ -291,15 +304,16 @@ class Application:
     def add_uncertainty(
         self, name: str, coordinates: Sequence[UncertaintyCoordinate]
     ) -> None:
-        """Give object ``name`` uncertainty coordinates ``χu`` (translations of its base
-        along world axes, with an initial estimate, σ, a process model and, in simulation,
-        the truth). Its nominal pose stays; the frames on it follow the estimate."""
+        """Give object or robot ``name`` uncertainty coordinates ``χu`` (translations of its
+        base along world axes and its yaw, with an initial estimate, σ, a process model and,
+        in simulation, the truth). Its nominal pose stays; the frames on it follow the
+        estimate (a robot's sensors see its true base: docs/estimation.md)."""
         if self._stage == Stage.CONFIGURED:
             raise ConfigurationError(f"cannot add uncertainty to {name!r}: configured already")
-        if name not in self.scene.objects:
+        if name not in self.scene.objects and name not in self.scene.robots:
             raise ConfigurationError(
-                f"uncertainty: unknown object {name!r} (objects: "
-                f"{', '.join(self.scene.objects) or 'none'})"
+                f"uncertainty: unknown robot or object {name!r} (robots and objects: "
+                f"{', '.join([*self.scene.robots, *self.scene.objects]) or 'none'})"
             )
         if name in self._motions:
             raise ConfigurationError(
@@ -309,10 +323,12 @@ class Application:
         if name in self._uncertainty:
             raise ConfigurationError(f"object {name!r} has uncertainty coordinates already")
         if not coordinates:
-            raise ConfigurationError(f"object {name!r}: uncertainty needs coordinates")
+            raise ConfigurationError(f"{name!r}: uncertainty needs coordinates")
         names = [c.name for c in coordinates]
         if len(set(names)) != len(names):
-            raise ConfigurationError(f"object {name!r}: duplicate uncertainty coordinates")
+            raise ConfigurationError(f"{name!r}: duplicate uncertainty coordinates")
+        if sum(c.is_rotation for c in coordinates) > 1:
+            raise ConfigurationError(f"{name!r}: at most one yaw uncertainty coordinate")
         self._uncertainty[name] = list(coordinates)
 
     def add_laser_sensor(self, name: str, frame: str, **options: Any) -> None:
@@ -334,16 +350,29 @@ class Application:
                 )
             return None
         scene = self.scene
+        # a configure() retried after a failure must not leave an older robot's hook
+        scene.after_update[:] = [
+            hook for hook in scene.after_update if hook not in self._estimation_hooks
+        ]
+        self._estimation_hooks = []
         n_uncertain = sum(len(c) for c in self._uncertainty.values())
-        objects: list[UncertainObject] = []
+        objects: list[UncertainBody] = []
         column = 0
         for name, coordinates in self._uncertainty.items():
             frames = [f for f in scene.object_frames.values() if f.body == name]
             columns = slice(column, column + len(coordinates))
             column += len(coordinates)
-            objects.append(
-                UncertainObject(scene.objects[name], coordinates, frames, columns, n_uncertain)
-            )
+            if name in scene.robots:
+                robot = UncertainRobot(scene.robots[name], coordinates, frames, columns,
+                                       n_uncertain)
+                scene.after_update.append(robot.after_kinematics)
+                self._estimation_hooks.append(robot.after_kinematics)
+                objects.append(robot)
+            else:
+                objects.append(
+                    UncertainObject(scene.objects[name], coordinates, frames, columns,
+                                    n_uncertain)
+                )
         sensors: list[LaserDistanceSensor] = []
         for name, frame, options in self._sensor_options:
             try:
@@ -354,13 +383,18 @@ class Application:
         by_body = {obj.name: obj for obj in objects}
         self._uncertain_vkcs = []
         for vkc in self.vkcs.values():
-            u1 = by_body.get(vkc.o1.body) if not vkc.o1.on_robot else None
-            u2 = by_body.get(vkc.o2.body) if not vkc.o2.on_robot else None
+            u1 = by_body.get(vkc.o1.body)
+            u2 = by_body.get(vkc.o2.body)
             if u1 is None and u2 is None:
                 continue
             vkc.set_uncertainty(
                 None if u1 is None else u1.Ju_world, None if u2 is None else u2.Ju_world
             )
+            # share the bodies' Ju buffers: a yaw's column moves with the estimate
+            if u1 is not None:
+                vkc.Ju_o1 = u1.Ju_world
+            if u2 is not None:
+                vkc.Ju_o2 = u2.Ju_world
             self._uncertain_vkcs.append(vkc)
         for slot in self._slots:
             slot.uncertain = slot.cc.vkc is not None and slot.cc.vkc.Hu is not None
@@ -492,6 +526,7 @@ class Application:
         except (TypeError, ValueError) as error:
             raise ConfigurationError(f"solver {kind!r}: {error}") from error
         self.solver_name = name
+        self.solver_options = dict(options)
         if joint_limits is not None:
             self.joint_limit_settings = joint_limits
         self._advance(Stage.SOLVER)
@@ -698,9 +733,14 @@ class Application:
             qdot_desired = solver.solve(
                 self.levels, wq=self.joint_weights, lower=lower, upper=upper
             )
+            self.last_tick_bounds = (lower, upper)
         else:
             qdot_desired = solver.solve(self.levels, wq=self.joint_weights)
+            self.last_tick_bounds = None
         self.qdot_desired = qdot_desired
+        self.last_tick_step = self.steps
+        self.last_tick_q = q
+        self.last_tick_qdot = qdot_desired
         qdot = robots.step(qdot_desired, dt)
         for vkc in self.vkcs.values():
             vkc.set_joint_velocities(qdot)

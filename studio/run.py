@@ -24,11 +24,11 @@ amount.
 
 With uncertainty coordinates (docs/estimation.md) the report has ``estimation``
 {``Object.coordinate``: {``final_estimate``, ``truth`` (simulation), ``final_sigma``,
-``final_error``, ``initial_estimate``, ``initial_sigma``}} and ``measurements`` {sensor:
-{``readings``, ``used``, ``dropouts``, ``misses``, ``unmatched``, ``rejected``}} (both
-empty without), and the time series the columns ``est:``, ``sigma:``, ``truth:`` per
-coordinate and ``<sensor>:z``, ``:zhat`` (last reading and its prediction) and ``:status``
-(0 idle, 1 used, 2 dropout, 3 miss, 4 unmatched, 5 rejected) per sensor.
+``final_error``, ``initial_estimate``, ``initial_sigma``, ``unit`` (m or rad)}} and
+``measurements`` {sensor: {``readings``, ``used``, ``dropouts``, ``misses``, ``unmatched``,
+``rejected``}} (both empty without), and the time series the columns ``est:``, ``sigma:``,
+``truth:`` per coordinate and ``<sensor>:z``, ``:zhat`` (last reading and its prediction)
+and ``:status`` (0 idle, 1 used, 2 dropout, 3 miss, 4 unmatched, 5 rejected) per sensor.
 """
 
 from __future__ import annotations
@@ -431,7 +431,8 @@ def format_summary(report: dict[str, Any]) -> str:
         lines.append(f"gave way: {name} in {slack['ticks']} ticks (max {slack['max']:.3e})")
     for name, item in report.get("estimation", {}).items():
         lines.append(
-            f"estimate {name}: {item['final_estimate']:+.6f} m (truth {item['truth']:+.6f}, "
+            f"estimate {name}: {item['final_estimate']:+.6f} {item.get('unit', 'm')} "
+            f"(truth {item['truth']:+.6f}, "
             f"sigma {item['final_sigma']:.2e})"
         )
     for name, counts in report.get("measurements", {}).items():

@@ -10,19 +10,26 @@ In the cylinder's own frame (centre ``c``, rotation ``R``, axis z, radius r, hal
 if ``|p_bz + t u_bz| ≤ ℓ``. With ``s = (p_b + t u_b)⊥`` (the radial vector at the hit),
 implicit differentiation gives ``∂t/∂p_b = −sᵀ / (s · u_b)``, hence for a translation of the
 cylinder's centre ``∂t/∂c = (R s)ᵀ / (s · u_b)``. A coordinate ``χu_k`` translating the
-object along the world axis ``a_k`` has ``∂t/∂χu_k = (R s) · a_k / (s · u_b)``. The caps
-are not modelled (a beam hitting a cap counts as a predicted miss).
+object along the world axis ``a_k`` has ``∂t/∂χu_k = (R s) · a_k / (s · u_b)``. The beam
+itself moves with the laser: ``∂t/∂p = −g`` and ``∂t/∂u = −t g`` (``g = ∂t/∂c``), so a
+rigid motion ``[v; ω]`` of the laser changes ``t`` by ``−g · (v + ω × x)`` with ``x`` the
+hit point; uncertain robot bases carrying a laser enter that way
+(:class:`LaserDistanceModel`). The caps are not modelled (a beam hitting a cap counts as a
+predicted miss).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import NDArray
 
-from studio.estimation.uncertainty import UncertainObject
+from studio.estimation.uncertainty import UncertainBody, UncertainObject
+from studio.scene.objects import SceneObject
 from studio.spatial import FloatArray
 
 
@@ -35,6 +42,8 @@ class Prediction:
     body: str
     #: ``∂²h/∂χu²`` (nu × nu) when asked for (second-order filter), else None
     hessian_u: FloatArray | None = None
+    #: whether the object hit or the laser's carrier is uncertain (else ``jacobian_u`` = 0)
+    informative: bool = True
 
 
 def ray_cylinder(
@@ -76,83 +85,149 @@ def ray_cylinder(
 
 
 class LaserDistanceModel:
-    """``h``: the beam length to the nearest estimated cylinder of the uncertain objects.
+    """``h``: the beam length to the nearest cylinder of the scene, at the estimated poses.
+
+    The cylinders are those of the uncertain objects (at their estimated poses) and of the
+    certain objects (at their nominal poses): a beam from a laser on a robot whose base is
+    uncertain observes that base on a known barrel too. A prediction is informative when
+    the cylinder hit or the laser's carrier has uncertainty coordinates.
+
+    Jacobian (docs/estimation.md): with ``g = ∂t/∂c = (R s) / (s · u_b)`` and ``x`` the hit
+    point, a coordinate moving the cylinder by the world twist ``[v_c; ω_c]`` (a column of
+    its ``Ju``) and the laser by ``[v_l; ω_l]`` (a column of its carrier's ``Ju``) changes
+    the distance by the velocity of the beam relative to the surface at ``x``:
+
+        ∂t/∂χu_k = g · (v_c + ω_c × x) − g · (v_l + ω_l × x),   g · (ω × x) = ω · (x × g).
+
+    A translation of the object along ``a_k`` gives ``g · a_k``; of the laser's robot
+    base, ``−g · a_k``.
 
     Args:
-        objects: the uncertain objects (only their cylinder shapes are modelled).
+        bodies: the uncertain bodies (objects: their cylinder shapes are modelled; robots:
+            they may carry the lasers).
         n_uncertain: size of the stacked ``χu``.
         max_range: beyond it, a predicted hit counts as a miss [m].
+        certain_objects: the scene's other objects (their cylinders, at the nominal pose).
     """
 
     def __init__(
-        self, objects: list[UncertainObject], n_uncertain: int, max_range: float = math.inf
+        self,
+        bodies: Sequence[UncertainBody],
+        n_uncertain: int,
+        max_range: float = math.inf,
+        certain_objects: Sequence[SceneObject] = (),
     ) -> None:
-        self.objects = objects
+        self.objects = [b for b in bodies if isinstance(b, UncertainObject)]
         self.n_uncertain = n_uncertain
         self.max_range = max_range
-        self._cylinders = [
-            (obj, shape.T_base_shape, shape.radius, shape.length / 2.0)
-            for obj in objects
-            for shape in obj.obj.shapes
-            if shape.kind == "cylinder"
-        ]
+        #: (name, the uncertain object or None, T_base_shape, radius, half length)
+        self._cylinders: list[tuple[str, UncertainObject | None, SceneObject, pin.SE3,
+                                    float, float]] = []
+        uncertain_names = {obj.name for obj in self.objects}
+        for obj in self.objects:
+            self._add_cylinders(obj.obj, obj)
+        for scene_object in certain_objects:
+            if scene_object.name not in uncertain_names:
+                self._add_cylinders(scene_object, None)
+
+    def _add_cylinders(self, scene_object: SceneObject, uncertain: UncertainObject | None
+                       ) -> None:
+        for shape in scene_object.shapes:
+            if shape.kind == "cylinder":
+                self._cylinders.append((scene_object.name, uncertain, scene_object,
+                                        shape.T_base_shape, shape.radius, shape.length / 2.0))
+
+    def cylinders(self) -> list[tuple[str, UncertainObject | None, SceneObject, pin.SE3,
+                                      float, float]]:
+        """The modelled cylinders: (object name, its uncertain object or None, the object,
+        ``T_base_shape``, radius [m], half length [m])."""
+        return self._cylinders
 
     @property
     def modelled(self) -> bool:
-        """Whether any uncertain object has a shape this model predicts."""
+        """Whether any object has a shape this model predicts."""
         return bool(self._cylinders)
 
     def predict(
         self,
         origin: FloatArray,
         direction: FloatArray,
-        poses: dict[str, pin.SE3],
+        poses: Mapping[str, pin.SE3],
         *,
+        carrier: UncertainBody | None = None,
         hessian: bool = False,
         step: float = 1e-4,
     ) -> Prediction | None:
-        """Predicted distance from the objects at ``poses`` (name → ``T_world_base``).
+        """Predicted distance of the beam (``origin``, unit ``direction``: world, at the
+        poses given) from the objects at ``poses`` (name → ``T_world_base`` of the uncertain
+        objects, and of the ``carrier``: the uncertain robot carrying the laser, if any).
 
-        With ``hessian``, also ``∂²h/∂χu²`` of the object hit, by central differences of
-        the analytic Jacobian (step ``step`` [m]; zero where a shifted beam misses).
+        With ``hessian``, also ``∂²h/∂χu²``, by central differences of the analytic
+        Jacobian (step ``step`` [m, rad]; zero where a shifted beam hits elsewhere).
         """
-        best = self._predict(origin, direction, poses)
+        best = self._predict(origin, direction, poses, carrier)
         if best is None or not hessian:
             return best
-        obj = next(o for o in self.objects if o.name == best.body)
         n = self.n_uncertain
         H = np.zeros((n, n))
-        base = poses[obj.name]
-        shifted = dict(poses)
-        for local, column in enumerate(range(obj.columns.start, obj.columns.stop)):
-            rows = []
-            for sign in (1.0, -1.0):
-                T = base.copy()
-                T.translation = base.translation + sign * step * obj.directions[:, local]
-                shifted[obj.name] = T
-                other = self._predict(origin, direction, shifted)
-                rows.append(None if other is None or other.body != obj.name else other)
-            if rows[0] is not None and rows[1] is not None:
-                H[:, column] = (rows[0].jacobian_u - rows[1].jacobian_u) / (2.0 * step)
+        owners: list[UncertainBody] = [] if carrier is None else [carrier]
+        hit = next((o for o in self.objects if o.name == best.body), None)
+        if hit is not None and hit is not carrier:
+            owners.append(hit)
+        for owner in owners:
+            base = poses[owner.name]
+            for local in range(len(owner.coordinates)):
+                rows = []
+                for sign in (1.0, -1.0):
+                    shifted = dict(poses)
+                    T = owner.shifted(base, local, sign * step)
+                    shifted[owner.name] = T
+                    o, d = origin, direction
+                    if owner is carrier:
+                        delta = T * base.inverse()
+                        o, d = delta.act(origin), delta.rotation @ direction
+                    other = self._predict(o, d, shifted, carrier)
+                    rows.append(None if other is None or other.body != best.body else other)
+                if rows[0] is not None and rows[1] is not None:
+                    column = owner.columns.start + local
+                    H[:, column] = (rows[0].jacobian_u - rows[1].jacobian_u) / (2.0 * step)
         best.hessian_u = 0.5 * (H + H.T)
         return best
 
     def _predict(
-        self, origin: FloatArray, direction: FloatArray, poses: dict[str, pin.SE3]
+        self,
+        origin: FloatArray,
+        direction: FloatArray,
+        poses: Mapping[str, pin.SE3],
+        carrier: UncertainBody | None,
     ) -> Prediction | None:
-        best: Prediction | None = None
-        for obj, T_base_shape, radius, half_length in self._cylinders:
-            hit = ray_cylinder(origin, direction, poses[obj.name] * T_base_shape, radius,
-                               half_length)
+        best: tuple[float, FloatArray, str, UncertainObject | None] | None = None
+        for name, uncertain, scene_object, T_base_shape, radius, half_length in self._cylinders:
+            T_base = poses[name] if uncertain is not None else scene_object.T_world_base
+            hit = ray_cylinder(origin, direction, T_base * T_base_shape, radius, half_length)
             if hit is None:
                 continue
             t, d_centre = hit
-            if t > self.max_range or (best is not None and t >= best.distance):
+            if t > self.max_range or (best is not None and t >= best[0]):
                 continue
-            jacobian = np.zeros(self.n_uncertain)
-            jacobian[obj.columns] = d_centre @ obj.directions
-            best = Prediction(t, jacobian, obj.name)
-        return best
+            best = (t, d_centre, name, uncertain)
+        if best is None:
+            return None
+        t, g, name, uncertain = best
+        point = origin + t * direction
+        lever = np.cross(point, g)  # g · (ω × x) = ω · (x × g)
+        jacobian = np.zeros(self.n_uncertain)
+        if uncertain is not None:
+            Ju = uncertain.jacobian_at(poses[name]) if uncertain.yaw is not None \
+                else uncertain.Ju_world
+            jacobian += g @ Ju[:3] + lever @ Ju[3:]
+        if carrier is not None:
+            T_carrier = poses.get(carrier.name, carrier.T_world_estimate)
+            Ju = carrier.jacobian_at(T_carrier) if carrier.yaw is not None \
+                else carrier.Ju_world
+            jacobian -= g @ Ju[:3] + lever @ Ju[3:]
+        return Prediction(t, jacobian, name, informative=uncertain is not None
+                          or carrier is not None)
 
 
 def ray_cylinder_batch(
@@ -161,7 +236,7 @@ def ray_cylinder_batch(
     T_world_cylinder: pin.SE3,
     radius: float,
     half_length: float,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
     """:func:`ray_cylinder` for N rays at once: distances (N,), ``∂t/∂c`` (N × 3) and a
     boolean mask of the rays that hit (distances and gradients are 0 where not)."""
     R = T_world_cylinder.rotation

@@ -122,6 +122,8 @@ def build_application(
                 T_world_base=pose_from_xyz_rpy(robot.base.xyz, robot.base.rpy),
                 q=robot.q,
             )
+            if robot.uncertainty is not None:
+                _add_uncertainty(app, robot.name, robot.uncertainty)
         for obj in spec.objects:
             motion = None
             if obj.motion is not None:
@@ -196,7 +198,8 @@ def build_application(
 
 
 def _add_uncertainty(app: Application, name: str, spec: UncertaintySpec) -> None:
-    """An object's uncertainty coordinates and its sensors (``objects[].uncertainty``)."""
+    """A body's uncertainty coordinates and its sensors (``objects[].uncertainty``,
+    ``robots[].uncertainty``)."""
     from studio.estimation.uncertainty import UncertaintyCoordinate
 
     try:
@@ -216,7 +219,7 @@ def _add_uncertainty(app: Application, name: str, spec: UncertaintySpec) -> None
             for c in spec.coordinates
         ]
     except ValueError as error:
-        raise ConfigurationError(f"object {name!r}: uncertainty: {error}") from error
+        raise ConfigurationError(f"{name!r}: uncertainty: {error}") from error
     app.add_uncertainty(name, coordinates)
     for sensor in spec.sensors:
         app.add_laser_sensor(

@@ -44,15 +44,29 @@ class RobotSpec(_Strict):
     model: str = Field(min_length=1, description="short name (panda, ur5, ...) or URDF path")
     base: Pose = Field(default_factory=Pose)
     q: list[float] | None = Field(default=None, description="initial joint positions [rad, m]")
+    uncertainty: UncertaintySpec | None = Field(
+        default=None,
+        description="uncertain base pose: coordinates χu estimated by an EKF from simulated "
+        "sensors; the robot is simulated at the truth, controlled at the estimate "
+        "(docs/estimation.md)",
+    )
 
 
 class UncertaintyCoordinateSpec(_Strict):
-    """One uncertainty coordinate: a translation of the object's base along a world axis."""
+    """One uncertainty coordinate: a translation of the body's base along a world axis, or
+    its yaw about the world z axis through the base origin."""
 
-    name: str = Field(min_length=1, description="the coordinate's name on the object (x)")
-    axis: Literal["x", "y", "z"] = Field(description="world axis of the translation")
-    initial: float = Field(default=0.0, allow_inf_nan=False, description="initial estimate [m]")
-    sigma: float = Field(default=0.01, ge=0, allow_inf_nan=False, description="initial σ [m]")
+    name: str = Field(min_length=1, description="the coordinate's name on the body (x)")
+    axis: Literal["x", "y", "z", "yaw"] = Field(
+        description="world axis of the translation, or yaw: a rotation about the world z "
+        "axis through the base origin"
+    )
+    initial: float = Field(
+        default=0.0, allow_inf_nan=False, description="initial estimate [m, rad]"
+    )
+    sigma: float = Field(
+        default=0.01, ge=0, allow_inf_nan=False, description="initial σ [m, rad]"
+    )
     process: Literal["constant", "constant_velocity"] = "constant"
     process_noise: float = Field(
         default=0.0, ge=0, allow_inf_nan=False,
@@ -76,7 +90,8 @@ class LaserSensorSpec(_Strict):
 
 
 class UncertaintySpec(_Strict):
-    """Uncertain pose of an object: coordinates χu, the simulation's truth, the sensors."""
+    """Uncertain pose of an object or robot base: coordinates χu, the simulation's truth,
+    the sensors."""
 
     coordinates: list[UncertaintyCoordinateSpec] = Field(min_length=1)
     truth: dict[str, float] = Field(

@@ -267,6 +267,8 @@ class _Checker:
                 info = None
             if robot.name not in self.bodies:
                 self.bodies[robot.name] = info
+            if robot.uncertainty is not None:
+                self.uncertainty(robot, path)
             if info is None:
                 continue
             self.joints.extend(f"{robot.name}.{joint}" for joint in info.joints)
@@ -309,24 +311,32 @@ class _Checker:
             if obj.uncertainty is not None:
                 self.uncertainty(obj, path)
 
-    def uncertainty(self, obj: ObjectSpec, path: DataPath) -> None:
-        """An object's uncertainty block: unique coordinates, known truth keys, sensors."""
-        spec = obj.uncertainty
+    def uncertainty(self, body: ObjectSpec | RobotSpec, path: DataPath) -> None:
+        """An object's or robot's uncertainty block: unique coordinates, at most one yaw,
+        known truth keys, sensors."""
+        spec = body.uncertainty
         assert spec is not None
+        kind = "robot" if isinstance(body, RobotSpec) else "object"
+        label = f"{kind} {body.name!r}"
         where: DataPath = (*path, "uncertainty")
         names = [c.name for c in spec.coordinates]
         for i, name in enumerate(names):
             if name in names[:i]:
                 self.error((*where, "coordinates", i, "name"),
-                           f"object {obj.name!r}: duplicate uncertainty coordinate {name!r}")
+                           f"{label}: duplicate uncertainty coordinate {name!r}")
+        yaws = [i for i, c in enumerate(spec.coordinates) if c.axis == "yaw"]
+        for i in yaws[1:]:
+            self.error((*where, "coordinates", i, "axis"),
+                       f"{label}: at most one yaw uncertainty coordinate (the base turns about "
+                       "one vertical axis)")
         for key in ("truth", "truth_velocity"):
             for name in getattr(spec, key):
                 if name not in names:
                     self.error((*where, key, name),
-                               f"object {obj.name!r}: {key} of unknown coordinate {name!r} "
+                               f"{label}: {key} of unknown coordinate {name!r} "
                                f"(coordinates: {', '.join(names)})")
-        if obj.motion is not None:
-            self.error(where, f"object {obj.name!r}: a known motion and uncertainty together "
+        if isinstance(body, ObjectSpec) and body.motion is not None:
+            self.error(where, f"{label}: a known motion and uncertainty together "
                        "are not supported (use process: constant_velocity)")
         for i, sensor in enumerate(spec.sensors):
             name = sensor.name

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -35,6 +35,9 @@ class Scene:
         self.object_frames: dict[str, ObjectFrame] = {}
         self._joint_columns: dict[str, slice] = {}
         self.n_joints = 0
+        #: called after every :meth:`update` (e.g. frames on a robot whose base is
+        #: estimated move to the estimate: studio/estimation/robot_base.py)
+        self.after_update: list[Callable[[], None]] = []
 
     # ----------------------------------------------------------------------------- building
     def add_robot(self, robot: Robot) -> None:
@@ -137,3 +140,5 @@ class Scene:
                 frame.J_world_frame[:, frame.joint_columns] = pin.getFrameJacobian(
                     robot.model, data, frame_id, world
                 )
+        for hook in self.after_update:
+            hook()

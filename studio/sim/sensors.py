@@ -8,6 +8,9 @@ ray is cast in each object's base frame at the object's true pose, so objects wh
 moves need no mesh rebuild. :class:`LaserDistanceSensor` casts its beam along its frame's
 +z axis at a given rate, adds Gaussian noise (seeded RNG) and drops readings with a given
 probability. A beam that hits nothing within ``max_range`` gives no measurement (a miss).
+A sensor on a body whose pose is uncertain (a robot base) casts from where it truly is:
+its ``true_correction`` gives ``T_true · T_estimate⁻¹`` of that body's base, applied to the
+frame's (estimated) pose (docs/estimation.md).
 """
 
 from __future__ import annotations
@@ -133,11 +136,24 @@ class LaserDistanceSensor:
         self._rng = np.random.default_rng(seed)
         self._next_time = 0.0
         self.counts = {"due": 0, "ok": 0, "dropout": 0, "miss": 0}
+        #: ``T_true · T_estimate⁻¹`` of the body carrying the frame, when that body's pose
+        #: is estimated (a robot base or object with uncertainty coordinates); None: the
+        #: frame's pose is the true one
+        self.true_correction: Callable[[], pin.SE3] | None = None
 
     def beam(self) -> tuple[FloatArray, FloatArray]:
         """Origin and unit direction (+z) of the beam in the world, at the frame's pose."""
         T = self.frame.T_world_frame
         return np.array(T.translation), np.array(T.rotation[:, 2])
+
+    def true_beam(self) -> tuple[FloatArray, FloatArray]:
+        """Origin and direction of the beam where the sensor truly is (simulation)."""
+        origin, direction = self.beam()
+        if self.true_correction is not None:
+            correction = self.true_correction()
+            origin = correction.act(origin)
+            direction = correction.rotation @ direction
+        return origin, direction
 
     def due(self, t: float) -> bool:
         """Whether a reading is due at time ``t`` (advances the sensor's clock)."""
@@ -159,7 +175,7 @@ class LaserDistanceSensor:
         if lost:
             self.counts["dropout"] += 1
             return SensorReading("dropout")
-        origin, direction = self.beam()
+        origin, direction = self.true_beam()
         hit = geometry.cast(origin, direction)
         if hit is None or hit[0] > self.max_range:
             self.counts["miss"] += 1
