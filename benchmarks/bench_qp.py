@@ -4,12 +4,15 @@ Run with ``.venv/bin/python benchmarks/bench_qp.py [--quick] [--repeats N]``. Th
 the problem are those of :func:`studio.solvers.benchmarking.qp_benchmark_cases` (the rows
 ``itasc-studio bench`` shows); pink is timed only when it is installed (``pip install
 -e .[bench]``), with the fastest QP backend qpsolvers has. Each repeat is a fresh run; the
-table shows the best median of the repeats (the machine's noise only ever adds time).
+table shows the best median of the repeats (the machine's noise only ever adds time), and
+the ratios both of those best medians and within each run (the cases of one run are timed
+one after the other, under about the same load).
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 
 from studio.solvers.benchmarking import qp_benchmark_cases
 
@@ -20,27 +23,44 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="runs per case (default 3)")
     args = parser.parse_args()
     best: dict[str, dict[str, float]] = {}
+    in_run: dict[str, list[float]] = {"pink": [], "cascade": []}
     for _ in range(max(1, args.repeats)):
-        for case, figures in qp_benchmark_cases(quick=args.quick).items():
+        cases = qp_benchmark_cases(quick=args.quick)
+        for case, figures in cases.items():
             if case not in best or figures["tick_us_median"] < best[case]["tick_us_median"]:
                 best[case] = figures
+        in_run["cascade"].append(
+            cases["panda_frame/cascade_qp_3"]["ratio_cascade_over_weighted_qp"]
+        )
+        if "panda_frame/pink" in cases:
+            in_run["pink"].append(cases["panda_frame/pink"]["ratio_pink_over_weighted_qp"])
     print(f"{'case':28s} {'tick µs':>9s} {'p99 µs':>9s} {'solve µs':>9s}  notes")
     for case, figures in best.items():
         notes = ", ".join(
             f"{key} = {value:.2f}"
             for key, value in figures.items()
-            if key.startswith(("ratio", "pink_backend", "certified"))
+            if key.startswith(("pink_backend", "certified"))
         )
         print(
             f"{case:28s} {figures['tick_us_median']:9.1f} {figures['tick_us_p99']:9.1f} "
             f"{figures['solve_us_median']:9.1f}  {notes}"
         )
+
+    def within_runs(ratios: list[float], worst: float) -> str:
+        return f"within each run: median {statistics.median(ratios):.2f}, worst {worst:.2f}"
+
     weighted = best["panda_frame/weighted_qp"]["tick_us_median"]
     cascade = best["panda_frame/cascade_qp_3"]["tick_us_median"]
-    print(f"cascade (3 levels) / weighted QP: {cascade / weighted:.2f} (target ≤ 2)")
+    print(
+        f"cascade (3 levels) / weighted QP: {cascade / weighted:.2f} of the best medians, "
+        f"{within_runs(in_run['cascade'], max(in_run['cascade']))} (target ≤ 2)"
+    )
     if "panda_frame/pink" in best:
         pink = best["panda_frame/pink"]["tick_us_median"]
-        print(f"pink / weighted QP: {pink / weighted:.2f} (target ≥ 2)")
+        print(
+            f"pink / weighted QP: {pink / weighted:.2f} of the best medians, "
+            f"{within_runs(in_run['pink'], min(in_run['pink']))} (target ≥ 2)"
+        )
     else:
         print("pink is not installed: pip install -e .[bench]")
 

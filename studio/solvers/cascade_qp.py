@@ -35,16 +35,20 @@ run ADMM to the full tolerance ``eps`` and are then polished too (their cost is 
 semidefinite, so their ``q̇`` is not unique, but their achieved outputs are; the polished
 point is one exact optimum). Every level takes the certified shortcut of
 :mod:`studio.solvers.osqp_problem` when the previous tick's active set still gives a KKT
-point of its QP (no ADMM run). In the rare case that OSQP neither
-converges nor can be polished (seen only with levels whose inequality rows are far out of
-reach), the level's result is used only if it keeps what the levels above achieved (to
-1e-7); otherwise the level keeps the q̇ of the levels above and its status says
-``(unusable result, level skipped)`` — strictness is never traded for a lower level.
+point of its QP (no ADMM run). Before all that, a tick of a cascade whose last level has
+only equality rows, and whose upper levels were met in the tick before, tries the one-QP
+shortcut of :mod:`studio.solvers.cascade_shortcut` (every level above the last met
+exactly: one Schur-complement KKT solve, certified, instead of one QP per level). In the
+rare case that OSQP neither converges nor can be polished (seen only with levels whose
+inequality rows are far out of reach), the level's result is used only if it keeps what
+the levels above achieved (to 1e-7); otherwise the level keeps the q̇ of the levels above
+and its status says ``(unusable result, level skipped)`` — strictness is never traded for
+a lower level.
 
 Levels whose rows are all switched off (``wy = 0``) are skipped (no QP solved). OSQP is set
-up once per structure (one persistent problem per level) and then updated with new values
-and warm-started; see :mod:`studio.solvers.osqp_problem`. The final q̇ is clipped into
-``[lower, upper]`` (the exact projection onto the box).
+up once per structure (one persistent problem per level); before an ADMM run it is updated
+with the tick's values and warm-started; see :mod:`studio.solvers.osqp_problem`. The
+final q̇ is clipped into ``[lower, upper]`` (the exact projection onto the box).
 """
 
 from __future__ import annotations
@@ -54,20 +58,10 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from studio.solvers.base import PrioritySolver
+from studio.solvers.cascade_shortcut import AchievedShortcut
 from studio.solvers.levels import FloatArray, PriorityLevel
-from studio.solvers.osqp_problem import (
-    COARSE_EPS,
-    LevelStack,
-    PersistentQP,
-    StructureKey,
-    check_qp_options,
-    joint_count,
-    joint_weights,
-    qp_settings,
-    structure_key,
-    velocity_box,
-)
+from studio.solvers.osqp_problem import COARSE_EPS, LevelStack, PersistentQP
+from studio.solvers.qp_base import Box, QPSolverBase, QPStructure
 from studio.solvers.reports import SolveReport
 
 __all__ = ["CascadeQPSolver"]
@@ -117,6 +111,7 @@ class _CascadeLevel:
         self.AtW = np.zeros((n, rows))
         self.g = np.zeros(n)
         self.H_diag = self.qp.H_diag
+        self.H_contiguous = bool(self.qp.H.flags.c_contiguous)
         qp = self.qp
         #: Views of the buffers this level reads and writes every tick.
         self.A_k = stack.A[self.start : self.stop]
@@ -132,8 +127,12 @@ class _CascadeLevel:
         self.u_prev = qp.u[nb : nb + self.prev]
 
 
-class _CascadeStructure:
-    """Stacked level buffers and one :class:`_CascadeLevel` per level."""
+class _CascadeStructure(QPStructure):
+    """Stacked level buffers, one :class:`_CascadeLevel` per level and the shortcut.
+
+    ``shortcut`` (:class:`AchievedShortcut`) exists where the last level's rows are all
+    equalities.
+    """
 
     def __init__(
         self,
@@ -145,8 +144,7 @@ class _CascadeStructure:
         settings: dict[str, object],
         polish: bool,
     ) -> None:
-        self.stack = LevelStack(n, rows, inequality)
-        self.nb = n if has_bounds else 0
+        super().__init__(n, rows, inequality, has_bounds)
         self.levels = [
             _CascadeLevel(
                 self.stack,
@@ -161,6 +159,10 @@ class _CascadeStructure:
         ]
         self.reg_wq = np.zeros(n)
         self.has_ineq = bool(self.stack.is_ineq.any())
+        # The one-QP shortcut needs a last level of equality rows (the levels above may have
+        # range rows).
+        last_ineq = bool(rows) and bool(self.stack.is_ineq[int(self.stack.offsets[-2]) :].any())
+        self.shortcut = None if last_ineq or not rows else AchievedShortcut(self.stack)
         self.prox = 1e-8
         self._prox_for: tuple[float, list[float]] | None = None
 
@@ -176,7 +178,7 @@ class _CascadeStructure:
             self._prox_for = (regularization, wq_list)
 
 
-class CascadeQPSolver(PrioritySolver):
+class CascadeQPSolver(QPSolverBase[_CascadeStructure]):
     """Strict-priority cascade of QPs (hierarchical QP), one OSQP problem per level.
 
     See the module docstring for the QP of every level. Units: ``q̇`` in rad/s (m/s), rows
@@ -191,7 +193,6 @@ class CascadeQPSolver(PrioritySolver):
     """
 
     name = "cascade_qp"
-    supports_bounds = True
 
     def __init__(
         self,
@@ -212,35 +213,25 @@ class CascadeQPSolver(PrioritySolver):
             eps: Absolute and relative OSQP tolerance (> 0).
             max_iter: OSQP iteration limit per level (≥ 1).
             polishing: Polish the ADMM solution on its active set (exact to ~1e-10;
-                recommended; see :meth:`PersistentQP._polish`).
+                recommended; see :meth:`PersistentQP._polish`); it also enables the
+                certified shortcuts.
 
         Raises:
             ValueError: On an out-of-range argument.
         """
-        check_qp_options(
-            "CascadeQPSolver",
+        super().__init__(
             regularization=regularization,
             slack_weight=slack_weight,
             eps=eps,
             max_iter=max_iter,
+            polishing=polishing,
         )
-        self.regularization = float(regularization)
-        self.slack_weight = float(slack_weight)
-        self.eps = float(eps)
-        self.max_iter = int(max_iter)
-        self.polishing = bool(polishing)
-        self._settings: dict[str, object] = qp_settings(eps=self.eps, max_iter=self.max_iter)
-        self._key: StructureKey | None = None
-        self._structure: _CascadeStructure | None = None
-        self._setup_count = 0
-        self._ones: dict[int, FloatArray] = {}
-        self.last_report = SolveReport(self.name)
 
-    def __repr__(self) -> str:
-        return (
-            f"CascadeQPSolver(regularization={self.regularization!r}, "
-            f"slack_weight={self.slack_weight!r}, eps={self.eps!r}, "
-            f"max_iter={self.max_iter!r}, polishing={self.polishing!r})"
+    def _build(
+        self, n: int, rows: list[int], inequality: list[NDArray[np.bool_] | None], has_bounds: bool
+    ) -> _CascadeStructure:
+        return _CascadeStructure(
+            n, rows, inequality, has_bounds, self.slack_weight, self._settings, self.polishing
         )
 
     def solve(
@@ -266,37 +257,62 @@ class CascadeQPSolver(PrioritySolver):
             ValueError: On inconsistent shapes, a negative ``wy`` or an invalid ``wq``, or if
                 there are no levels and no ``wq``/bounds to tell n.
         """
-        n = joint_count(levels, wq, lower, upper)
-        box = velocity_box(lower, upper, n)
-        key, rows, inequality = structure_key(levels, n, box is not None)
-        weights = joint_weights(wq, n, self._ones)
-        setup = False
-        structure = self._structure
-        if key != self._key or structure is None:
-            structure = _CascadeStructure(
-                n,
-                rows,
-                inequality,
-                box is not None,
-                self.slack_weight,
-                self._settings,
-                self.polishing,
-            )
-            self._structure = structure
-            self._key = key
-            self._setup_count += 1
-            setup = True
+        structure, n, box, weights, report = self._begin(levels, wq, lower, upper)
         stack = structure.stack
-        stack.fill(levels)
-        report = SolveReport(self.name, setup=setup, setup_count=self._setup_count)
         structure.set_prox(self.regularization, weights)
+        if box is not None and box[2].size:
+            report.add_amounts(box[2], np.full(n, -1, dtype=np.intp), np.arange(n), "bound")
+        lo, hi = (None, None) if box is None else (box[0], box[1])
 
+        shortcut = structure.shortcut
+        qdot: FloatArray | None = None
+        if shortcut is not None and self.polishing and self.regularization and stack.wy_positive:
+            # Every level above the last achieved: one certified QP (no OSQP, no per-level
+            # KKT solves; see studio.solvers.cascade_shortcut).
+            qdot = shortcut.solve(structure.reg_wq, lo, hi)
+            if qdot is not None:
+                count = len(structure.levels)
+                report.statuses.extend(["solved"] * count)
+                report.iterations.extend([0] * count)
+                report.certified.extend([True] * count)
+        levelwise = qdot is None
+        if qdot is None:
+            qdot = self._solve_levels(structure, box, report)
+        if box is not None:
+            np.maximum(qdot, box[0], out=qdot)
+            np.minimum(qdot, box[1], out=qdot)
+
+        # Slack report: every row of every level that gave way.
+        A = stack.A
+        if stack.M:
+            residual = A.dot(qdot)
+            residual -= stack.ydot
+            if not structure.has_ineq and stack.wy_positive:  # the usual case
+                np.abs(residual, out=residual)
+                report.add_amounts(residual, stack.level_of, stack.row_of, "equality")
+            else:
+                self._report_general(report, stack, qdot)
+        if levelwise and shortcut is not None:
+            # The active set for the next tick's shortcut, only where it could have held in
+            # this one (a cascade whose upper levels conflict does not pay for a failing
+            # attempt every tick).
+            if stack.wy_positive:
+                shortcut.remember(qdot, lo, hi)
+            else:
+                shortcut.forget()
+        self.last_report = report
+        return qdot
+
+    def _solve_levels(
+        self, structure: _CascadeStructure, box: Box, report: SolveReport
+    ) -> FloatArray:
+        """The cascade level by level: one persistent QP per level (module docstring)."""
+        stack = structure.stack
+        n = stack.n
         qdot = np.zeros(n)
         if box is not None:
             np.maximum(qdot, box[0], out=qdot)
             np.minimum(qdot, box[1], out=qdot)
-            if box[2].size:
-                report.add_amounts(box[2], np.full(n, -1, dtype=np.intp), np.arange(n), "bound")
         wy = stack.wy
         levels_k = structure.levels
         if stack.wy_positive:  # the usual case: every level has active rows
@@ -318,25 +334,28 @@ class CascadeQPSolver(PrioritySolver):
             else:
                 np.multiply(cl.wy_k, cl.eq_mask, out=cl.weff)
                 np.multiply(A_k.T, cl.weff, out=cl.AtW)
-            np.matmul(cl.AtW, A_k, out=qp.H)
+            if cl.H_contiguous:
+                cl.AtW.dot(A_k, out=qp.H)
+            else:
+                np.matmul(cl.AtW, A_k, out=qp.H)
             if k == last and self.regularization:
                 np.add(cl.H_diag, structure.reg_wq, out=cl.H_diag)
                 if qp.prox != structure.prox:
                     qp.prox = structure.prox
             elif qp.prox != 1e-8:
                 qp.prox = 1e-8
-            np.matmul(cl.AtW, cl.ydot_k, out=cl.g)
+            cl.AtW.dot(cl.ydot_k, out=cl.g)  # (ndarray.dot: the fewest µs per call)
             np.negative(cl.g, out=cl.q_dense)
             if box is not None:
-                np.copyto(cl.l_box, box[0])
-                np.copyto(cl.u_box, box[1])
+                cl.l_box[...] = box[0]
+                cl.u_box[...] = box[1]
             # What the levels above achieved.
             prev = cl.prev
             if prev:
-                np.copyto(cl.C_prev, cl.A_prev)
+                cl.C_prev[...] = cl.A_prev
                 if not cl.prev_has_ineq and stack.wy_positive:  # the usual case
-                    np.matmul(cl.A_prev, qdot, out=cl.l_prev)
-                    np.copyto(cl.u_prev, cl.l_prev)
+                    cl.A_prev.dot(qdot, out=cl.l_prev)
+                    cl.u_prev[...] = cl.l_prev
                 else:
                     self._achieved_ranges(stack, cl, cl.A_prev @ qdot, nb)
             # The level's own inequality rows, elastic.
@@ -369,16 +388,6 @@ class CascadeQPSolver(PrioritySolver):
             else:  # keep the previous level's q̇ (feasible for this level's constraints)
                 report.statuses[-1] = f"{qp.status} (unusable result, level skipped)"
 
-        # Slack report: every row of every level that gave way.
-        if stack.M:
-            residual = A @ qdot
-            residual -= stack.ydot
-            if not structure.has_ineq and stack.wy_positive:  # the usual case
-                np.abs(residual, out=residual)
-                report.add_amounts(residual, stack.level_of, stack.row_of, "equality")
-            else:
-                self._report_general(report, stack, qdot)
-        self.last_report = report
         return qdot
 
     @staticmethod

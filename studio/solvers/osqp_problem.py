@@ -51,10 +51,10 @@ elsewhere, and where that block is (nearly) singular, the regularised LU of
 :meth:`PersistentQP._kkt_robust`. The index arrays of an active set are cached
 (:class:`_Plan`).
 
-Measured on the Panda frame-tracking benchmark (7 variables, 7 bound rows): OSQP itself
-takes ~6 µs per solve (update with refactorisation + ~7 warm-started iterations at the
-coarse tolerance), the polishing ~25–30 µs; a certified tick needs neither (~10 µs for the
-KKT solve and its check).
+Measured on the Panda frame-tracking benchmark (7 variables, 7 bound rows), the whole
+weighted QP solve: ~54 µs when every tick runs the update, ADMM and the polishing, ~24 µs
+with the certified shortcut (the KKT solve and its check are ~6 µs of it). The checks use
+Python lists for the short reductions (``max(v.tolist())`` costs a third of ``v.max()``).
 """
 
 from __future__ import annotations
@@ -509,25 +509,34 @@ class PersistentQP:
         xs, ys = self._kkt(plan)
         if xs is None:
             return None
+        # The checks work on Python lists: for these sizes list → min/max costs a third of
+        # a NumPy reduction (the tick is bounded by the number of calls, not arithmetic).
+        x_list: list[float] = xs.tolist()
+        total = sum(x_list)
+        if total - total != 0.0:  # NaN or inf somewhere
+            return None
         if self.m:
-            # z = C x (just the leading variables when every row is a box row)
-            zs = xs[: self.m] if self.m == self.n_box else self.C @ xs
-            tolerance = 1e-9 * (1.0 + np.abs(zs).max())
+            # z = C x (just the variables when every row is a box row)
+            if self.m == self.n_box == self.n_var:
+                zs = xs
+                z_list = x_list
+            else:
+                zs = xs[: self.m] if self.m == self.n_box else self.C.dot(xs)
+                z_list = zs.tolist()
+            tolerance = 1e-9 * (1.0 + max(max(z_list), -min(z_list)))
             if not (
-                np.subtract(self.l, zs).max() <= tolerance
-                and np.subtract(zs, self.u).max() <= tolerance
+                max(np.subtract(self.l, zs).tolist()) <= tolerance
+                and max(np.subtract(zs, self.u).tolist()) <= tolerance
             ):
                 return None
             active = plan.active
             if active.size:
                 signed = plan.sign * ys
                 signed[self.l[active] == self.u[active]] = 0.0  # equality rows: either sign
-                if not signed.min() >= -1e-9 * (1.0 + np.abs(ys).max()):
+                y_list: list[float] = ys.tolist()
+                scale = 1.0 + max(max(y_list), -min(y_list))
+                if not min(signed.tolist()) >= -1e-9 * scale:
                     return None
-        else:
-            total = xs.sum()
-            if total - total != 0.0:  # NaN or inf (with rows, the checks above catch it)
-                return None
         self._accept(plan, xs, ys)
         return xs
 
@@ -661,11 +670,12 @@ class PersistentQP:
         if not plan.proximal:
             factor, info = _dpotrf(M, lower=0, clean=0)
             if not info:
-                pivots = factor.diagonal()
-                if pivots.min() > 1e-7 * pivots.max():
+                # (Python's min/max of a short list cost a third of NumPy's reductions)
+                pivots: list[float] = factor.diagonal().tolist()
+                if min(pivots) > 1e-7 * max(pivots):
                     x: FloatArray
                     x, info = _dpotrs(factor, rhs)
-                    correction, info = _dpotrs(factor, rhs - M @ x)
+                    correction, info = _dpotrs(factor, rhs - M.dot(x))
                     x += correction
                     return x
             plan.proximal = True  # singular here: the proximal iteration from now on
@@ -676,11 +686,14 @@ class PersistentQP:
             return None
         x_prox: FloatArray
         x_prox, info = _dpotrs(factor, rhs)
-        target = 1e-12 * (1.0 + float(np.abs(rhs).max()))
+        rhs_list: list[float] = rhs.tolist()
+        target = 1e-12 * (1.0 + max(max(rhs_list), -min(rhs_list)))
         for step in range(2 + _EXTRA_REFINEMENTS):
-            residual = rhs - M @ x_prox
-            if step >= 2 and not np.abs(residual).max() > target:
-                break
+            residual = rhs - M.dot(x_prox)
+            if step >= 2:
+                res_list: list[float] = residual.tolist()
+                if not max(max(res_list), -min(res_list)) > target:
+                    break
             correction, info = _dpotrs(factor, residual)
             x_prox += correction
         return x_prox
@@ -715,14 +728,17 @@ class PersistentQP:
         sol, info = _dgetrs(lu, piv, rhs)
         # Two refinement steps; stiff problems (large slack weights, dependent rows) may
         # need a few more.
-        target = 1e-12 * (1.0 + float(np.abs(rhs).max()))
+        rhs_list: list[float] = rhs.tolist()
+        target = 1e-12 * (1.0 + max(max(rhs_list), -min(rhs_list)))
         for step in range(2 + _EXTRA_REFINEMENTS):
-            residual = rhs - K @ sol
-            if step >= 2 and not np.abs(residual).max() > target:
-                break
+            residual = rhs - K.dot(sol)
+            if step >= 2:
+                res_list: list[float] = residual.tolist()
+                if not max(max(res_list), -min(res_list)) > target:
+                    break
             correction, info = _dgetrs(lu, piv, residual)
             sol += correction
-        total = float(sol.sum())
+        total = sum(sol.tolist())
         if total - total != 0.0:  # NaN or inf
             return None, _EMPTY
         return sol[:nv], sol[nv:]
@@ -808,15 +824,17 @@ class LevelStack:
         """
         if self.M == 0:
             return
-        copyto = np.copyto
+        # (slice assignment costs half of np.copyto per call)
         for level, A, ydot, wy in zip(levels, self._A_of, self._ydot_of, self._wy_of, strict=True):
-            copyto(A, level.A)
-            copyto(ydot, level.ydot)
-            copyto(wy, level.wy)
-        wy_min = self.wy.min()
-        if not wy_min >= 0.0:  # also catches NaN
+            A[...] = level.A
+            ydot[...] = level.ydot
+            wy[...] = level.wy
+        weights: list[float] = self.wy.tolist()
+        wy_min = min(weights)
+        total = sum(weights)
+        if not (wy_min >= 0.0 and total == total):  # negative, or NaN (which min may skip)
             raise ValueError(f"QP solver: every wy must be ≥ 0, got {self.wy}")
-        self.wy_positive = bool(wy_min > 0.0)
+        self.wy_positive = wy_min > 0.0
         offsets = self.offsets
         for i in self.ineq_levels:
             level = levels[i]
@@ -897,8 +915,11 @@ def joint_weights(wq: FloatArray | None, n: int, cache: dict[int, FloatArray]) -
         return ones
     if wq.shape != (n,):
         raise ValueError(f"QP solver: wq must have shape ({n},), got {wq.shape}")
-    if n and not (wq.min() > 0.0 and wq.max() < np.inf):  # also rules out NaN
-        raise ValueError(f"QP solver: wq must be finite and > 0, got {wq}")
+    if n:
+        weights: list[float] = wq.tolist()
+        total = sum(weights)  # NaN if any is NaN (Python's min/max may skip a NaN)
+        if not (min(weights) > 0.0 and total < np.inf and total == total):
+            raise ValueError(f"QP solver: wq must be finite and > 0, got {wq}")
     return wq
 
 
@@ -922,7 +943,7 @@ def velocity_box(
         raise ValueError(
             f"QP solver: lower and upper must have shape ({n},), got {lo.shape} and {hi.shape}"
         )
-    if (lo <= hi).all():  # the usual case (also rules out NaN)
+    if all(map(float.__le__, lo.tolist(), hi.tolist())):  # the usual case (rules out NaN)
         return lo, hi, _EMPTY
     crossed = lo - hi
     if np.isnan(crossed).any():

@@ -42,26 +42,14 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from studio.solvers.base import PrioritySolver
 from studio.solvers.levels import FloatArray, PriorityLevel
-from studio.solvers.osqp_problem import (
-    COARSE_EPS,
-    LevelStack,
-    PersistentQP,
-    StructureKey,
-    check_qp_options,
-    joint_count,
-    joint_weights,
-    qp_settings,
-    structure_key,
-    velocity_box,
-)
-from studio.solvers.reports import SolveReport
+from studio.solvers.osqp_problem import COARSE_EPS, PersistentQP
+from studio.solvers.qp_base import QPSolverBase, QPStructure
 
 __all__ = ["WeightedQPSolver"]
 
 
-class _WeightedStructure:
+class _WeightedStructure(QPStructure):
     """Buffers and the persistent OSQP problem of one structure of the weighted QP.
 
     Equality rows are in the cost (the hard level's with ``slack_weight``); the *elastic*
@@ -81,8 +69,8 @@ class _WeightedStructure:
         settings: dict[str, object],
         polish: bool,
     ) -> None:
-        stack = LevelStack(n, rows, inequality)
-        self.stack = stack
+        super().__init__(n, rows, inequality, has_bounds)
+        stack = self.stack
         M = stack.M
         hard = np.zeros(M, dtype=bool)
         if hard_first_level and rows:
@@ -96,7 +84,6 @@ class _WeightedStructure:
         self.elastic_row = stack.row_of[self.elastic_rows]
         ns = self.elastic_rows.size
         self.coef_slack = coef[self.elastic_rows]
-        self.nb = n if has_bounds else 0
         nb = self.nb
         mask = np.zeros((nb + ns, n + ns), dtype=bool)
         mask[np.arange(nb), np.arange(nb)] = True
@@ -111,6 +98,7 @@ class _WeightedStructure:
         self.AtW = np.zeros((n, M))
         self.g = np.zeros(n)
         self.H_diag = self.qp.H_diag
+        self.H_contiguous = bool(self.qp.H.flags.c_contiguous)
         self.reg_wq = np.zeros(n)
         self.prox_for: list[float] | None = None
         self.prox_source: FloatArray | None = None
@@ -123,9 +111,12 @@ class _WeightedStructure:
         self.hard_stop = 0
         if self.hard_eq_rows.size and self.hard_eq_rows.size == rows[0]:
             self.hard_stop = rows[0]
+        #: Views of the hard rows (when ``hard_stop``) for the slack report.
+        self.A_hard = stack.A[: self.hard_stop]
+        self.ydot_hard = stack.ydot[: self.hard_stop]
 
 
-class WeightedQPSolver(PrioritySolver):
+class WeightedQPSolver(QPSolverBase[_WeightedStructure]):
     """One weighted QP over all levels (level 1 hard and elastic, the others soft).
 
     See the module docstring for the QP. Units: ``q̇`` in rad/s (m/s), rows in the output
@@ -139,7 +130,7 @@ class WeightedQPSolver(PrioritySolver):
     """
 
     name = "weighted_qp"
-    supports_bounds = True
+    _repr_options = ("hard_first_level", *QPSolverBase._repr_options)
 
     def __init__(
         self,
@@ -167,31 +158,27 @@ class WeightedQPSolver(PrioritySolver):
         Raises:
             ValueError: On an out-of-range argument.
         """
-        check_qp_options(
-            "WeightedQPSolver",
+        self.hard_first_level = bool(hard_first_level)
+        super().__init__(
             regularization=regularization,
             slack_weight=slack_weight,
             eps=eps,
             max_iter=max_iter,
+            polishing=polishing,
         )
-        self.hard_first_level = bool(hard_first_level)
-        self.regularization = float(regularization)
-        self.slack_weight = float(slack_weight)
-        self.eps = float(eps)
-        self.max_iter = int(max_iter)
-        self.polishing = bool(polishing)
-        self._settings: dict[str, object] = qp_settings(eps=self.eps, max_iter=self.max_iter)
-        self._key: StructureKey | None = None
-        self._structure: _WeightedStructure | None = None
-        self._setup_count = 0
-        self._ones: dict[int, FloatArray] = {}
-        self.last_report = SolveReport(self.name)
 
-    def __repr__(self) -> str:
-        return (
-            f"WeightedQPSolver(hard_first_level={self.hard_first_level!r}, "
-            f"regularization={self.regularization!r}, slack_weight={self.slack_weight!r}, "
-            f"eps={self.eps!r}, max_iter={self.max_iter!r}, polishing={self.polishing!r})"
+    def _build(
+        self, n: int, rows: list[int], inequality: list[NDArray[np.bool_] | None], has_bounds: bool
+    ) -> _WeightedStructure:
+        return _WeightedStructure(
+            n,
+            rows,
+            inequality,
+            has_bounds,
+            hard_first_level=self.hard_first_level,
+            slack_weight=self.slack_weight,
+            settings=self._settings,
+            polish=self.polishing,
         )
 
     def solve(
@@ -217,31 +204,9 @@ class WeightedQPSolver(PrioritySolver):
             ValueError: On inconsistent shapes, a negative ``wy`` or an invalid ``wq``, or if
                 there are no levels and no ``wq``/bounds to tell n.
         """
-        n = joint_count(levels, wq, lower, upper)
-        box = velocity_box(lower, upper, n)
-        key, rows, inequality = structure_key(levels, n, box is not None)
-        weights = joint_weights(wq, n, self._ones)
-        setup = False
-        structure = self._structure
-        if key != self._key or structure is None:
-            structure = _WeightedStructure(
-                n,
-                rows,
-                inequality,
-                box is not None,
-                hard_first_level=self.hard_first_level,
-                slack_weight=self.slack_weight,
-                settings=self._settings,
-                polish=self.polishing,
-            )
-            self._structure = structure
-            self._key = key
-            self._setup_count += 1
-            setup = True
+        structure, n, box, weights, report = self._begin(levels, wq, lower, upper)
         stack = structure.stack
-        stack.fill(levels)
         qp = structure.qp
-        report = SolveReport(self.name, setup=setup, setup_count=self._setup_count)
         # (the cached read-only ones of wq=None need no value comparison)
         if weights is not structure.prox_source or weights.flags.writeable:
             wq_list: list[float] = weights.tolist()
@@ -254,15 +219,18 @@ class WeightedQPSolver(PrioritySolver):
         # Cost: H = Aᵀ diag(c wy) A + ε Wq, q = −Aᵀ diag(c wy) ẏ°d (equality rows).
         np.multiply(stack.wy, structure.cost_coef, out=structure.weff)
         np.multiply(stack.A.T, structure.weff, out=structure.AtW)
-        np.matmul(structure.AtW, stack.A, out=qp.H)
+        if structure.H_contiguous:  # (ndarray.dot costs a third of np.matmul's µs)
+            structure.AtW.dot(stack.A, out=qp.H)
+        else:
+            np.matmul(structure.AtW, stack.A, out=qp.H)
         np.add(structure.H_diag, structure.reg_wq, out=structure.H_diag)
-        np.matmul(structure.AtW, stack.ydot, out=structure.g)
+        structure.AtW.dot(stack.ydot, out=structure.g)  # (the method: fewest µs per call)
         np.negative(structure.g, out=structure.q_dense)
 
         nb = structure.nb
         if box is not None:
-            np.copyto(structure.l_box, box[0])
-            np.copyto(structure.u_box, box[1])
+            structure.l_box[...] = box[0]
+            structure.u_box[...] = box[1]
         elastic = structure.elastic_rows
         if elastic.size:
             # ẏmin ≤ a q̇ − s ≤ ẏmax with slack cost c wy s² (c = slack_weight on the hard
@@ -296,8 +264,8 @@ class WeightedQPSolver(PrioritySolver):
         if hard.size:
             stop = structure.hard_stop
             if stop:  # the usual case: the hard rows are the first level's, all equalities
-                residual = stack.A[:stop] @ qdot
-                residual -= stack.ydot[:stop]
+                residual = structure.A_hard.dot(qdot)
+                residual -= structure.ydot_hard
                 np.abs(residual, out=residual)
                 if not stack.wy_positive:
                     residual[stack.wy[:stop] == 0.0] = 0.0
