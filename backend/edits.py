@@ -10,6 +10,7 @@ saving the project writes what is running.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -17,7 +18,7 @@ from pydantic import BaseModel
 
 from backend.commands import CommandError
 from backend.runner import Runner
-from studio.project.schema import CCSpec, Pose, ProjectSpec
+from studio.project.schema import CCSpec, ObjectFrameSpec, Pose, ProjectSpec, VKCSpec
 from studio.spatial import pose_from_xyz_rpy, xyz_rpy_from_pose
 from studio.tasks.constraint import ConstraintController
 from studio.tasks.trajectories import Setpoint, TrajectoryGenerator, trajectory_from_spec
@@ -145,8 +146,21 @@ def _reclose_loops(runner: Runner, frames: set[str]) -> None:
             vkc.initialize()
 
 
+#: Decimals kept of poses placed in the 3D view [m, rad]: 1 nm, far below a gizmo's
+#: resolution, and the project file reads 0.05 instead of 0.050000000000000044.
+POSE_DECIMALS = 9
+
+
+def tidy_pose(pose: Pose) -> Pose:
+    """``pose`` rounded to :data:`POSE_DECIMALS` (``-0.0`` written as ``0.0``)."""
+    return Pose(xyz=[round(v, POSE_DECIMALS) + 0.0 for v in pose.xyz],
+                rpy=[round(v, POSE_DECIMALS) + 0.0 for v in pose.rpy])
+
+
 def set_body_pose(name: str, pose: Pose) -> Callable[[Runner], Pose]:
-    """A runner action moving a robot's base or an object (the loops are closed again)."""
+    """A runner action moving a robot's base or an object (the loops are closed again);
+    the pose is kept to :data:`POSE_DECIMALS`."""
+    pose = tidy_pose(pose)
 
     def action(runner: Runner) -> Pose:
         app = runner.app
@@ -269,7 +283,8 @@ def remove_element(resource: str, name: str) -> SpecTransform:
 
 def set_frame_world_pose(name: str, T_world_frame: Any) -> Callable[[Runner], Pose]:
     """A runner action placing an object frame at ``T_world_frame`` (an ``SE3``) by
-    changing its offset on its segment (what a gizmo drag in the 3D view does)."""
+    changing its offset on its segment (what a gizmo drag in the 3D view does); the offset
+    is kept to :data:`POSE_DECIMALS`."""
 
     def action(runner: Runner) -> Pose:
         frame = runner.app.scene.object_frames.get(name)
@@ -277,6 +292,123 @@ def set_frame_world_pose(name: str, T_world_frame: Any) -> Callable[[Runner], Po
             raise CommandError(f"unknown object frame {name!r}", code="not_found")
         T_world_segment = frame.T_world_frame * frame.T_segment_frame.inverse()
         xyz, rpy = xyz_rpy_from_pose(T_world_segment.inverse() * T_world_frame)
-        return set_frame_offset(name, Pose(xyz=xyz, rpy=rpy))(runner)
+        return set_frame_offset(name, tidy_pose(Pose(xyz=xyz, rpy=rpy)))(runner)
 
     return action
+
+
+# --------------------------------------------------------------------------------- renames
+#: The resources whose elements can be renamed without changing what runs.
+RENAMABLE = ("object_frames", "vkcs", "tasks")
+
+
+@dataclass(frozen=True)
+class Renames:
+    """Elements that were only renamed (old name → new name), per resource list."""
+
+    object_frames: dict[str, str] = field(default_factory=dict)
+    vkcs: dict[str, str] = field(default_factory=dict)
+    tasks: dict[str, str] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, resource: str, old: str, new: str) -> Renames:
+        """One rename in ``resource`` (``object_frames``, ``vkcs`` or ``tasks``)."""
+        return cls(**{resource: {old: new}}) if resource in RENAMABLE else cls()
+
+    def _frame(self, name: str | None) -> str | None:
+        return None if name is None else self.object_frames.get(name, name)
+
+    def vkc_renamed(self, vkc: VKCSpec) -> VKCSpec:
+        """``vkc`` with its name and its object frames as they are after the renames."""
+        return vkc.model_copy(update={
+            "name": self.vkcs.get(vkc.name, vkc.name),
+            "o1": self._frame(vkc.o1), "o2": self._frame(vkc.o2),
+        })
+
+    def cc_renamed(self, cc: CCSpec) -> CCSpec:
+        """``cc`` with its name, VKC and object frames as they are after the renames."""
+        return cc.model_copy(update={
+            "name": self.tasks.get(cc.name, cc.name),
+            "vkc": None if cc.vkc is None else self.vkcs.get(cc.vkc, cc.vkc),
+            "o1": self._frame(cc.o1), "o2": self._frame(cc.o2),
+        })
+
+
+RenameFinder = Callable[[ProjectSpec, ProjectSpec], Renames]
+
+
+def _match(old: Sequence[Any], new: Sequence[Any], renamed: Callable[[Any, str], Any]) -> dict[
+        str, str]:
+    """Pairs (old name → new name) of elements that left and came, equal but for the name
+    (``renamed(old_item, new_name)`` is the old item as the new one would be); only
+    one-to-one matches count."""
+    old_names = {item.name for item in old}
+    new_names = {item.name for item in new}
+    gone = [item for item in old if item.name not in new_names]
+    came = [item for item in new if item.name not in old_names]
+    pairs: dict[str, str] = {}
+    for item in gone:
+        matches = [other for other in came if renamed(item, other.name) == other]
+        if len(matches) == 1 and matches[0].name not in pairs.values():
+            pairs[item.name] = matches[0].name
+    return pairs
+
+
+def detect_renames(old: ProjectSpec, new: ProjectSpec) -> Renames:
+    """Which object frames, VKCs and CCs of ``old`` reappear in ``new`` under another name
+    and are otherwise the same (their references renamed alike)."""
+    frames = _match(old.object_frames, new.object_frames,
+                    lambda item, name: item.model_copy(update={"name": name}))
+    step = Renames(object_frames=frames)
+    vkcs = _match(old.virtual_kinematic_chains, new.virtual_kinematic_chains,
+                  lambda item, name: step.vkc_renamed(item).model_copy(update={"name": name}))
+    step = Renames(object_frames=frames, vkcs=vkcs)
+    tasks = _match(old.constraint_controllers, new.constraint_controllers,
+                   lambda item, name: step.cc_renamed(item).model_copy(update={"name": name}))
+    return Renames(object_frames=frames, vkcs=vkcs, tasks=tasks)
+
+
+def rename_element(resource: str, old: str, new: str) -> SpecTransform:
+    """A spec transformation renaming an object frame, VKC or CC; references follow (VKCs'
+    and CCs' object frames, CCs' VKC, sensors' frames)."""
+    if resource not in RENAMABLE:
+        raise CommandError(f"cannot rename {resource}", path="resource")
+
+    def transform(spec: ProjectSpec) -> ProjectSpec:
+        find_element(spec, resource, old)
+        if new == old:
+            return spec
+        if any(item.name == new for item in getattr(spec, ELEMENT_FIELDS[resource])):
+            raise CommandError(f"{new!r} exists already", code="conflict", path="to")
+        renames = Renames.of(resource, old, new)
+        frames: list[ObjectFrameSpec] = [
+            f.model_copy(update={"name": renames.object_frames.get(f.name, f.name)})
+            for f in spec.object_frames
+        ]
+        objects = spec.objects
+        if resource == "object_frames":
+            objects = []
+            for obj in spec.objects:
+                if obj.uncertainty is not None and any(
+                        sensor.frame == old for sensor in obj.uncertainty.sensors):
+                    sensors = [sensor.model_copy(update={"frame": new}) if sensor.frame == old
+                               else sensor for sensor in obj.uncertainty.sensors]
+                    obj = obj.model_copy(update={
+                        "uncertainty": obj.uncertainty.model_copy(update={"sensors": sensors})})
+                objects.append(obj)
+        packages = [
+            t.model_copy(update={"bind": {role: renames.object_frames.get(frame, frame)
+                                          for role, frame in t.bind.items()}})
+            for t in spec.tasks
+        ]
+        return spec.model_copy(update={
+            "objects": objects,
+            "tasks": packages,
+            "object_frames": frames,
+            "virtual_kinematic_chains": [renames.vkc_renamed(v)
+                                         for v in spec.virtual_kinematic_chains],
+            "constraint_controllers": [renames.cc_renamed(c)
+                                       for c in spec.constraint_controllers],
+        })
+
+    return transform

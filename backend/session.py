@@ -18,7 +18,13 @@ from typing import Any, TypeVar
 from starlette.concurrency import run_in_threadpool
 
 from backend.commands import CommandError
-from backend.edits import SpecTransform
+from backend.edits import (
+    RenameFinder,
+    Renames,
+    SpecTransform,
+    detect_renames,
+    rename_element,
+)
 from backend.runner import Runner
 from backend.state import EventRecord, LiveFrame, RunState
 from studio.application import Application
@@ -53,6 +59,41 @@ def confined_path(root: Path, relative: str) -> Path:
     return resolved
 
 
+#: Where each renamable resource's elements are in a project file.
+_RENAMED_LISTS = {"object_frames": "object_frames", "vkcs": "virtual_kinematic_chains",
+                  "tasks": "constraint_controllers"}
+
+
+def apply_renames(document: ProjectDocument, spec: ProjectSpec) -> None:
+    """Rename, in place, the elements of ``document`` that ``spec`` only renamed
+    (:func:`backend.edits.detect_renames`), so that :func:`apply_spec` then edits their
+    references and keeps each element's lines and comments instead of removing the old
+    element and appending a new one."""
+    renames = detect_renames(document.spec, spec)
+    for resource, field in _RENAMED_LISTS.items():
+        pairs: dict[str, str] = getattr(renames, resource)
+        if not pairs:
+            continue
+        items = document.plain().get(field) or []
+        for index, item in enumerate(items):
+            if isinstance(item, dict) and item.get("name") in pairs:
+                document.set([field, index, "name"], pairs[item["name"]])
+
+
+def updated_document(project_dir: Path, spec: ProjectSpec) -> ProjectDocument | None:
+    """The project file of ``project_dir`` edited to describe ``spec`` (renames in place,
+    then :func:`apply_spec`), not written; None when there is no valid file to edit."""
+    if not (project_dir / PROJECT_FILE).is_file():
+        return None
+    try:
+        document = ProjectDocument.load(project_dir)
+        apply_renames(document, spec)
+        apply_spec(document, spec)
+    except ValueError:  # the file on disk is not a valid project now: it is written afresh
+        return None
+    return document
+
+
 def save_spec(project_dir: Path, spec: ProjectSpec, path: Path) -> Path:
     """Write ``spec`` to ``path`` without losing what the user wrote in the project file.
 
@@ -62,14 +103,9 @@ def save_spec(project_dir: Path, spec: ProjectSpec, path: Path) -> Path:
     project file gets a freshly written one.
     """
     path.parent.mkdir(parents=True, exist_ok=True)
-    if (project_dir / PROJECT_FILE).is_file():
-        try:
-            document = ProjectDocument.load(project_dir)
-            apply_spec(document, spec)
-        except ValueError:  # the file on disk is not a valid project now: write afresh
-            pass
-        else:
-            return document.save(path)
+    document = updated_document(project_dir, spec)
+    if document is not None:
+        return document.save(path)
     data: dict[str, Any] = spec.model_dump(mode="json", exclude_none=True)
     atomic_write_text(path, dump_yaml(data), backup=True)
     return path
@@ -130,6 +166,9 @@ class Session:
         realtime: bool = False,
     ) -> None:
         self.project_dir = project_dir.resolve()
+        #: the folder whose project folders the session may switch to (fixed at start)
+        self.projects_root = self.project_dir.parent
+        self.realtime = realtime
         self.runner = Runner(app, spec, realtime=realtime, skills=skills)
         self._structure_lock = asyncio.Lock()
 
@@ -222,13 +261,18 @@ class Session:
             message = f"{type(error).__name__}: {error}"
             raise CommandError(message, code="invalid_project") from error
 
-    async def restructure(self, transform: SpecTransform) -> ProjectSpec:
+    async def restructure(
+        self, transform: SpecTransform, *, renames: RenameFinder | None = None
+    ) -> ProjectSpec:
         """Apply a structural edit: the robots hold still while the application is rebuilt.
 
         The new application starts at the robots' current joint positions; CCs whose spec
         did not change keep their trajectory clock; the run state is restored. The skills
         are reloaded for the new application: their FSMs start again from their initial
         states.
+
+        ``renames`` tells, from the old and the new project, which CCs were only renamed
+        (old name → new name): those keep their trajectory clock and activation too.
 
         Raises:
             CommandError: the transformation or the rebuilt project is invalid (nothing
@@ -255,13 +299,19 @@ class Session:
                 await self.call("resume", resume)
                 raise
 
+            renamed = renames(spec, new_spec) if renames is not None else Renames()
+            was_named = {new: old for old, new in renamed.tasks.items()}
+
             def swap(runner: Runner) -> None:
                 old = runner.app
                 old_specs = {cc.name: cc for cc in spec.constraint_controllers}
                 for cc_spec in new_spec.constraint_controllers:
                     cc = app.ccs[cc_spec.name]
-                    if old_specs.get(cc_spec.name) == cc_spec and cc_spec.name in old.ccs:
-                        previous_cc = old.ccs[cc_spec.name]
+                    old_name = was_named.get(cc_spec.name, cc_spec.name)
+                    previous_spec = old_specs.get(old_name)
+                    if (previous_spec is not None and old_name in old.ccs
+                            and renamed.cc_renamed(previous_spec) == cc_spec):
+                        previous_cc = old.ccs[old_name]
                         cc.trajectory_start_time = previous_cc.trajectory_start_time
                         cc.wy_global = previous_cc.wy_global
                     else:
@@ -273,8 +323,71 @@ class Session:
             return new_spec
 
     async def replace_project(self, spec: ProjectSpec) -> ProjectSpec:
-        """Replace the whole project (a structural edit)."""
-        return await self.restructure(lambda _old: spec)
+        """Replace the whole project (a structural edit).
+
+        CCs that were only renamed (:func:`backend.edits.detect_renames`) keep their
+        trajectory clock and activation, like unchanged ones.
+        """
+        return await self.restructure(lambda _old: spec, renames=detect_renames)
+
+    async def rename(self, resource: str, old_name: str, new_name: str) -> ProjectSpec:
+        """Rename an object frame, VKC or CC of the running project (references follow).
+
+        A rename changes no behaviour: the run keeps its state, time and joint positions,
+        and the renamed CC (or the CCs of a renamed VKC or frame) its trajectory clock and
+        activation; only the labels of the live stream change.
+        """
+        return await self.restructure(
+            rename_element(resource, old_name, new_name),
+            renames=lambda _old, _new: Renames.of(resource, old_name, new_name),
+        )
+
+    async def reload_skills(self) -> None:
+        """Load the skill files again (after the skill editor saved them).
+
+        A structural edit that keeps the project: the application is rebuilt with the new
+        skills at the robots' current joint positions and time; a running session goes on
+        running with the new FSMs from their initial states, an idle one starts them with
+        its next start.
+
+        Raises:
+            CommandError: the skill files are invalid (the old skills keep running).
+        """
+        await self.restructure(lambda spec: spec)
+
+    # ---------------------------------------------------------------- other projects
+    async def switch_to(self, project_dir: Path) -> ProjectSpec:
+        """Make the project in ``project_dir`` the session's project.
+
+        The new application is built first (while the old one keeps running); then the old
+        runner is stopped cleanly (its robots hold still, pending commands are refused) and
+        the new one takes over, idle at time 0. Everything that reads the session's
+        ``runner``, ``spec`` or ``frame`` (REST routes, the live stream, the 3D view)
+        follows: the live stream's next message is a ``hello`` of the new project.
+
+        Raises:
+            CommandError: the project cannot be loaded or built (the old one stays open).
+        """
+        async with self._structure_lock:
+            project_dir = project_dir.resolve()
+            try:
+                spec = await run_in_threadpool(load_project, project_dir)
+                app, skills = await run_in_threadpool(build_parts, spec, project_dir)
+            except ProjectError as error:
+                message = str(error).replace(f"{self.projects_root}/", "")
+                raise CommandError(message, code="invalid_project") from error
+            old = self.runner
+            runner = Runner(app, spec, realtime=self.realtime, skills=skills)
+            # live clients compare scene versions: make the new one differ from the old one's
+            runner.scene_version = old.scene_version + 1
+            runner.publish()
+            was_alive = old.alive
+            await run_in_threadpool(old.shutdown)
+            self.runner = runner
+            self.project_dir = project_dir
+            if was_alive:
+                runner.start_thread()
+            return spec
 
     def save(self, relative_path: str = PROJECT_FILE) -> Path:
         """Write the running project into the project folder; returns the path.

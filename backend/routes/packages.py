@@ -26,12 +26,13 @@ import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import yaml
 from fastapi import APIRouter, File, Form, Query, UploadFile
 from fastapi import Path as PathParam
 from fastapi.responses import Response
+from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
 from backend.commands import CommandError
@@ -44,15 +45,21 @@ from studio.project.io import PROJECT_FILE
 from studio.project.packages import (
     MAX_UNPACKED_BYTES,
     PACKAGES_FOLDER,
+    ROLES,
     Package,
     PackageError,
+    check_parameter,
     expand_package,
     expand_task,
+    package_folder,
+    read_package_dir,
     read_package_zip,
+    valid_task_name,
+    write_zip,
 )
 from studio.project.schema import CCSpec, PackageTaskSpec, ProjectSpec, VKCSpec
 from studio.project.sync import apply_spec
-from studio.project.task_io import export_task, import_task
+from studio.project.task_io import _plan_fsm, export_task, import_task
 from studio.project.yaml_io import ProjectDocument, dump_yaml
 
 router = APIRouter(prefix="/api", responses=ERROR_RESPONSES)
@@ -552,4 +559,418 @@ async def import_package(
         vkc=imported.vkc,
         tasks=_task_views(session, imported.ccs),
         fsm=imported.fsm,
+    )
+
+
+# =============================================================================== library
+# What the studio's library panel needs besides export and import: the packages on disk
+# (read, never imported), the details of an uploaded package, and a dry run of an import
+# that reports every problem at its field without writing anything.
+
+#: A package on disk, named by its folder or zip file inside the project's ``packages/``.
+PACKAGE_FILE_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$"
+
+
+class RoleInfo(BaseModel):
+    """A role of a package: the object frame of the importing project it binds to."""
+
+    description: str = Field(examples=["object frame where the VKC starts"])
+    kind: Literal["object_frame"] = Field(
+        default="object_frame", description="what the role is bound to: an object frame"
+    )
+    end: str = Field(examples=["o1 of VKC_{task} (cartesian)"],
+                     description="where the role sits in the package's VKC")
+
+
+class PackageInfo(BaseModel):
+    """A task package as the library shows it: read and checked, not imported."""
+
+    id: str = Field(examples=["packages/Line"],
+                    description="where it is: a folder or zip under the project's packages/, "
+                    "or 'upload'")
+    source: Literal["project", "upload"] = Field(
+        description="project: on disk in the project folder; upload: sent by the client"
+    )
+    name: str = Field(examples=["TraceLine"])
+    version: str = Field(examples=["1.0.0"])
+    description: str = ""
+    roles: dict[str, RoleInfo]
+    parameters: dict[str, Any] = Field(
+        description="params/schema.json: the JSON Schema of the parameters (type, default, "
+        "minimum, maximum, description, x-unit, x-target)"
+    )
+    defaults: dict[str, Any] = Field(description="params/defaults.yaml")
+    vkc: dict[str, Any] = Field(description="the VKC, names as templates ({task})")
+    constraint_controllers: list[dict[str, Any]] = Field(
+        description="the CCs, names as templates ({task})"
+    )
+    fsm: str | None = Field(default=None, examples=["fsm/trace.yaml"],
+                            description="the task FSM template, if any")
+    readme: str = ""
+    imported_as: list[str] = Field(
+        default_factory=list, description="tasks of the running project that use this folder"
+    )
+
+
+class PackageProblem(BaseModel):
+    """A package on disk that cannot be read (shown, not hidden)."""
+
+    id: str
+    message: str
+
+
+class PackageList(BaseModel):
+    """The packages of the project folder."""
+
+    packages: list[PackageInfo]
+    problems: list[PackageProblem] = Field(default_factory=list)
+
+
+class FieldProblem(BaseModel):
+    """One problem of an import, at its field."""
+
+    path: str = Field(examples=["body.bind.o2", "body.set.kp", "body.as_name"])
+    message: str
+
+
+class ImportPreview(BaseModel):
+    """What an import would add to the project."""
+
+    entry: PackageTaskSpec
+    updated_from: str | None = None
+    vkc: VKCSpec
+    constraint_controllers: list[CCSpec]
+    fsm: str | None = Field(default=None, examples=["skills/tasks/Line.yaml"],
+                            description="where the task FSM would be installed")
+    files: list[str] = Field(description="files written or changed in the project folder")
+
+
+class ImportCheck(BaseModel):
+    """The dry run of an import: every problem at its field, or what would be added."""
+
+    valid: bool
+    errors: list[FieldProblem] = Field(default_factory=list)
+    preview: ImportPreview | None = None
+
+
+def _package_info(package: Package, id_: str, source: Literal["project", "upload"],
+                  imported_as: Sequence[str] = ()) -> PackageInfo:
+    manifest = package.manifest
+    chain = str(manifest.vkc.get("chain", "cartesian"))
+    vkc_name = str(manifest.vkc.get("name", "VKC_{task}"))
+    roles = {
+        role: RoleInfo(
+            description=spec.description,
+            end=f"{'start' if manifest.vkc.get('o1', 'o1') == role else 'end'} of "
+            f"{vkc_name} ({chain})",
+        )
+        for role, spec in manifest.roles.items()
+    }
+    readme = package.files.get("README.md", b"").decode("utf-8", errors="replace")
+    return PackageInfo(
+        id=id_, source=source, name=manifest.name, version=manifest.version,
+        description=manifest.description, roles=roles, parameters=package.schema,
+        defaults=package.defaults, vkc=manifest.vkc,
+        constraint_controllers=manifest.constraint_controllers, fsm=manifest.fsm,
+        readme=readme, imported_as=list(imported_as),
+    )
+
+
+def _disk_packages(project_dir: Path) -> list[tuple[str, Path]]:
+    """``(id, path)`` of the package folders and zips under ``packages/`` (hidden ones and
+    links skipped)."""
+    folder = project_dir / PACKAGES_FOLDER
+    if not folder.is_dir() or folder.is_symlink():
+        return []
+    found = []
+    for path in sorted(folder.iterdir()):
+        if path.name.startswith(".") or path.is_symlink():
+            continue
+        if path.is_dir() or (path.is_file() and path.suffix.lower() == ".zip"):
+            found.append((f"{PACKAGES_FOLDER}/{path.name}", path))
+    return found
+
+
+def _read_disk_package(path: Path, project_dir: Path) -> Package:
+    try:
+        return read_package_zip(path) if path.is_file() else read_package_dir(path)
+    except PackageError as error:
+        raise CommandError(_relative(str(error), project_dir), path="path.name") from None
+
+
+def _imported_as(spec: ProjectSpec, project_dir: Path, path: Path) -> list[str]:
+    names = []
+    for task in spec.tasks:
+        try:
+            if package_folder(task, project_dir) == path.resolve():
+                names.append(task.name)
+        except PackageError:
+            continue
+    return names
+
+
+def _list_packages(spec: ProjectSpec, project_dir: Path) -> PackageList:
+    result = PackageList(packages=[])
+    for id_, path in _disk_packages(project_dir):
+        try:
+            package = _read_disk_package(path, project_dir)
+        except CommandError as error:
+            result.problems.append(PackageProblem(id=id_, message=str(error)))
+            continue
+        result.packages.append(
+            _package_info(package, id_, "project", _imported_as(spec, project_dir, path))
+        )
+    return result
+
+
+def _find_disk_package(project_dir: Path, name: str) -> Path:
+    for _id, path in _disk_packages(project_dir):
+        if path.name == name:
+            return path
+    known = ", ".join(p.name for _, p in _disk_packages(project_dir)) or "none"
+    raise CommandError(f"no package {name!r} in {PACKAGES_FOLDER}/ (packages: {known})",
+                       code="not_found", path="path.name")
+
+
+@router.get("/packages", tags=["packages"],
+            summary="List the task packages in the project folder (not importing them)")
+async def list_packages(session: SessionDep) -> PackageList:
+    """Every package folder (an imported task's, ``packages/NAME/``) and package zip
+    (``packages/*.zip``) of the project folder, read and checked with the safety rules of
+    an import, with its roles, parameters (JSON Schema and defaults), VKC and CCs (names
+    as templates) and README. Nothing is imported or executed; a package that cannot be
+    read is listed under ``problems`` with the reason."""
+    return await run_in_threadpool(_list_packages, session.spec, session.project_dir)
+
+
+@router.get("/packages/{name}", tags=["packages"],
+            summary="A task package of the project folder, in detail")
+async def package_details(
+    session: SessionDep,
+    name: Annotated[str, PathParam(pattern=PACKAGE_FILE_PATTERN, max_length=200,
+                                   examples=["Line"],
+                                   description="its folder or zip file under packages/")],
+) -> PackageInfo:
+    """The package ``packages/NAME`` (404 when there is none; 422 when it cannot be read)."""
+    spec, project_dir = session.spec, session.project_dir
+
+    def read() -> PackageInfo:
+        path = _find_disk_package(project_dir, name)
+        package = _read_disk_package(path, project_dir)
+        return _package_info(package, f"{PACKAGES_FOLDER}/{path.name}", "project",
+                             _imported_as(spec, project_dir, path))
+
+    return await run_in_threadpool(read)
+
+
+@router.get("/packages/{name}/download", tags=["packages"], response_class=Response,
+            responses=_ZIP_RESPONSE, summary="A task package of the project folder as a zip")
+async def download_package(
+    session: SessionDep,
+    name: Annotated[str, PathParam(pattern=PACKAGE_FILE_PATTERN, max_length=200,
+                                   examples=["Line"],
+                                   description="its folder or zip file under packages/")],
+) -> Response:
+    """The package as a zip (a folder is zipped as ``export-task`` would: sorted entries,
+    fixed timestamps), to share it or to import it again under another name."""
+    project_dir = session.project_dir
+
+    def read() -> tuple[str, bytes]:
+        path = _find_disk_package(project_dir, name)
+        package = _read_disk_package(path, project_dir)
+        filename = f"{package.manifest.name}-{package.manifest.version}.zip"
+        if path.is_file():
+            return filename, path.read_bytes()
+        with tempfile.TemporaryDirectory(prefix="itasc-package-") as folder:
+            out = Path(folder) / "package.zip"
+            write_zip(out, package.files)
+            return filename, out.read_bytes()
+
+    filename, data = await run_in_threadpool(read)
+    return Response(content=data, media_type="application/zip",
+                    headers={"Content-Disposition": f'attachment; filename="{filename}"'})
+
+
+async def _read_upload(file: UploadFile) -> bytes:
+    data = await file.read(MAX_UPLOAD_BYTES + 1)
+    if len(data) > MAX_UPLOAD_BYTES:
+        raise CommandError(f"a package upload is limited to {MAX_UPLOAD_BYTES} bytes",
+                           code="too_large", path="body.file")
+    return data
+
+
+def _parse_upload(data: bytes, upload_name: str, project_dir: Path) -> Package:
+    """The uploaded package, after every safety rule (nothing is written but a temporary
+    file outside the project)."""
+    with tempfile.TemporaryDirectory(prefix="itasc-upload-") as folder:
+        upload = Path(folder) / "package.zip"
+        upload.write_bytes(data)
+        try:
+            return read_package_zip(upload)
+        except PackageError as error:
+            raise CommandError(_relative(str(error), project_dir, (str(upload), upload_name)),
+                               path="body.file") from None
+
+
+@router.post("/packages/inspect", tags=["packages"],
+             summary="Read an uploaded task package without importing it")
+async def inspect_package(
+    session: SessionDep,
+    file: Annotated[UploadFile, File(description="the task package zip")],
+) -> PackageInfo:
+    """The uploaded package's roles, parameters, VKC and CCs, after every safety rule of an
+    import (422 at ``body.file`` when it is refused). Nothing is written."""
+    data = await _read_upload(file)
+    package = await run_in_threadpool(
+        _parse_upload, data, file.filename or "the upload", session.project_dir
+    )
+    return _package_info(package, "upload", "upload")
+
+
+def _bind_problems(items: Sequence[str]) -> tuple[dict[str, str], list[FieldProblem]]:
+    """Role → frame from ``bind`` fields, and the problems of the fields themselves."""
+    try:
+        return _parse_bind(items), []
+    except CommandError as error:
+        return {}, [FieldProblem(path="body.bind", message=str(error))]
+
+
+def _check_import(
+    spec: ProjectSpec,
+    project_dir: Path,
+    package: Package,
+    name: str,
+    bind_items: Sequence[str],
+    set_items: Sequence[str],
+    update: bool,
+) -> ImportCheck:
+    """Every problem an import of ``package`` as ``name`` would meet, at its field: the
+    name (pattern, taken, clashing components, a task FSM file of another task), each role
+    (unbound, unknown frame), each parameter (unknown, wrong type, out of bounds); or, when
+    there is none, what the import would add. Nothing is written."""
+    errors: list[FieldProblem] = []
+    if not valid_task_name(name):
+        errors.append(FieldProblem(
+            path="body.as_name",
+            message="the task's name must be an identifier: letters, digits and _, not "
+            "starting with a digit",
+        ))
+    old = next((t for t in spec.tasks if t.name == name), None)
+    if old is not None and not update:
+        errors.append(FieldProblem(
+            path="body.as_name",
+            message=f"a task {name!r} is already imported (version {old.version}; this "
+            f"package is {package.manifest.version}): choose another name, or replace it",
+        ))
+    bind, problems = _bind_problems(bind_items)
+    errors += problems
+    values: dict[str, Any] = {}
+    for item in set_items:
+        try:
+            values.update(_parse_set([item]))
+        except CommandError as error:
+            key = item.partition("=")[0].strip()
+            errors.append(FieldProblem(path=f"body.set.{key}" if key else "body.set",
+                                       message=str(error)))
+    if old is not None and update:
+        bind = {**old.bind, **bind}
+        values = {**old.set, **values}
+    frames = [f.name for f in spec.object_frames]
+    for role in ROLES:
+        described = package.manifest.roles[role].description
+        if role not in bind:
+            errors.append(FieldProblem(
+                path=f"body.bind.{role}",
+                message=f"choose the object frame for role {role} ({described})",
+            ))
+        elif bind[role] not in frames:
+            errors.append(FieldProblem(
+                path=f"body.bind.{role}",
+                message=f"{bind[role]!r} is no object frame of this project "
+                f"(object frames: {', '.join(frames) or 'none'})",
+            ))
+    for extra in sorted(set(bind) - set(ROLES)):
+        errors.append(FieldProblem(path="body.bind",
+                                   message=f"the package has no role {extra!r} (roles: o1, o2)"))
+    for key, value in values.items():
+        schema = package.parameters.get(key)
+        if schema is None:
+            errors.append(FieldProblem(
+                path=f"body.set.{key}",
+                message=f"the package has no parameter {key!r} "
+                f"(parameters: {', '.join(package.parameters) or 'none'})",
+            ))
+            continue
+        problem = check_parameter(key, value, schema)
+        if problem is not None:
+            errors.append(FieldProblem(path=f"body.set.{key}", message=problem))
+    if errors:
+        return ImportCheck(valid=False, errors=errors)
+    try:
+        vkc, ccs = expand_package(package, name, bind, values, frames)
+    except PackageError as error:
+        head = [str(p) for p in error.path]
+        where = ("body." + ".".join(head)) if head and head[0] in ("bind", "set") else "body.file"
+        return ImportCheck(valid=False, errors=[FieldProblem(path=where, message=str(error))])
+    try:
+        _check_against_session(spec, project_dir, package, name, bind, values, update)
+        previous = old if update else None
+        fsm = _plan_fsm(ProjectDocument.load(project_dir), spec, package, name, previous,
+                        {c.name for c in ccs})
+    except CommandError as error:
+        return ImportCheck(valid=False, errors=[FieldProblem(
+            path=error.path or "body.as_name", message=str(error))])
+    except PackageError as error:
+        message = _relative(str(error), project_dir).replace("with --as", "")
+        return ImportCheck(valid=False, errors=[FieldProblem(path="body.as_name",
+                                                             message=message)])
+    except ProjectError as error:
+        return ImportCheck(valid=False, errors=[FieldProblem(
+            path="", message="the project file cannot be read: "
+            + _relative(str(error), project_dir))])
+    entry = PackageTaskSpec(
+        name=name, package=f"{PACKAGES_FOLDER}/{name}", version=package.manifest.version,
+        bind={role: bind[role] for role in ROLES}, set=values,
+    )
+    fsm_path = None
+    if fsm is not None and fsm.data is not None:
+        fsm_path = fsm.path.relative_to(project_dir).as_posix()
+    files = [f"{PACKAGES_FOLDER}/{name}/{f}" for f in sorted(package.files)]
+    files.append(f"{PROJECT_FILE} (tasks: entry {name})")
+    if fsm is not None:
+        files.append(fsm.path.relative_to(project_dir).as_posix()
+                     + (" (removed)" if fsm.data is None else ""))
+    return ImportCheck(valid=True, preview=ImportPreview(
+        entry=entry, updated_from=old.version if old is not None and update else None,
+        vkc=vkc, constraint_controllers=ccs, fsm=fsm_path, files=files,
+    ))
+
+
+@router.post("/packages/check", tags=["packages"],
+             summary="Dry run of an import: problems at their fields, or what it would add")
+async def check_import(
+    session: SessionDep,
+    file: Annotated[UploadFile, File(description="the task package zip")],
+    as_name: Annotated[str, Form(max_length=100, examples=["Line"],
+                                 description="the task's name in this project")],
+    bind: Annotated[list[str] | None, Form(examples=[["o1=endEffector_robot", "o2=top_table"]],
+                                           description="o1=FRAME and o2=FRAME")] = None,
+    set_values: Annotated[list[str] | None, Form(alias="set", examples=[["kp=8"]],
+                                                 description="parameter=value")] = None,
+    update: Annotated[bool, Form(description="replace a task imported under this name")] = False,
+) -> ImportCheck:
+    """The same fields as ``POST /api/packages/import``; nothing is written and the session
+    is unchanged. 200 with ``valid: false`` and every problem at its field
+    (``body.as_name``, ``body.bind.o1``, ``body.set.kp``), or ``valid: true`` and the
+    preview: the tasks: entry, the VKC and CCs it expands into, the task FSM's place and
+    the files written. An unsafe or unreadable zip is refused as by the import (422 at
+    ``body.file``). The import itself also validates and builds the whole project, which
+    the dry run does not."""
+    data = await _read_upload(file)
+    project_dir = session.project_dir
+    package = await run_in_threadpool(_parse_upload, data, file.filename or "the upload",
+                                      project_dir)
+    return await run_in_threadpool(
+        _check_import, session.spec, project_dir, package, as_name, bind or [],
+        set_values or [], update,
     )

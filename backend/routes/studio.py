@@ -8,12 +8,23 @@
   the studio can show the saved project, its edited draft and the live session apart;
 * ``POST /api/studio/save``: write a given project (the studio's draft) to the project file
   without touching the running session;
-* ``GET /api/studio/projects``: the project folders beside the open one.
+* ``GET /api/studio/projects``: the project folders of the projects root (the folder the
+  server's first project was in);
+* ``POST /api/studio/open``, ``POST /api/studio/new``: switch the session to another project
+  of the projects root, or to a new one made from a template;
+* ``POST /api/studio/preview``: what saving a draft would change in ``project.yaml`` (the
+  same path as saving, without writing), as before/after text and a unified diff;
+* ``POST /api/studio/rename``: rename an object frame, VKC or CC of the running session
+  (references follow), keeping the run going.
 """
 
 from __future__ import annotations
 
+import difflib
 import math
+import shutil
+from pathlib import Path
+from typing import Literal
 
 from fastapi import APIRouter
 from pydantic import BaseModel, ConfigDict, Field
@@ -21,11 +32,13 @@ from starlette.concurrency import run_in_threadpool
 
 from backend.commands import CommandError
 from backend.errors import ERROR_RESPONSES
+from backend.models import NAME_PATTERN
 from backend.routes import SessionDep
 from backend.runner import Runner
-from backend.session import confined_path, save_spec
+from backend.session import confined_path, save_spec, updated_document
 from studio.project.io import PROJECT_FILE, ProjectError, load_project
 from studio.project.schema import ProjectSpec
+from studio.project.yaml_io import ProjectDocument, dump_yaml
 from studio.scene.models import ROBOT_MODELS
 from studio.scene.objects import READY_OBJECTS
 from studio.tasks.library import CHAINS
@@ -85,6 +98,51 @@ class ProjectEntry(BaseModel):
 
     name: str
     open: bool
+    description: str = ""
+
+
+#: Folder names of projects: a letter or digit first, then letters, digits, ``_`` and ``-``.
+FOLDER_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_\-]{0,63}$"
+
+
+class OpenProject(BaseModel):
+    """A project folder of the projects root to open."""
+
+    model_config = ConfigDict(extra="forbid")
+    path: str = Field(pattern=FOLDER_PATTERN, examples=["laser_tracing"])
+
+
+class NewProject(BaseModel):
+    """A new project folder in the projects root, from a template."""
+
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(pattern=FOLDER_PATTERN, examples=["my_project"])
+    template: str = Field(default="empty", pattern=FOLDER_PATTERN,
+                          description='"empty", or a project of the root to copy')
+
+
+class OpenedProject(BaseModel):
+    """The project the session switched to."""
+
+    name: str = Field(description="the project folder")
+    project: ProjectSpec
+
+
+class SavePreview(BaseModel):
+    """What saving would write: the file now, the file after saving, a unified diff."""
+
+    before: str
+    after: str
+    diff: str = Field(description="unified diff of project.yaml (empty: nothing changes)")
+
+
+class RenameElement(BaseModel):
+    """Rename an element of the running session."""
+
+    model_config = ConfigDict(extra="forbid")
+    resource: Literal["object_frames", "vkcs", "tasks"]
+    old: str = Field(alias="from", pattern=NAME_PATTERN)
+    new: str = Field(alias="to", pattern=NAME_PATTERN)
 
 
 @router.get("/catalog", summary="Models, chains and trajectories to choose from")
@@ -144,12 +202,130 @@ async def save_draft(body: SaveDraft, session: SessionDep) -> dict[str, str]:
     return {"path": PROJECT_FILE}
 
 
-@router.get("/projects", summary="Project folders beside the open one")
-async def projects(session: SessionDep) -> list[ProjectEntry]:
-    """Folders holding a ``project.yaml`` next to the open project's folder."""
-    parent = session.project_dir.parent
+def _description(project_dir: Path) -> str:
+    try:
+        document = ProjectDocument.load(project_dir)
+        text = document.plain().get("description", "")
+    except Exception:  # a broken project is still listed: opening it says what is wrong
+        return ""
+    return str(text) if isinstance(text, str) else ""
+
+
+def _list_projects(root: Path, open_dir: Path) -> list[ProjectEntry]:
     return [
-        ProjectEntry(name=p.name, open=p == session.project_dir)
-        for p in sorted(parent.iterdir())
-        if (p / PROJECT_FILE).is_file()
+        ProjectEntry(name=p.name, open=p == open_dir, description=_description(p))
+        for p in sorted(root.iterdir())
+        if p.is_dir() and (p / PROJECT_FILE).is_file()
     ]
+
+
+@router.get("/projects", summary="Project folders of the projects root")
+async def projects(session: SessionDep) -> list[ProjectEntry]:
+    """Folders holding a ``project.yaml`` in the projects root (the folder the server's first
+    project was in), with their descriptions; ``open`` marks the session's project."""
+    return await run_in_threadpool(_list_projects, session.projects_root, session.project_dir)
+
+
+def _project_folder(session: SessionDep, name: str, *, exists: bool) -> Path:
+    """``name`` inside the projects root; it must (``exists``) or must not hold a project."""
+    folder = confined_path(session.projects_root, name)
+    if exists and not (folder / PROJECT_FILE).is_file():
+        raise CommandError(f"no project {name!r} in the projects folder", code="not_found",
+                           path="path")
+    if not exists and folder.exists():
+        raise CommandError(f"{name!r} exists already", code="conflict", path="name")
+    return folder
+
+
+@router.post("/open", summary="Open another project")
+async def open_project(body: OpenProject, session: SessionDep) -> OpenedProject:
+    """Switch the session to project ``path`` of the projects root: the running project is
+    stopped (the robots hold still) and the new one is loaded, idle at time 0; the live
+    stream and the 3D view follow. Unsaved drafts are the client's to keep or drop. A
+    project that does not load leaves the open one running (422)."""
+    folder = _project_folder(session, body.path, exists=True)
+    spec = await session.switch_to(folder)
+    return OpenedProject(name=folder.name, project=spec)
+
+
+def empty_project(name: str) -> dict[str, object]:
+    """The ``empty`` template: one Panda at the world origin, nothing else (a scene needs a
+    robot to run)."""
+    return {
+        "format": ProjectSpec.model_fields["format"].default,
+        "name": name,
+        "description": "A new project: add objects, object frames, VKCs and CCs.",
+        "robots": [{"name": "Robot", "model": "panda"}],
+    }
+
+
+def _make_project(root: Path, folder: Path, name: str, template: str) -> None:
+    """Create ``folder``: an empty project named ``name``, or a copy of ``template``."""
+    if template == "empty":
+        folder.mkdir()
+        text = f"# {name}: made in iTaSC Studio\n" + dump_yaml(empty_project(name))
+        (folder / PROJECT_FILE).write_text(text, encoding="utf-8")
+        return
+    source = root / template
+    shutil.copytree(source, folder, ignore=shutil.ignore_patterns("*.bak", "__pycache__"))
+    try:
+        document = ProjectDocument.load(folder)
+        document.set(["name"], name)
+        document.save(backup=False)
+    except Exception:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+
+
+@router.post("/new", status_code=201, summary="Create a project and open it")
+async def new_project(body: NewProject, session: SessionDep) -> OpenedProject:
+    """Create folder ``name`` in the projects root, with the ``empty`` project (a Panda) or
+    a copy of the project ``template`` (renamed; ``.bak`` files left out), and open it (as
+    ``POST /api/studio/open``). A project that does not build is removed again (422)."""
+    folder = _project_folder(session, body.name, exists=False)
+    if body.template != "empty":
+        _project_folder(session, body.template, exists=True)
+    try:
+        await run_in_threadpool(_make_project, session.projects_root, folder, body.name,
+                                body.template)
+    except (OSError, ValueError) as error:
+        raise CommandError(f"could not create {body.name!r}: {error}",
+                           code="invalid_project", path="name") from error
+    try:
+        spec = await session.switch_to(folder)
+    except CommandError:
+        await run_in_threadpool(shutil.rmtree, folder, True)
+        raise
+    return OpenedProject(name=folder.name, project=spec)
+
+
+def preview_save(project_dir: Path, spec: ProjectSpec) -> SavePreview:
+    """The text ``project.yaml`` has and would have after saving ``spec`` (the path of
+    :func:`backend.session.save_spec`: :func:`backend.session.updated_document`, nothing
+    written)."""
+    path = project_dir / PROJECT_FILE
+    before = path.read_text(encoding="utf-8") if path.is_file() else ""
+    document = updated_document(project_dir, spec)
+    if document is not None:
+        after = document.dumps()
+    else:  # no valid file to edit: it is written afresh
+        after = dump_yaml(spec.model_dump(mode="json", exclude_none=True))
+    diff = "".join(difflib.unified_diff(
+        before.splitlines(keepends=True), after.splitlines(keepends=True),
+        fromfile=f"{PROJECT_FILE} (file)", tofile=f"{PROJECT_FILE} (after saving)", n=2))
+    return SavePreview(before=before, after=after, diff=diff)
+
+
+@router.post("/preview", summary="What saving a draft would change in the file")
+async def preview(body: SaveDraft, session: SessionDep) -> SavePreview:
+    """Run the same path as ``POST /api/studio/save`` without writing: the project file now,
+    after saving ``project``, and the unified diff between them."""
+    return await run_in_threadpool(preview_save, session.project_dir, body.project)
+
+
+@router.post("/rename", summary="Rename an element of the running session")
+async def rename(body: RenameElement, session: SessionDep) -> ProjectSpec:
+    """Rename an object frame, VKC or CC of the running project; references follow. The run
+    goes on: state, time, joint positions, trajectory clocks and activations are kept, only
+    the names in the live stream change."""
+    return await session.rename(body.resource, body.old, body.new)

@@ -26,13 +26,47 @@ export function featuresOf(ctx: StudioContext, vkc: string): string[] {
   return CHAIN_FEATURES[spec?.chain ?? "cartesian"] ?? [];
 }
 
+/** Parameters of the ready objects (studio.scene.objects), all lengths [m] > 0. */
+export const OBJECT_PARAMETERS: Record<string, Record<string, number>> = {
+  table: { size: 2, height: 1, thickness: 1 }, barrel: { radius: 1, height: 1 }, sphere: { radius: 1 }, box: { size: 3 },
+};
+/** Parameters of the ready VKC chains that take some (studio.tasks.library). */
+export const CHAIN_PARAMETERS: Record<string, string[]> = { laser_on_cylinder: ["radius"] };
+const POSITIVE = ["speed", "frequency", "max_velocity", "max_acceleration", "radius", "side"];
+
+/** The fields of a trajectory generator under `prefix` (trajectory, motion): its type, then
+ * the parameters of the chosen type from the catalog. */
+export function trajectoryFields(prefix: string, label: string, ctx: StudioContext, values: FormValues, vectorHelp: string, vectorLength?: number, typeHelp?: string): FieldDef[] {
+  const ttype = values[`${prefix}.type`] as string;
+  const fields: FieldDef[] = [{ key: `${prefix}.type`, label, kind: "select", options: Object.keys(ctx.catalog?.trajectories ?? {}), help: typeHelp, term: "trajectory generator" }];
+  for (const [param, type] of Object.entries(ctx.catalog?.trajectories[ttype] ?? {})) {
+    if (type === "repeat") fields.push({ key: `${prefix}.${param}`, label: `  ${param}`, kind: "select", options: ["once", "back_and_forth"] });
+    else fields.push({ key: `${prefix}.${param}`, label: `  ${param}`, kind: type === "vector" ? "vector" : "number", length: type === "vector" ? vectorLength : undefined, required: true, help: type === "vector" ? vectorHelp : undefined, exclusiveMin: POSITIVE.includes(param) ? 0 : undefined });
+  }
+  return fields;
+}
+
+/** The unit of a CC output: joints [rad or m], lengths of the ready chains [m], angles [rad]. */
+function outputUnit(output: string): string {
+  if (output.includes(".")) return "rad or m";
+  return ["x", "y", "z", "r", "distance", "d"].includes(output) ? "m" : "rad";
+}
+
 export function buildFields(kind: AddKind, ctx: StudioContext, values: FormValues): FieldDef[] {
   const { draft, schema, bodies, catalog } = ctx;
   const bodyNames = [...draft.robots.map((r) => r.name), ...draft.objects.map((o) => o.name)];
   const frames = draft.object_frames.map((f) => f.name);
   switch (kind) {
     case "robot": return fieldsFromSchema(schema, DEFS.robot, { model: { kind: "select", options: catalog?.robot_models.map((m) => m.name) ?? [], help: "example-robot-data model (or a URDF path in the project: type it in the YAML)" }, q: { kind: "numlist", unit: "rad" } });
-    case "object": return fieldsFromSchema(schema, DEFS.object, { model: { kind: "select", options: catalog?.object_models ?? [], help: "primitive shape; default size" } }, ["motion", "uncertainty"]);
+    case "object": {
+      const fields = fieldsFromSchema(schema, DEFS.object, { model: { kind: "select", options: catalog?.object_models ?? [], help: "primitive shape; empty parameters: its default size" } }, ["motion", "uncertainty"]);
+      const model = values.model as string;
+      for (const [param, length] of Object.entries(OBJECT_PARAMETERS[model] ?? {})) {
+        fields.push({ key: `parameters.${param}`, label: `shape ${param}`, kind: length > 1 ? "vector" : "number", length: length > 1 ? length : undefined, unit: "m", exclusiveMin: 0, help: length > 1 ? `${length} lengths (${["x", "y", "z"].slice(0, length).join(", ")}); empty: the default` : "empty: the default" });
+      }
+      fields.push(...trajectoryFields("motion", "Motion", ctx, values, "x, y, z [m] (world axes)", 3, "a known motion of the base position (added to base xyz over time); none: it stands still"));
+      return fields;
+    }
     case "frame": {
       const body = values.body as string;
       const segments = bodies[body]?.segments;
@@ -41,20 +75,23 @@ export function buildFields(kind: AddKind, ctx: StudioContext, values: FormValue
         segment: segments ? { kind: "select", options: segments, help: `a link or frame of ${body}` } : { help: "pick the body first (a body not yet running: type the segment)" },
       });
     }
-    case "vkc": return fieldsFromSchema(schema, DEFS.vkc, { o1: { kind: "select", options: frames }, o2: { kind: "select", options: frames }, chain: { kind: "select", options: catalog?.chains ?? [] } }, ["initial"]);
+    case "vkc": {
+      const fields = fieldsFromSchema(schema, DEFS.vkc, { o1: { kind: "select", options: frames, help: "the frame the chain starts at" }, o2: { kind: "select", options: frames, help: "the frame the chain ends at" }, chain: { kind: "select", options: catalog?.chains ?? [], help: "a ready chain; its joints are the feature coordinates χf" } }, ["initial"]);
+      for (const param of CHAIN_PARAMETERS[values.chain as string] ?? []) fields.push({ key: `parameters.${param}`, label: `  ${param}`, kind: "number", unit: "m", exclusiveMin: 0, help: "empty: the chain's default" });
+      return fields;
+    }
     case "cc": {
       const vkc = values.vkc as string;
       const joints = Object.values(bodies).flatMap((b) => b.joints);
       const fields = fieldsFromSchema(schema, DEFS.cc, {
         vkc: { kind: "select", options: draft.virtual_kinematic_chains.map((v) => v.name), help: "the VKC whose feature coordinates it constrains (none: joints only)" },
         outputs: { kind: "multi", options: [...(vkc ? featuresOf(ctx, vkc) : []), ...joints], required: true, help: "feature coordinates of the VKC and/or joints" },
-      }, ["o1", "o2", "ranges", "max_error"]);
-      const ttype = values["trajectory.type"] as string;
-      fields.push({ key: "trajectory.type", label: "Trajectory", kind: "select", options: Object.keys(catalog?.trajectories ?? {}), help: "none: hold the outputs where they start" });
-      for (const [param, type] of Object.entries(catalog?.trajectories[ttype] ?? {})) {
-        if (type === "repeat") fields.push({ key: `trajectory.${param}`, label: `  ${param}`, kind: "select", options: ["once", "back_and_forth"] });
-        else fields.push({ key: `trajectory.${param}`, label: `  ${param}`, kind: type === "vector" ? "vector" : "number", required: true, help: type === "vector" ? "one value per output" : undefined, exclusiveMin: ["speed", "frequency", "max_velocity", "max_acceleration", "radius", "side"].includes(param) ? 0 : undefined });
+        max_error: { help: "limits the error the controller acts on, |yd − y| ≤ max_error (one value, or one per output; empty: no limit)" },
+      }, ["o1", "o2", "ranges"]);
+      for (const output of (values.outputs as string[] | undefined) ?? []) {
+        fields.push({ key: `ranges.${output}`, path: ["ranges", output], label: `  range of ${output}`, kind: "range", unit: outputUnit(output), help: "a range output ymin ≤ y ≤ ymax instead of tracking yd; leave one side empty for a one-sided range, both for an equality" });
       }
+      fields.push(...trajectoryFields("trajectory", "Trajectory", ctx, values, "one value per output", undefined, "none: hold the outputs where they start"));
       return fields;
     }
   }
@@ -98,7 +135,7 @@ export function AddDialog({ kind, ctx, close, select }: { kind: AddKind; ctx: St
     if (value.name && existing.includes(value.name as string)) found.name = `${value.name} already exists`;
     setErrors(found); setOther([]);
     if (Object.keys(found).length) return;
-    if (kind === "cc" && value.trajectory && !(value.trajectory as Record<string, Json>).type) delete value.trajectory;
+    for (const generator of ["trajectory", "motion"]) if (value[generator] && !(value[generator] as Record<string, Json>).type) delete value[generator];
     const next: ProjectSpec = clone(ctx.draft);
     (next[list] as unknown[]).push(value);
     setChecking(true);

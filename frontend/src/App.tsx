@@ -4,13 +4,17 @@
 import { useCallback, useEffect, useMemo, useReducer, useRef, useState, useSyncExternalStore } from "react";
 import { api, ApiError, liveUrl, tokenQuery, type BodyInfo, type Catalog, type CcSpec, type ProjectSpec, type RunStatus } from "./api";
 import { LiveClient } from "./live";
-import { draftReducer, diff, same, withTuned, clone, type Change } from "./draft";
+import { draftReducer, diff, same, withTuned, clone, movedInRun, type Change } from "./draft";
+import { ProjectDialog, type ProjectDialogMode } from "./ProjectDialog";
+import { SaveDialog } from "./SaveDialog";
 import { Plot, taskPlots, type PlotSpec } from "./plots";
 import { Inspector, type Selection } from "./Inspector";
 import { AddDialog, type AddKind } from "./AddDialog";
 import type { SchemaNode } from "./forms";
 import { WORKSPACES } from "./workspaces";
+import { SkillTimeline } from "./skills/Timeline";
 import { GlossaryPanel, Term, openGlossary } from "./glossary";
+import { ImportedTasks } from "./library/ImportedTasks";
 
 export interface LogEntry { id: number; time: string; level: "info" | "error" | "event"; text: string }
 export type Tuned = Record<string, Record<string, unknown>>;
@@ -23,6 +27,12 @@ export interface StudioContext {
   saveAsDefault: (name: string) => Promise<void>;
   log: (level: LogEntry["level"], text: string) => void;
   validate: (spec: ProjectSpec) => Promise<string[]>;
+  /** re-read the saved file and the session's project after the back end changed both (a task package import) */
+  reloadSaved: () => Promise<void>;
+  /** re-read the session's project (after a live edit) */
+  refreshRunning: () => Promise<ProjectSpec>;
+  /** rename an object frame, VKC or CC in the running session: the run goes on, plots follow */
+  renameLive: (kind: "frame" | "vkc" | "cc", from: string, to: string) => Promise<void>;
 }
 
 let logId = 0;
@@ -46,6 +56,8 @@ export function App() {
   const [selection, setSelection] = useState<Selection | null>(null);
   const [adding, setAdding] = useState<AddKind | null>(null);
   const [saving, setSaving] = useState<Change[] | null>(null);
+  const [projectDialog, setProjectDialog] = useState<ProjectDialogMode | null>(null);
+  const leaving = useRef(false);
   const [logs, setLogs] = useState<LogEntry[]>([]);
   const [busy, setBusy] = useState<string | null>(null);
   const [banner, setBanner] = useState<string | null>(null);
@@ -76,6 +88,9 @@ export function App() {
     const [spec, b] = await Promise.all([api<ProjectSpec>("GET", "/api/project"), api<Record<string, BodyInfo>>("GET", "/api/studio/bodies")]);
     setRunning(spec); setBodies(b); return spec;
   }, []);
+  const reloadSaved = useCallback(async () => {
+    setSaved(await api<ProjectSpec>("GET", "/api/studio/saved")); await refreshRunning();
+  }, [refreshRunning]);
 
   useEffect(() => {
     (async () => {
@@ -128,13 +143,47 @@ export function App() {
   const tunedCount = Object.values(tuned).reduce((n, t) => n + Object.keys(t).length, 0);
 
   useEffect(() => {
-    const warn = (e: BeforeUnloadEvent) => { if (unsaved.length) { e.preventDefault(); e.returnValue = ""; } };
+    const warn = (e: BeforeUnloadEvent) => { if (unsaved.length && !leaving.current) { e.preventDefault(); e.returnValue = ""; } };
     window.addEventListener("beforeunload", warn);
     return () => window.removeEventListener("beforeunload", warn);
   }, [unsaved.length]);
   useEffect(() => { document.title = `${unsaved.length ? "● " : ""}${draft?.name ?? "iTaSC Studio"} — iTaSC Studio`; }, [unsaved.length, draft?.name]);
 
   const edit = useCallback((change: (spec: ProjectSpec) => ProjectSpec, what: string) => { dispatch({ type: "edit", change }); log("info", `draft: ${what}`); }, [log]);
+
+  // the session's poses follow the 3D view's gizmos (and other clients): re-read the project
+  // when the stream says the scene changed, and copy moved poses into the draft (one undo
+  // step per drag: the draft reducer merges edits of the same elements in quick succession)
+  const sceneVersion = live.hello?.scene_version;
+  useEffect(() => {
+    if (sceneVersion === undefined) return;
+    const timer = window.setTimeout(() => {
+      api<ProjectSpec>("GET", "/api/project").then((spec) => setRunning((old) => (old && same(old, spec) ? old : spec))).catch(() => undefined);
+    }, 150);
+    return () => window.clearTimeout(timer);
+  }, [sceneVersion]);
+  const syncBase = useRef<ProjectSpec | null>(null);
+  useEffect(() => {
+    if (!running) return;
+    const base = syncBase.current;
+    syncBase.current = running;
+    if (!base || base === running) return;
+    const moved = movedInRun(base, running);
+    if (moved) { dispatch({ type: "edit", change: moved.apply, merge: moved.key }); }
+  }, [running]);
+  const renameLive = useCallback(async (kind: "frame" | "vkc" | "cc", from: string, to: string) => {
+    const resource = { frame: "object_frames", vkc: "vkcs", cc: "tasks" }[kind];
+    if (kind === "cc") live.renameTask(from, to);
+    try {
+      const spec = await api<ProjectSpec>("POST", "/api/studio/rename", { resource, from, to });
+      syncBase.current = spec; setRunning(spec);
+      if (kind === "cc") {
+        setTuned((t) => { if (!t[from]) return t; const n = { ...t, [to]: t[from] }; delete n[from]; return n; });
+        setPlotTask((p) => (p === from ? to : p));
+      }
+      log("info", `renamed ${from} → ${to} in the running session (the run goes on)`);
+    } catch (e) { if (kind === "cc") live.renameTask(to, from); fail(`rename of ${from}`, e); }
+  }, [log, fail]);
 
   const configure = useCallback(async (): Promise<boolean> => {
     if (!draft) return false;
@@ -222,7 +271,7 @@ export function App() {
   if (loadError) return <div className="fatal">The studio could not load the project: {loadError}</div>;
   if (!draft) return <div className="fatal">Loading the project…</div>;
 
-  const ctx: StudioContext = { draft, saved, running, schema, bodies, catalog, live, tuned, edit, patchTask, saveAsDefault, log, validate };
+  const ctx: StudioContext = { draft, saved, running, schema, bodies, catalog, live, tuned, edit, patchTask, saveAsDefault, log, validate, reloadSaved, refreshRunning, renameLive };
   const state = frame?.state ?? "connecting";
   const tasksInRun = live.hello ? Object.keys(live.hello.tasks) : [];
   const shownTask = plotTask && tasksInRun.includes(plotTask) ? plotTask : selection?.kind === "cc" && tasksInRun.includes(selection.name) ? selection.name : tasksInRun[0] ?? "";
@@ -241,6 +290,8 @@ export function App() {
         <div className="group">
           <button onClick={() => dispatch({ type: "undo" })} disabled={!history.past.length} title="Undo (Ctrl+Z)">↶ Undo</button>
           <button onClick={() => dispatch({ type: "redo" })} disabled={!history.future.length} title="Redo (Ctrl+Shift+Z)">↷ Redo</button>
+          <button onClick={() => setProjectDialog("open")} title="Open another project of the projects folder" data-testid="open-project">Open…</button>
+          <button onClick={() => setProjectDialog("new")} title="Create a new project and open it" data-testid="new-project">New…</button>
           <button onClick={() => setSaving(unsaved)} title="Save the draft to project.yaml (Ctrl+S)" data-testid="save">Save</button>
         </div>
         <div className="group">
@@ -291,6 +342,7 @@ export function App() {
             <button className="small" onClick={() => setPaused(!paused)} data-testid="pause-plots">{paused ? "▶ resume plots" : "❚❚ pause plots"}</button>
             <span className="muted">drag to zoom, double-click to reset, click a legend entry to hide it</span>
           </>}
+          <SkillTimeline live={live} compact />
         </div>
         {bottomTab === "plots" ? (
           <div className="plots">{plots.map((p) => <Plot key={p.id} spec={p} paused={paused} />)}</div>
@@ -310,17 +362,12 @@ export function App() {
       </footer>
       <GlossaryPanel />
       {adding && <AddDialog kind={adding} ctx={ctx} close={() => setAdding(null)} select={setSelection} />}
-      {saving && (
-        <div className="modal-bg"><div className="modal" data-testid="save-dialog">
-          <h3>Save project.yaml</h3>
-          {saving.length ? <><p>These changes will be written to the file:</p>
-            <table className="changes"><thead><tr><th>where</th><th>file now</th><th>after saving</th></tr></thead>
-              <tbody>{saving.map((c) => <tr key={c.path}><td>{c.path}</td><td>{c.before}</td><td>{c.after}</td></tr>)}</tbody></table></>
-            : <p>The draft is the same as the file.</p>}
-          {tunedCount > 0 && <p className="muted">Live-tuned values are not saved: use “save as default” on the task.</p>}
-          <div className="buttons"><button onClick={() => setSaving(null)}>Cancel</button><button className="primary" onClick={doSave} data-testid="confirm-save" autoFocus>Save</button></div>
-        </div></div>
-      )}
+      {saving && <SaveDialog draft={draft} changes={saving} tunedCount={tunedCount} cancel={() => setSaving(null)} save={doSave} />}
+      {projectDialog && <ProjectDialog mode={projectDialog} unsaved={unsaved.length} close={() => setProjectDialog(null)} opened={(result) => {
+        leaving.current = true;
+        log("info", `opened project ${result.project.name}`);
+        window.location.reload(); // saved, draft and run start anew from the new project
+      }} />}
     </div>
   );
 }
@@ -361,6 +408,7 @@ function SceneTree({ ctx, selection, select, add }: { ctx: StudioContext; select
         ))}
         {draft.constraint_controllers.filter((c) => !c.vkc).map((c) => item("cc", c.name, "constraint_controllers", `${c.name} (joints, priority ${c.priority ?? 1})`))}
       </ul>
+      <ImportedTasks ctx={ctx} />
       <div className="tree-head"><Term term="solver">Solver</Term></div>
       <ul>{item("solver", draft.solver.name, null, `${draft.solver.name} (${draft.solver.type ?? "wdls"})`)}</ul>
     </nav>

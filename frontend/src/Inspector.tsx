@@ -4,10 +4,14 @@ import { useEffect, useMemo, useRef, useState } from "react";
 import { api, type CcSpec, type ProjectSpec } from "./api";
 import { buildFields, featuresOf, type AddKind } from "./AddDialog";
 import { same } from "./draft";
-import { Form, formValues, parseForm, type FormValues } from "./forms";
+import { fieldPath, Form, formValues, parseForm, type FormValues } from "./forms";
+import { Term } from "./glossary";
 import type { StudioContext } from "./App";
 
 export interface Selection { kind: AddKind | "solver"; name: string }
+
+const KIND_TERMS: Record<string, string> = { frame: "object frame", vkc: "vkc", cc: "cc", object: "scene", robot: "scene" };
+const KIND_LABELS: Record<string, string> = { frame: "object frame", vkc: "VKC", cc: "CC", object: "object", robot: "robot" };
 
 const LISTS = { robot: "robots", object: "objects", frame: "object_frames", vkc: "virtual_kinematic_chains", cc: "constraint_controllers" } as const;
 
@@ -26,7 +30,7 @@ export function Inspector({ ctx, selection, select }: { ctx: StudioContext; sele
   if (!item) return <div className="empty">{selection.name} is not in the draft (undone?).</div>;
   return (
     <div data-testid="inspector">
-      <h3>{selection.name} <span className="muted">{selection.kind}</span></h3>
+      <h3>{selection.name} <span className="muted"><Term term={KIND_TERMS[selection.kind] ?? selection.kind}>{KIND_LABELS[selection.kind]}</Term></span></h3>
       {selection.kind === "cc" && <LiveTuning ctx={ctx} cc={item as CcSpec} />}
       {selection.kind === "vkc" && <FeatureValues ctx={ctx} vkc={selection.name} />}
       {selection.kind === "frame" && <LiveOffset ctx={ctx} name={selection.name} />}
@@ -43,8 +47,10 @@ function Definition({ ctx, kind, item, select }: { ctx: StudioContext; kind: Add
   const original = useRef<string>("");
   useEffect(() => {
     const v = formValues(buildFields(kind, ctx, formValues(buildFields(kind, ctx, {}), item)), item);
-    const traj = item.trajectory as Record<string, unknown> | undefined;
-    if (traj) for (const [k, x] of Object.entries(traj)) v[`trajectory.${k}`] = Array.isArray(x) ? x.join(", ") : String(x);
+    for (const generator of ["trajectory", "motion"]) {
+      const traj = item[generator] as Record<string, unknown> | undefined | null;
+      if (traj) for (const [k, x] of Object.entries(traj)) v[`${generator}.${k}`] = Array.isArray(x) ? x.join(", ") : String(x);
+    }
     setValues(v); original.current = JSON.stringify(item);
   }, [JSON.stringify(item)]); // eslint-disable-line react-hooks/exhaustive-deps
 
@@ -53,8 +59,17 @@ function Definition({ ctx, kind, item, select }: { ctx: StudioContext; kind: Add
     setErrors(found);
     if (Object.keys(found).length) return;
     const merged: Record<string, unknown> = { ...item, ...value };
-    for (const f of fields) if (!(f.key.split(".")[0] in value) && !f.key.includes(".")) delete merged[f.key];
-    if (kind === "cc" && !(value.trajectory as Record<string, unknown> | undefined)?.type) delete merged.trajectory;
+    for (const f of fields) if (!(fieldPath(f)[0] in value) && (!f.key.includes(".") || f.path)) delete merged[fieldPath(f)[0]];
+    for (const generator of ["trajectory", "motion"]) {
+      const now = value[generator] as Record<string, unknown> | undefined, before = item[generator] as Record<string, unknown> | undefined | null;
+      if (!now?.type) delete merged[generator];
+      else if (before && before.type === now.type) merged[generator] = { ...before, ...now }; // keys the form does not show (ramp_time) stay
+    }
+    if ((kind === "object" || kind === "vkc") && item.parameters) { // parameters the form does not show stay
+      const shown = new Set(fields.filter((f) => f.key.startsWith("parameters.")).map((f) => f.key.slice(11)));
+      const kept = Object.fromEntries(Object.entries(item.parameters as Record<string, unknown>).filter(([k]) => !shown.has(k)));
+      merged.parameters = { ...kept, ...((value.parameters as Record<string, unknown> | undefined) ?? {}) };
+    }
     if (same(merged, item)) return;
     const name = item.name as string;
     ctx.edit((spec: ProjectSpec) => {
@@ -65,10 +80,21 @@ function Definition({ ctx, kind, item, select }: { ctx: StudioContext; kind: Add
       return spec;
     }, `changed ${kind} ${name}`);
     if (merged.name !== name) select({ kind, name: merged.name as string });
+    const newName = merged.name as string;
+    const inRun = (ctx.running?.[list] as { name: string }[] | undefined)?.some((x) => x.name === name);
+    if (newName !== name && inRun && (kind === "frame" || kind === "vkc" || kind === "cc")) {
+      // a rename changes no behaviour: applied to the running session at once, the run goes on
+      ctx.renameLive(kind, name, newName).catch(() => undefined);
+    }
+    const runningBody = kind === "robot" || kind === "object" ? (ctx.running?.[list] as { name: string; model: string; base?: unknown }[] | undefined)?.find((b) => b.name === name) : undefined;
+    if (runningBody && merged.name === name && runningBody.model === merged.model && !same(runningBody.base ?? {}, merged.base ?? {})) {
+      // a base pose moves the running body at once (the loops close again); the 3D view follows
+      api("PUT", `/api/scene/${list}/${encodeURIComponent(name)}/base`, merged.base ?? {}).then(() => { ctx.log("info", `${name}: pose changed live`); return ctx.refreshRunning(); }).catch((e) => ctx.log("error", `${name}: ${e.message ?? e}`));
+    }
     const runningFrame = ctx.running?.object_frames.find((f) => f.name === name);
     if (kind === "frame" && runningFrame && runningFrame.body === merged.body && runningFrame.segment === merged.segment && merged.name === name && !same(runningFrame.offset, merged.offset)) {
       // an offset moves the running frame at once (no rebuild); the 3D view follows
-      api("PUT", `/api/scene/object-frames/${encodeURIComponent(name)}/offset`, merged.offset ?? {}).then(() => ctx.log("info", `${name}: offset changed live`)).catch((e) => ctx.log("error", `${name}: ${e.message ?? e}`));
+      api("PUT", `/api/scene/object-frames/${encodeURIComponent(name)}/offset`, merged.offset ?? {}).then(() => { ctx.log("info", `${name}: offset changed live`); return ctx.refreshRunning(); }).catch((e) => ctx.log("error", `${name}: ${e.message ?? e}`));
     }
   };
   const remove = () => {
@@ -102,7 +128,7 @@ function FeatureValues({ ctx, vkc }: { ctx: StudioContext; vkc: string }) {
   const names = featuresOf(ctx, vkc);
   return (
     <div className="section">
-      <div className="section-head">Feature coordinates (live)</div>
+      <div className="section-head"><Term term="feature coordinates">Feature coordinates χf</Term> (live)</div>
       {values ? <table className="values"><tbody>{names.map((n, i) => <tr key={n}><td>{n}</td><td>{fmt(values[i])}</td></tr>)}</tbody></table> : <div className="muted">not in the running session</div>}
     </div>
   );
@@ -146,6 +172,7 @@ function LiveTuning({ ctx, cc }: { ctx: StudioContext; cc: CcSpec }) {
           <label className="inline"><input type="checkbox" checked={task.active} onChange={(e) => ctx.patchTask(cc.name, { active: e.target.checked }).catch(() => undefined)} /> active</label>
         </div>
       </div>
+      <SetpointSliders ctx={ctx} cc={cc.name} outputs={outputs} yd={task.yd} setError={setError} />
       <div className="field"><label htmlFor="live-sp">setpoint</label>
         <div className="control row"><input id="live-sp" type="text" placeholder={task.yd.map((v) => v.toFixed(3)).join(", ")} value={setpoint} onChange={(e) => setSetpoint(e.target.value)} data-testid="setpoint-field" />
           <button className="small" onClick={() => { const v = setpoint.split(/[\s,;]+/).filter(Boolean).map(Number); if (v.length !== outputs.length || !v.every(Number.isFinite)) { setError(`the setpoint needs ${outputs.length} numbers`); return; } ctx.patchTask(cc.name, { setpoint: v }).then(() => setError(null)).catch((e) => setError(String(e.message ?? e))); }}>hold</button>
@@ -162,6 +189,41 @@ function LiveTuning({ ctx, cc }: { ctx: StudioContext; cc: CcSpec }) {
       <table className="values"><thead><tr><th>output</th><th>y</th><th>yd</th><th>e</th></tr></thead><tbody>
         {outputs.map((o, i) => <tr key={o}><td>{o}</td><td>{fmt(task.y[i])}</td><td>{fmt(task.yd[i])}</td><td>{fmt(task.e[i])}</td></tr>)}
       </tbody></table>
+    </div>
+  );
+}
+
+/** The half-width of a setpoint slider: ±0.25 m for lengths, ±1 rad for angles and joints. */
+function sliderSpan(output: string): number { return ["x", "y", "z", "r", "distance", "d"].includes(output) ? 0.25 : 1.0; }
+
+/** One slider per output of a CC: moving one holds all outputs at the sliders' values
+ * (PATCH setpoint, next tick); the range is centred on yd when the panel opened. */
+function SetpointSliders({ ctx, cc, outputs, yd, setError }: { ctx: StudioContext; cc: string; outputs: string[]; yd: number[]; setError: (e: string | null) => void }) {
+  const [values, setValues] = useState<number[] | null>(null);
+  const centre = useRef<number[] | null>(null);
+  const pending = useRef<number | null>(null);
+  if (!centre.current || centre.current.length !== outputs.length) centre.current = outputs.map((_, i) => +(yd[i] ?? 0).toFixed(3));
+  const shown = values && values.length === outputs.length ? values : outputs.map((_, i) => yd[i] ?? 0);
+  const move = (i: number, v: number) => {
+    const next = shown.slice(); next[i] = v; setValues(next);
+    if (pending.current !== null) window.clearTimeout(pending.current);
+    pending.current = window.setTimeout(() => { pending.current = null; ctx.patchTask(cc, { setpoint: next }).then(() => setError(null)).catch((e) => setError(String(e.message ?? e))); }, 80);
+  };
+  return (
+    <div className="field setpoints"><label>setpoint per output <span className="hint">holds yd (replaces the trajectory)</span></label>
+      <div className="control">
+        {outputs.map((o, i) => {
+          const span = sliderSpan(o), c = centre.current?.[i] ?? 0;
+          return (
+            <div className="row" key={o}>
+              <span className="out-name" title={o}>{o}</span>
+              <input type="range" min={+(c - span).toFixed(4)} max={+(c + span).toFixed(4)} step={span / 200} value={shown[i]} data-testid={`setpoint-slider-${i}`} aria-label={`setpoint of ${o}`}
+                onChange={(e) => move(i, Number(e.target.value))} />
+              <span className="num-out" data-testid={`setpoint-value-${i}`}>{fmt(shown[i])}</span>
+            </div>
+          );
+        })}
+      </div>
     </div>
   );
 }
@@ -187,7 +249,7 @@ function LiveOffset({ ctx, name }: { ctx: StudioContext; name: string }) {
   const differs = !same(run.offset ?? {}, draft?.offset ?? {});
   return (
     <div className="section live-section">
-      <div className="section-head">Offset in the session <span className="muted">(drag the gizmo in the 3D view)</span></div>
+      <div className="section-head">Offset in the session <span className="muted">(drag the gizmo in the 3D view: the draft follows)</span></div>
       <table className="values"><tbody>
         <tr><td>xyz [m]</td><td>{fmt(run.offset?.xyz ?? [0, 0, 0])}</td></tr>
         <tr><td>rpy [rad]</td><td>{fmt(run.offset?.rpy ?? [0, 0, 0])}</td></tr>

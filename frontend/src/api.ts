@@ -34,6 +34,10 @@ export interface Catalog {
   trajectories: Record<string, Record<string, string>>;
 }
 
+export interface ProjectEntry { name: string; open: boolean; description: string }
+export interface OpenedProject { name: string; project: ProjectSpec }
+export interface SavePreview { before: string; after: string; diff: string }
+
 export class ApiError extends Error {
   constructor(message: string, public status: number, public code: string, public path: string) {
     super(message);

@@ -1,11 +1,19 @@
 // The edited draft with undo/redo; the saved project and the running one live beside it.
 import type { ProjectSpec } from "./api";
 
-export interface History { past: ProjectSpec[]; present: ProjectSpec | null; future: ProjectSpec[] }
+export interface History {
+  past: ProjectSpec[]; present: ProjectSpec | null; future: ProjectSpec[];
+  /** the merge key of the last edit and when it was made [ms]: edits with the same key in
+   * quick succession (the poses of one gizmo drag) make one undo step */
+  lastMerge?: { key: string; at: number } | null;
+}
+
+/** Edits with the same merge key less than this apart [ms] are one undo step. */
+export const MERGE_WINDOW_MS = 2500;
 
 export type DraftAction =
   | { type: "load"; spec: ProjectSpec }
-  | { type: "edit"; change: (spec: ProjectSpec) => ProjectSpec }
+  | { type: "edit"; change: (spec: ProjectSpec) => ProjectSpec; merge?: string; at?: number }
   | { type: "normalize"; spec: ProjectSpec }
   | { type: "undo" }
   | { type: "redo" };
@@ -19,16 +27,21 @@ export function draftReducer(state: History, action: DraftAction): History {
       if (!state.present) return state;
       const next = action.change(clone(state.present));
       if (same(next, state.present)) return state;
-      return { past: [...state.past.slice(-99), state.present], present: next, future: [] };
+      const at = action.at ?? Date.now();
+      const merge = action.merge ? { key: action.merge, at } : null;
+      if (merge && state.lastMerge && state.lastMerge.key === merge.key && at - state.lastMerge.at < MERGE_WINDOW_MS && state.past.length) {
+        return { past: state.past, present: next, future: [], lastMerge: merge }; // the same drag: one undo step
+      }
+      return { past: [...state.past.slice(-99), state.present], present: next, future: [], lastMerge: merge };
     }
     case "normalize": return { ...state, present: clone(action.spec) }; // same meaning, defaults filled in
     case "undo": {
       if (!state.past.length || !state.present) return state;
-      return { past: state.past.slice(0, -1), present: state.past[state.past.length - 1], future: [state.present, ...state.future] };
+      return { past: state.past.slice(0, -1), present: state.past[state.past.length - 1], future: [state.present, ...state.future], lastMerge: null };
     }
     case "redo": {
       if (!state.future.length || !state.present) return state;
-      return { past: [...state.past, state.present], present: state.future[0], future: state.future.slice(1) };
+      return { past: [...state.past, state.present], present: state.future[0], future: state.future.slice(1), lastMerge: null };
     }
   }
 }
@@ -92,4 +105,34 @@ export function withTuned(draft: ProjectSpec, tuned: Record<string, Partial<Reco
     if (t) Object.assign(cc, t);
   }
   return out;
+}
+
+/** Poses moved in the running session since `base` (gizmo drags in the 3D view, typed
+ * offsets): object frames' offsets, objects' and robots' bases. `apply` copies them into a
+ * draft (elements renamed or re-attached in the draft are left alone); `key` names them. */
+export function movedInRun(base: ProjectSpec, run: ProjectSpec): { key: string; apply: (draft: ProjectSpec) => ProjectSpec } | null {
+  const moved: { list: "object_frames" | "objects" | "robots"; name: string; field: "offset" | "base"; value: unknown; anchor: string }[] = [];
+  for (const f of run.object_frames) {
+    const b = base.object_frames.find((x) => x.name === f.name);
+    if (b && b.body === f.body && b.segment === f.segment && !same(b.offset ?? {}, f.offset ?? {})) moved.push({ list: "object_frames", name: f.name, field: "offset", value: f.offset, anchor: `${f.body}.${f.segment}` });
+  }
+  for (const list of ["objects", "robots"] as const) {
+    for (const o of run[list]) {
+      const b = (base[list] as { name: string; model: string; base?: unknown }[]).find((x) => x.name === o.name);
+      if (b && b.model === o.model && !same(b.base ?? {}, o.base ?? {})) moved.push({ list, name: o.name, field: "base", value: o.base, anchor: o.model });
+    }
+  }
+  if (!moved.length) return null;
+  return {
+    key: `3d:${moved.map((m) => m.name).sort().join(",")}`,
+    apply: (draft) => {
+      for (const m of moved) {
+        const item = (draft[m.list] as Record<string, unknown>[]).find((x) => x.name === m.name);
+        if (!item) continue;
+        const anchor = m.list === "object_frames" ? `${item.body}.${item.segment}` : item.model;
+        if (anchor === m.anchor) item[m.field] = clone(m.value);
+      }
+      return draft;
+    },
+  };
 }

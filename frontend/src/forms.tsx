@@ -1,23 +1,34 @@
 // Forms built from the project's JSON Schema (GET /api/project/schema): one field per
 // property, with units, bounds and the validation message next to the field.
 import type { Json } from "./api";
+import { Term } from "./glossary";
 
 export type SchemaNode = { [k: string]: unknown };
 export type FormValues = Record<string, string | boolean | string[]>;
 
 export interface FieldDef {
   key: string; label: string; help?: string; unit?: string; required?: boolean;
-  kind: "text" | "number" | "integer" | "bool" | "select" | "multi" | "vector" | "numlist";
+  kind: "text" | "number" | "integer" | "bool" | "select" | "multi" | "vector" | "numlist" | "range";
   min?: number; max?: number; exclusiveMin?: number; length?: number; options?: string[];
+  /** a glossary entry explaining the field (<Term>) */
+  term?: string;
+  /** where the value goes in the item (default: the key split at dots; output names have dots) */
+  path?: string[];
 }
+
+/** Where a field's value lives in the item. */
+export function fieldPath(field: FieldDef): string[] { return field.path ?? field.key.split("."); }
 
 /** Units and bounds the schema does not carry (validated by the engine). */
 const UNITS: Record<string, string> = {
   kp: "1/s", "offset.xyz": "m", "offset.rpy": "rad", "base.xyz": "m", "base.rpy": "rad",
   speed: "m/s or rad/s", radius: "m", side: "m", frequency: "Hz", rate_hz: "Hz",
   max_velocity: "per s", max_acceleration: "per s²", q: "rad",
+  max_error: "unit of the output", ramp_time: "s",
 };
-const EXTRA_MIN: Record<string, number> = { kp: 0, weights: 0 };
+const EXTRA_MIN: Record<string, number> = { kp: 0, weights: 0, max_error: 0 };
+/** Fields whose label is an iTaSC term (the glossary explains it on hover). */
+const TERMS: Record<string, string> = { vkc: "vkc", priority: "priority", o1: "object frame", o2: "object frame", outputs: "feature coordinates", "trajectory.type": "trajectory generator", chain: "vkc" };
 const EXTRA_EXCLUSIVE_MIN: Record<string, number> = { speed: 0, radius: 0, side: 0, frequency: 0, max_velocity: 0, max_acceleration: 0 };
 
 function resolve(schema: SchemaNode, node: SchemaNode): SchemaNode {
@@ -40,7 +51,7 @@ export function fieldsFromSchema(schema: SchemaNode | null, def: string, overrid
     node = variants[0] ?? node;
     const base: FieldDef = {
       key, label: (raw.title as string) ?? key, help: (raw.description as string) ?? undefined,
-      required: required.has(key), unit: UNITS[key], kind: "text",
+      required: required.has(key), unit: UNITS[key], kind: "text", term: TERMS[key],
       min: (node.minimum as number | undefined) ?? EXTRA_MIN[key],
       max: node.maximum as number | undefined,
       exclusiveMin: (node.exclusiveMinimum as number | undefined) ?? EXTRA_EXCLUSIVE_MIN[key],
@@ -82,6 +93,15 @@ function bounds(field: FieldDef, v: number): string | null {
 /** Check one field; returns the parsed value or an error message. */
 export function parseField(field: FieldDef, raw: FormValues[string] | undefined): { value?: Json; error?: string } {
   if (field.kind === "bool") return { value: Boolean(raw) };
+  if (field.kind === "range") {
+    const [low, high] = ((raw as string[] | undefined) ?? ["", ""]).map((t) => (t ?? "").trim());
+    if (!low && !high) return { value: null };
+    const parse = (t: string) => (t ? Number(t) : null);
+    const lo = parse(low), hi = parse(high);
+    if ((lo !== null && !Number.isFinite(lo)) || (hi !== null && !Number.isFinite(hi))) return { error: "ymin and ymax must be numbers (empty: open side)" };
+    if (lo !== null && hi !== null && lo > hi) return { error: `ymin ${lo} > ymax ${hi}` };
+    return { value: [lo, hi] };
+  }
   if (field.kind === "multi") {
     const list = (raw as string[] | undefined) ?? [];
     if (field.required && !list.length) return { error: "pick at least one" };
@@ -116,7 +136,7 @@ export function parseForm(fields: FieldDef[], values: FormValues): { value: Reco
     const r = parseField(field, values[field.key]);
     if (r.error) { errors[field.key] = r.error; continue; }
     if (r.value === null || r.value === undefined) continue;
-    const parts = field.key.split(".");
+    const parts = fieldPath(field);
     let target = value;
     for (const p of parts.slice(0, -1)) target = (target[p] ??= {}) as Record<string, Json>;
     target[parts[parts.length - 1]] = r.value;
@@ -129,8 +149,9 @@ export function formValues(fields: FieldDef[], item: Record<string, unknown>): F
   const out: FormValues = {};
   for (const field of fields) {
     let v: unknown = item;
-    for (const p of field.key.split(".")) v = v && typeof v === "object" ? (v as Record<string, unknown>)[p] : undefined;
+    for (const p of fieldPath(field)) v = v && typeof v === "object" ? (v as Record<string, unknown>)[p] : undefined;
     if (field.kind === "bool") out[field.key] = Boolean(v);
+    else if (field.kind === "range") out[field.key] = Array.isArray(v) ? [0, 1].map((i) => (v[i] === null || v[i] === undefined ? "" : String(v[i]))) : ["", ""];
     else if (field.kind === "multi") out[field.key] = Array.isArray(v) ? (v as string[]) : [];
     else if (Array.isArray(v)) out[field.key] = (v as number[]).join(", ");
     else out[field.key] = v === undefined || v === null ? "" : String(v);
@@ -156,6 +177,15 @@ export function Form(props: { fields: FieldDef[]; values: FormValues; errors: Re
               {(f.options ?? []).map((o) => <option key={o} value={o}>{o}</option>)}
             </select>
           );
+        } else if (f.kind === "range") {
+          const [low, high] = (values[f.key] as string[] | undefined) ?? ["", ""];
+          input = (
+            <div className="row range" id={id}>
+              <input id={`${id}-min`} className="num" type="text" inputMode="decimal" placeholder="ymin (open)" value={low ?? ""} aria-invalid={Boolean(error)} onChange={(e) => onChange(f.key, [e.target.value, high ?? ""])} />
+              <span className="muted">≤ y ≤</span>
+              <input id={`${id}-max`} className="num" type="text" inputMode="decimal" placeholder="ymax (open)" value={high ?? ""} aria-invalid={Boolean(error)} onChange={(e) => onChange(f.key, [low ?? "", e.target.value])} />
+            </div>
+          );
         } else if (f.kind === "multi") {
           const chosen = (values[f.key] as string[]) ?? [];
           input = (
@@ -176,7 +206,7 @@ export function Form(props: { fields: FieldDef[]; values: FormValues; errors: Re
         }
         return (
           <div className={`field ${error ? "invalid" : ""}`} key={f.key}>
-            <label htmlFor={id} title={f.help}>{f.label}{f.required ? " *" : ""}</label>
+            <label htmlFor={id} title={f.help}>{(f.term ?? TERMS[f.key]) ? <Term term={(f.term ?? TERMS[f.key]) as string}>{f.label}</Term> : f.label}{f.required ? " *" : ""}</label>
             <div className="control">
               {input}
               {hint && <span className="hint">{hint}</span>}

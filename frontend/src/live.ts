@@ -50,6 +50,7 @@ export class LiveClient {
   qdot = new Series();
   events: LiveEvent[] = [];
   private lastEventSeq = -1;
+  private aliases: Record<string, string> = {};
   private socket: WebSocket | null = null;
   private listeners = new Set<() => void>();
   private closed = false;
@@ -92,7 +93,7 @@ export class LiveClient {
         task.yd.forEach((v, i) => { values[`yd${i}`] = v; });
         task.e.forEach((v, i) => { values[`e${i}`] = v; sq += v * v; });
         values.norm = Math.sqrt(sq);
-        (this.tasks[name] ??= new Series()).push(frame.t, values);
+        (this.tasks[this.aliases[name] ?? name] ??= new Series()).push(frame.t, values);
       }
       const qd: Record<string, number> = {};
       frame.qdot.forEach((v, i) => { qd[`j${i}`] = v; });
@@ -108,6 +109,17 @@ export class LiveClient {
     } else if (!this.lastTicks || frame.stats.ticks < this.lastTicks.ticks) {
       this.lastTicks = { ticks: frame.stats.ticks, wall: frame.wall };
     }
+    this.emit();
+  }
+
+  /** A task was renamed in the session: its plotted history goes on under the new name
+   * (frames still carrying the old name are counted to the new one). */
+  renameTask(from: string, to: string): void {
+    const series = this.tasks[from];
+    if (series && !this.tasks[to]) this.tasks[to] = series;
+    delete this.tasks[from];
+    delete this.aliases[to];
+    this.aliases[from] = to;
     this.emit();
   }
 

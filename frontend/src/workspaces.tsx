@@ -4,6 +4,9 @@
 // folder and touches App only through this list.
 import type { ComponentType } from "react";
 import type { StudioContext } from "./App";
+import { LibraryPanel } from "./library/LibraryPanel";
+import { TeachWorkspace } from "./teaching/TeachWorkspace";
+import { SkillEditor } from "./skills/SkillEditor";
 
 export interface WorkspaceProps {
   ctx: StudioContext;
@@ -21,4 +24,7 @@ export interface Workspace {
 
 /** The workspaces beside "Scene & tasks", in toolbar order. */
 export const WORKSPACES: Workspace[] = [
+  { id: "skills", title: "Skills", hint: "The skill FSMs (composite task and task FSMs): edit states, transitions, actions and monitors; watch the active states live and send events", component: SkillEditor },
+  { id: "library", title: "Library", hint: "Task packages: export a task of the project, import a package and bind its roles to object frames", component: LibraryPanel },
+  { id: "teach", title: "Teach", hint: "Teaching mode: step one tick at a time and read what the tick computed for a task (χf, Jf, y, ẏ°d, A, Wy, each priority level's share of q̇); guided tutorials", component: TeachWorkspace },
 ];

@@ -301,3 +301,163 @@ def test_the_3d_view_draws_imported_tasks(client: TestClient, session: Session) 
     vkcs, ccs = scene_tasks(session.spec, session.project_dir)
     assert [v.name for v in vkcs] == ["VKC_TraceLine", "VKC_Line"]
     assert [c.name for c in ccs] == ["CC_TraceLine", "CC_Line"]
+
+
+# -------------------------------------------------------------------------------- library
+def check(client: TestClient, data: bytes, as_name: str = "Line",
+          bind: list[str] | None = None, **fields: Any) -> dict[str, Any]:
+    """The dry run of an import (must answer 200)."""
+    form: dict[str, Any] = {"as_name": as_name, **fields}
+    if bind is not None:
+        form["bind"] = bind
+    response = client.post("/api/packages/check",
+                           files={"file": ("task.zip", data, "application/zip")}, data=form)
+    assert response.status_code == 200, response.text
+    return dict(response.json())
+
+
+def test_the_library_lists_packages_on_disk_without_importing_them(
+    client: TestClient, project_dir: Path
+) -> None:
+    assert client.get("/api/packages").json() == {"packages": [], "problems": []}
+    data = export(client)
+    assert upload(client, data, "Line", BIND).status_code == 201
+    (project_dir / "packages" / "shared.zip").write_bytes(export(client, version="2.0"))
+    (project_dir / "packages" / "broken.zip").write_bytes(b"not a zip")
+    before = folder_state(project_dir)
+    listing = client.get("/api/packages").json()
+    assert [(p["id"], p["version"]) for p in listing["packages"]] == [
+        ("packages/Line", "1.0.0"), ("packages/shared.zip", "2.0")]
+    line = listing["packages"][0]
+    assert line["source"] == "project" and line["imported_as"] == ["Line"]
+    assert line["name"] == "TraceLine" and set(line["roles"]) == {"o1", "o2"}
+    assert line["roles"]["o1"]["kind"] == "object_frame"
+    assert line["roles"]["o1"]["end"].startswith("start of VKC_{task}")
+    assert line["parameters"]["properties"]["kp"]["x-unit"] == "1/s"
+    assert line["defaults"]["kp"] == 10.0
+    assert line["constraint_controllers"][0]["name"] == "CC_{task}"
+    assert "# Task package `TraceLine`" in line["readme"]
+    assert listing["packages"][1]["imported_as"] == []
+    assert [p["id"] for p in listing["problems"]] == ["packages/broken.zip"]
+    assert "not a readable zip file" in listing["problems"][0]["message"]
+    assert str(project_dir) not in listing["problems"][0]["message"]
+    # one package, and its zip: the folder zipped gives back the exported bytes
+    assert client.get("/api/packages/shared.zip").json()["version"] == "2.0"
+    download = client.get("/api/packages/Line/download")
+    assert download.status_code == 200
+    assert download.headers["content-disposition"] == 'attachment; filename="TraceLine-1.0.0.zip"'
+    assert download.content == data
+    missing = client.get("/api/packages/Nope")
+    assert missing.status_code == 404 and "Line" in error_of(missing)["message"]
+    assert client.get("/api/packages/..%2Fproject.yaml").status_code in (404, 422)
+    unreadable = client.get("/api/packages/broken.zip")
+    assert unreadable.status_code == 422 and error_of(unreadable)["path"] == "path.name"
+    assert folder_state(project_dir) == before  # reading writes nothing
+    assert [t["name"] for t in client.get("/api/project").json()["tasks"]] == ["Line"]
+
+
+def test_inspect_reads_an_upload_and_writes_nothing(client: TestClient, project_dir: Path) -> None:
+    data = export(client)
+    before = folder_state(project_dir)
+    response = client.post("/api/packages/inspect",
+                           files={"file": ("task.zip", data, "application/zip")})
+    assert response.status_code == 200, response.text
+    info = response.json()
+    assert info["source"] == "upload" and info["name"] == "TraceLine"
+    assert info["parameters"]["properties"]["trajectory.speed"]["default"] == 0.1
+    evil = client.post("/api/packages/inspect", files={"file": ("evil.zip", zip_of(
+        {"task.yaml": MANIFEST, "../evil.yaml": b"x: 1\n"}), "application/zip")})
+    assert evil.status_code == 422 and "path traversal" in error_of(evil)["message"]
+    assert error_of(evil)["path"] == "body.file"
+    assert folder_state(project_dir) == before
+    assert client.get("/api/project").json()["tasks"] == []
+
+
+def test_the_dry_run_reports_every_problem_at_its_field(
+    client: TestClient, project_dir: Path
+) -> None:
+    data = export(client)
+    before = folder_state(project_dir)
+    result = check(client, data, "Line", ["o2=nowhere"],
+                   set=["kp=-1", "nope=3", "trajectory.speed=fast"])
+    assert result["valid"] is False and result["preview"] is None
+    errors = {e["path"]: e["message"] for e in result["errors"]}
+    assert set(errors) == {"body.bind.o1", "body.bind.o2", "body.set.kp", "body.set.nope",
+                           "body.set.trajectory.speed"}
+    assert "choose the object frame for role o1" in errors["body.bind.o1"]
+    assert "'nowhere' is no object frame" in errors["body.bind.o2"]
+    assert "endEffector_robot" in errors["body.bind.o2"]  # the frames one may choose
+    assert ">= 0" in errors["body.set.kp"]
+    assert "no parameter 'nope'" in errors["body.set.nope"]
+    assert "must be number" in errors["body.set.trajectory.speed"]
+    bad_name = check(client, data, "1Line", BIND)
+    assert [e["path"] for e in bad_name["errors"]] == ["body.as_name"]
+    clash = check(client, data, "TraceLine", BIND)  # VKC_TraceLine exists
+    assert clash["valid"] is False and "VKC_TraceLine" in clash["errors"][0]["message"]
+    assert clash["errors"][0]["path"] == "body.as_name"
+    assert folder_state(project_dir) == before
+    assert client.get("/api/project").json()["tasks"] == []
+
+
+def test_the_dry_run_previews_what_the_import_adds(client: TestClient, project_dir: Path) -> None:
+    data = export(client)
+    before = folder_state(project_dir)
+    result = check(client, data, "Line", BIND, set=["trajectory.speed=0.05"])
+    assert result["valid"] is True and result["errors"] == []
+    preview = result["preview"]
+    assert preview["entry"] == {
+        "name": "Line", "package": "packages/Line", "version": "1.0.0",
+        "bind": {"o1": "endEffector_robot", "o2": "top_table"},
+        "set": {"trajectory.speed": 0.05},
+    }
+    assert preview["vkc"]["name"] == "VKC_Line" and preview["vkc"]["o1"] == "endEffector_robot"
+    assert [c["name"] for c in preview["constraint_controllers"]] == ["CC_Line"]
+    assert preview["constraint_controllers"][0]["trajectory"]["speed"] == 0.05
+    assert "packages/Line/task.yaml" in preview["files"]
+    assert preview["fsm"] is None and preview["updated_from"] is None
+    assert folder_state(project_dir) == before  # nothing written, the session unchanged
+    assert client.get("/api/project").json()["tasks"] == []
+    # the preview is what the import then does
+    imported = upload(client, data, "Line", BIND, set=["trajectory.speed=0.05"]).json()
+    assert imported["entry"] == preview["entry"]
+    assert imported["vkc"] == preview["vkc"]
+    # now the name is taken; with update the old bindings are kept
+    again = check(client, data, "Line", BIND)
+    assert again["valid"] is False and "already imported" in again["errors"][0]["message"]
+    update = check(client, export(client, version="1.1"), "Line", [], update="true")
+    assert update["valid"] is True
+    assert update["preview"]["updated_from"] == "1.0.0"
+    assert update["preview"]["entry"]["bind"]["o2"] == "top_table"
+
+
+def test_the_dry_run_refuses_to_replace_another_tasks_fsm_file(
+    client: TestClient, project_dir: Path
+) -> None:
+    with zipfile.ZipFile(io.BytesIO(export(client))) as archive:
+        files = {n: archive.read(n) for n in archive.namelist()}
+    manifest = yaml.safe_load(files["task.yaml"])
+    fsm_folder = project_dir / "skills" / "tasks"
+    fsm_folder.mkdir(parents=True)
+    (fsm_folder / "Trace.yaml").write_text("# a file of the project\n")
+    manifest["fsm"] = "fsm/trace.yaml"
+    files["task.yaml"] = yaml.safe_dump(manifest).encode()
+    files["fsm/trace.yaml"] = b"name: '{task}_Trace'\ntask: CC_{task}\n"
+    result = check(client, zip_of(files), "Trace", BIND)
+    assert result["valid"] is False
+    assert result["errors"][0]["path"] == "body.as_name"
+    assert "exists and was not installed by task 'Trace'" in result["errors"][0]["message"]
+    other = check(client, zip_of(files), "Line", BIND)
+    assert other["valid"] is True and other["preview"]["fsm"] == "skills/tasks/Line.yaml"
+    assert "skills/tasks/Line.yaml" in other["preview"]["files"]
+
+
+def test_openapi_documents_the_library_routes(client: TestClient) -> None:
+    paths = client.get("/openapi.json").json()["paths"]
+    assert paths["/api/packages"]["get"]["summary"]
+    assert "404" in paths["/api/packages/{name}"]["get"]["responses"]
+    download = paths["/api/packages/{name}/download"]["get"]
+    assert "application/zip" in download["responses"]["200"]["content"]
+    for route in ("/api/packages/inspect", "/api/packages/check"):
+        operation = paths[route]["post"]
+        assert "multipart/form-data" in operation["requestBody"]["content"]
+        assert "422" in operation["responses"]

@@ -79,6 +79,21 @@ def studio(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Studio]:
 
 
 @pytest.fixture(scope="module")
+def studio_root(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Studio]:
+    """The studio server on trace_line in a projects root that also holds keep_distance
+    (for opening and creating projects), one per test module."""
+    _require()
+    root = tmp_path_factory.mktemp("e2e-root")
+    for name in ("trace_line", "keep_distance"):
+        shutil.copytree(ROOT / "projects" / name, root / name)
+    server = Studio(root / "trace_line")
+    try:
+        yield server
+    finally:
+        server.close()
+
+
+@pytest.fixture(scope="module")
 def browser() -> Iterator[object]:
     """Debian's chromium under Playwright (no browser download)."""
     _require()
@@ -98,3 +113,63 @@ def artifacts() -> Path:
     """Where screenshots go (gitignored)."""
     ARTIFACTS.mkdir(exist_ok=True)
     return ARTIFACTS
+
+
+KEEP_DISTANCE = ROOT / "projects" / "keep_distance"
+
+
+@pytest.fixture(scope="module")
+def keep_distance_studio(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Studio]:
+    """A second studio server, on a private copy of projects/keep_distance (for tests that
+    carry something from one project to another, e.g. a task package)."""
+    _require()
+    target = tmp_path_factory.mktemp("e2e-keep") / "keep_distance"
+    shutil.copytree(KEEP_DISTANCE, target)
+    server = Studio(target)
+    try:
+        yield server
+    finally:
+        server.close()
+
+
+LASER_TRACING = ROOT / "projects" / "laser_tracing"
+EMPTY_COMPOSITE = """\
+# the composite task of the skill editor's browser test: built in the editor
+format: 1
+kind: composite_task
+name: laser_tracing
+states: []
+"""
+
+
+@pytest.fixture(scope="module")
+def laser_studio_empty_skill(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Studio]:
+    """A studio on a private copy of projects/laser_tracing whose composite_task.yaml has no
+    states (the task FSMs are the project's). The session is opened on the project's own
+    skills first — a session cannot be built from skills that do not check (an empty FSM) —
+    and the file is emptied right after, so the editor starts from an empty composite task
+    and its save is what the session then runs."""
+    _require()
+    target = tmp_path_factory.mktemp("e2e-laser") / "laser_tracing"
+    shutil.copytree(LASER_TRACING, target)
+    server = Studio(target)
+    (target / "skills" / "composite_task.yaml").write_text(EMPTY_COMPOSITE)
+    try:
+        yield server
+    finally:
+        server.close()
+
+
+@pytest.fixture(scope="module")
+def teaching_studio(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Studio]:
+    """A studio on a private projects folder holding copies of trace_line and
+    laser_tracing, opened on trace_line (the laser_tracing tutorial switches projects)."""
+    _require()
+    root = tmp_path_factory.mktemp("e2e-teaching")
+    shutil.copytree(TRACE_LINE, root / "trace_line")
+    shutil.copytree(ROOT / "projects" / "laser_tracing", root / "laser_tracing")
+    server = Studio(root / "trace_line")
+    try:
+        yield server
+    finally:
+        server.close()

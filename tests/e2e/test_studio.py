@@ -134,7 +134,10 @@ def test_design_run_tune_save(studio: Any, browser: Any, artifacts: Path) -> Non
     page.keyboard.press("Control+s")
     save = page.get_by_test_id("save-dialog")
     save.wait_for()
-    assert "mount" in save.inner_text() and "CC_Joint" in save.inner_text()
+    diff = save.get_by_test_id("save-diff")       # the text diff of project.yaml
+    diff.wait_for()
+    added = "\n".join(diff.locator(".diff-add").all_inner_texts())
+    assert "mount" in added and "CC_Joint" in added
     page.screenshot(path=str(artifacts / "06-save.png"))
     save.get_by_test_id("confirm-save").click()
     save.wait_for(state="detached")
