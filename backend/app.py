@@ -16,7 +16,8 @@ from fastapi.staticfiles import StaticFiles
 import backend
 from backend.errors import install_error_handlers
 from backend.live import FrameEncoder, serve_live
-from backend.routes import elements, packages, project, run, studio
+from backend.routes import elements, packages, project, run, skills, studio, teaching
+from backend.routes import viewer as viewer_routes
 from backend.security import (
     DEFAULT_MAX_BODY_BYTES,
     TOKEN_COOKIE,
@@ -128,6 +129,9 @@ def create_app(
     app.include_router(elements.router)
     app.include_router(studio.router)
     app.include_router(packages.router)
+    app.include_router(teaching.router)
+    app.include_router(skills.router)
+    app.include_router(viewer_routes.router)
     encoder = FrameEncoder()
 
     @app.websocket("/api/live")

@@ -4,6 +4,10 @@ A project at its rate in real time for a while, with WebSocket clients at 30 Hz 
 viser mirror running, served by a real uvicorn on a loopback port. Prints missed deadlines
 (the target is ≤ 1 %), worst lateness, tick times, stream latency (receipt − publication,
 same clock) and the mirror's update time.
+
+The WebSocket clients run in a process of their own by default, as browsers do: in the
+server's process their JSON decoding would compete for the GIL with the control thread,
+which no real client does (``clients_in_process=True`` measures that case).
 """
 
 from __future__ import annotations
@@ -11,19 +15,18 @@ from __future__ import annotations
 import asyncio
 import json
 import statistics
+import subprocess
+import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import httpx
 import websockets
 
-from backend.app import create_app
-from backend.runner import favour_control_thread
-from backend.server import ServerThread, free_port
-from backend.session import Session
-from backend.viewer import SceneMirror
+# the server's modules are imported in run_live_benchmark: the client process
+# (``python -m backend.bench``) needs only websockets
 
 
 def _percentile(values: list[float], fraction: float) -> float:
@@ -33,10 +36,13 @@ def _percentile(values: list[float], fraction: float) -> float:
     return ordered[min(len(ordered) - 1, int(fraction * len(ordered)))]
 
 
-async def _client(url: str, rate: float, stop: threading.Event) -> dict[str, Any]:
+async def _client(
+    url: str, rate: float, stop: threading.Event, connected: Callable[[], None]
+) -> dict[str, Any]:
     latencies: list[float] = []
     frames = 0
     async with websockets.connect(f"{url}?rate={rate}", max_size=None) as socket:
+        connected()
         while not stop.is_set():
             try:
                 text = await asyncio.wait_for(socket.recv(), timeout=0.5)
@@ -51,12 +57,62 @@ async def _client(url: str, rate: float, stop: threading.Event) -> dict[str, Any
 
 
 def _run_clients(url: str, count: int, rate: float, stop: threading.Event,
-                 out: list[dict[str, Any]]) -> None:
+                 out: list[dict[str, Any]], ready: Callable[[], None] = lambda: None) -> None:
+    """Run ``count`` clients until ``stop``; ``ready()`` once all of them are connected."""
+    done = [0]
+
+    def connected() -> None:
+        done[0] += 1
+        if done[0] == count:
+            ready()
+
     async def main() -> None:
-        results = await asyncio.gather(*(_client(url, rate, stop) for _ in range(count)))
+        results = await asyncio.gather(
+            *(_client(url, rate, stop, connected) for _ in range(count))
+        )
         out.extend(results)
 
     asyncio.run(main())
+
+
+def _clients_main(argv: list[str]) -> int:
+    """``python -m backend.bench URL COUNT RATE``: run the clients until stdin closes, then
+    print their results as JSON (the benchmark's client process)."""
+    url, count, rate = argv[0], int(argv[1]), float(argv[2])
+    stop = threading.Event()
+    results: list[dict[str, Any]] = []
+
+    def wait_for_stdin() -> None:
+        sys.stdin.read()
+        stop.set()
+
+    threading.Thread(target=wait_for_stdin, daemon=True).start()
+    _run_clients(url, count, rate, stop, results, ready=lambda: print("ready", flush=True))
+    print(json.dumps(results))
+    return 0
+
+
+class _ClientProcess:
+    """The benchmark's WebSocket clients in a child process."""
+
+    def __init__(self, url: str, count: int, rate: float) -> None:
+        self._process = subprocess.Popen(
+            [sys.executable, "-m", "backend.bench", url, str(count), str(rate)],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+        )
+
+    def wait_ready(self) -> None:
+        """Return once every client is connected."""
+        assert self._process.stdout is not None
+        line = self._process.stdout.readline()
+        if line.strip() != "ready":
+            raise RuntimeError("the benchmark's WebSocket clients did not connect")
+
+    def finish(self, timeout: float = 20.0) -> list[dict[str, Any]]:
+        """Stop the clients and collect their results."""
+        out, _err = self._process.communicate(input="", timeout=timeout)
+        results: list[dict[str, Any]] = json.loads(out.strip().splitlines()[-1])
+        return results
 
 
 def run_live_benchmark(
@@ -68,10 +124,21 @@ def run_live_benchmark(
     viewer: bool = True,
     viser_port: int = 0,
     realtime: bool = False,
+    clients_in_process: bool = False,
+    vkc_chains: bool = False,
 ) -> dict[str, Any]:
     """Run the benchmark; returns its figures (see :func:`format_live_benchmark`)."""
+    import httpx
+
+    from backend.app import create_app
+    from backend.runner import favour_control_thread
+    from backend.server import ServerThread, free_port
+    from backend.session import Session
+    from backend.viewer import SceneMirror, viewer_options
+
     favour_control_thread()
     session = Session.open(project_dir, realtime=realtime)
+    viewer_options(session).show_vkc_chains = vkc_chains
     mirror = SceneMirror(session, port=viser_port or free_port()) if viewer else None
     app = create_app(session)
     server = ServerThread(app)
@@ -84,16 +151,32 @@ def run_live_benchmark(
     client_thread = threading.Thread(
         target=_run_clients, args=(ws_url, clients, client_rate_hz, stop, results), daemon=True
     )
+    client_process: _ClientProcess | None = None
     try:
-        client_thread.start()
+        if clients_in_process:
+            client_thread.start()
+        else:
+            client_process = _ClientProcess(ws_url, clients, client_rate_hz)
+            client_process.wait_ready()
+        # the mirror's first update builds the scene (meshes: about a second of Python):
+        # setup, not the steady state measured here
+        deadline = time.monotonic() + 60.0
+        while mirror is not None and not mirror.update_times_s and time.monotonic() < deadline:
+            time.sleep(0.05)
         with httpx.Client(base_url=server.url, timeout=30.0) as http:
-            time.sleep(1.0)  # clients connected, mirror built
+            time.sleep(1.0)  # clients connected
             http.post("/api/run/start").raise_for_status()
             time.sleep(duration_s)
             status = http.post("/api/run/stop").json()
         stop.set()
-        client_thread.join(10.0)
+        if client_process is not None:
+            results = client_process.finish()
+            client_process = None
+        else:
+            client_thread.join(10.0)
     finally:
+        if client_process is not None:
+            client_process.finish()
         stop.set()
         if mirror is not None:
             mirror.close()
@@ -101,6 +184,8 @@ def run_live_benchmark(
     stats = status["stats"]
     latencies = [x for r in results for x in r["latencies_s"]]
     mirror_times = list(mirror.update_times_s) if mirror is not None else []
+    chain_times = list(mirror.chain_times_s) if mirror is not None else []
+    mirror_cpu = list(mirror.update_cpu_s) if mirror is not None else []
     return {
         "project": session.spec.name,
         "rate_hz": status["rate_hz"],
@@ -108,6 +193,7 @@ def run_live_benchmark(
         "clients": clients,
         "client_rate_hz": client_rate_hz,
         "viewer": viewer,
+        "clients_in_process": clients_in_process,
         "realtime": session.runner.realtime_active,
         "ticks": stats["ticks"],
         "late_ticks": stats["late_ticks"],
@@ -126,6 +212,12 @@ def run_live_benchmark(
         "viewer_update_ms": {
             "median": 1e3 * statistics.median(mirror_times) if mirror_times else float("nan"),
             "max": 1e3 * max(mirror_times) if mirror_times else float("nan"),
+            "cpu_median": 1e3 * statistics.median(mirror_cpu) if mirror_cpu else float("nan"),
+        },
+        "vkc_chains": vkc_chains,
+        "vkc_chains_ms": {
+            "median": 1e3 * statistics.median(chain_times) if chain_times else float("nan"),
+            "p90": 1e3 * _percentile(chain_times, 0.9),
         },
     }
 
@@ -139,7 +231,8 @@ def format_live_benchmark(figures: dict[str, Any]) -> str:
         [
             f"live benchmark: {figures['project']} at {figures['rate_hz']:g} Hz real time for "
             f"{figures['duration_s']:g} s, {figures['clients']} WebSocket clients at "
-            f"{figures['client_rate_hz']:g} Hz, "
+            f"{figures['client_rate_hz']:g} Hz "
+            f"({'in the server process' if figures.get('clients_in_process') else 'own process'}), "
             f"viser mirror {'on' if figures['viewer'] else 'off'}, real-time scheduling "
             f"{'on' if figures.get('realtime') else 'off'}",
             f"ticks: {figures['ticks']} (expected about {expected:.0f}); missed deadlines: "
@@ -151,6 +244,14 @@ def format_live_benchmark(figures: dict[str, Any]) -> str:
             f"stream: frames per client {figures['frames_per_client']}; latency median "
             f"{latency['median']:.2f} ms, p99 {latency['p99']:.2f} ms, "
             f"max {latency['max']:.2f} ms",
-            f"viser mirror update: median {mirror['median']:.2f} ms, max {mirror['max']:.2f} ms",
+            f"viser mirror update: CPU median {mirror.get('cpu_median', float('nan')):.2f} ms; "
+            f"wall (waits for the runner's idle time included) median "
+            f"{mirror['median']:.2f} ms, max {mirror['max']:.2f} ms"
+            + (f"; VKC chains median {figures['vkc_chains_ms']['median']:.2f} ms"
+               if figures.get("vkc_chains") else ""),
         ]
     )
+
+
+if __name__ == "__main__":
+    raise SystemExit(_clients_main(sys.argv[1:]))

@@ -87,6 +87,8 @@ def _command_bench_live(args: argparse.Namespace) -> int:
         viewer=not args.no_viewer,
         viser_port=args.viser_port,
         realtime=args.realtime,
+        clients_in_process=args.clients_in_process,
+        vkc_chains=args.vkc_chains,
     )
     print(format_live_benchmark(figures))
     if args.json:
@@ -139,5 +141,10 @@ def register(commands: argparse._SubParsersAction[Any]) -> None:
                        help="port of the mirror (default: 8080 or the next free one)")
     bench.add_argument("--realtime", action="store_true",
                        help="real-time scheduling of the control thread (SCHED_FIFO)")
+    bench.add_argument("--clients-in-process", action="store_true",
+                       help="run the WebSocket clients in the server's process (default: "
+                       "a process of their own, as browsers are)")
+    bench.add_argument("--vkc-chains", action="store_true",
+                       help="with the 3D view's VKC chains shown (teaching mode)")
     bench.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     bench.set_defaults(handler=_command_bench_live)

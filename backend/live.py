@@ -3,7 +3,11 @@
 Each client gets its own coroutine that wakes at its rate and sends the *latest* published
 frame if it is new: there is no per-client queue, so a slow client only skips frames and
 never holds up the runner or other clients. A frame is encoded once (compact JSON) and
-shared by every client that sends it.
+shared by every client that sends it (msgspec, viser's own encoder: 5 µs against 35 µs
+for ``json.dumps`` on a laser_tracing frame; NaN and infinities become ``null``). Before it
+encodes and sends a new frame, a client waits, when the control thread's next tick is
+close, until that tick is done (:meth:`backend.runner.Runner.idle_wait`), so the stream's
+Python work runs while the runner sleeps.
 
 Messages (JSON text):
 
@@ -26,6 +30,7 @@ import math
 from dataclasses import asdict
 from typing import Any
 
+import msgspec
 from fastapi import WebSocket, WebSocketDisconnect
 
 from backend.session import Session
@@ -34,6 +39,9 @@ from backend.state import LiveFrame
 DEFAULT_RATE_HZ = 30.0
 MAX_RATE_HZ = 120.0
 MIN_RATE_HZ = 0.1
+#: GIL time [s] that encoding and sending a frame may take: a client sends when the
+#: control thread's next tick is at least this far away (or waits until it is done).
+SEND_BUDGET_S = 0.0004
 
 
 def frame_message(frame: LiveFrame) -> dict[str, Any]:
@@ -98,32 +106,18 @@ def _dumps(message: dict[str, Any]) -> str:
     return json.dumps(message, separators=(",", ":"), allow_nan=False, default=str)
 
 
-def _finite(value: Any) -> Any:
-    """Replace non-finite floats (JSON has none) by None, recursively."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, list):
-        return [_finite(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    return value
-
-
 class FrameEncoder:
     """Encodes each published frame once for all clients (used in the event loop only)."""
 
     def __init__(self) -> None:
         self._seq = -1
         self._text = ""
+        self._encoder = msgspec.json.Encoder()
 
     def encode(self, frame: LiveFrame) -> str:
-        """The compact JSON text of ``frame``."""
+        """The compact JSON text of ``frame`` (non-finite numbers as ``null``)."""
         if frame.seq != self._seq:
-            message = frame_message(frame)
-            try:
-                self._text = _dumps(message)
-            except ValueError:  # NaN after a fault: send null instead
-                self._text = _dumps(_finite(message))
+            self._text = self._encoder.encode(frame_message(frame)).decode()
             self._seq = frame.seq
         return self._text
 
@@ -179,6 +173,12 @@ async def serve_live(websocket: WebSocket, session: Session, encoder: FrameEncod
                 scene_version = frame.scene_version
                 await websocket.send_text(_dumps(hello_message(session, frame)))
             if frame.seq != last_seq:
+                wait = session.runner.idle_wait(SEND_BUDGET_S)
+                if wait > 0.0:  # the runner ticks soon: send right after that tick
+                    await asyncio.sleep(wait)
+                    newer = session.frame
+                    if newer.scene_version == scene_version:  # else: hello first, next time
+                        frame = newer
                 last_seq = frame.seq
                 await websocket.send_text(encoder.encode(frame))
             next_send += period[0]

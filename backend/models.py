@@ -104,6 +104,11 @@ class SkillsStatus(BaseModel):
     )
     events: list[str] = Field(default_factory=list, examples=[["e_next"]],
                               description="events some transition waits for")
+    off: str | None = Field(default=None, examples=["skills off: 2 problems in skills/x.yaml"],
+                            description="set while skill files with problems keep the skills "
+                            "off (the session runs without a supervisor)")
+    problems: list[str] = Field(default_factory=list,
+                                description="the skill files' problems, file:line:column: …")
 
 
 class Validation(BaseModel):

@@ -1,10 +1,15 @@
 """The real-time runner: one thread that owns an application and ticks it on deadlines.
 
-The thread sleeps until each tick's start slot (``t0 + k · dt``; it never busy-waits, so
-viser's and uvicorn's threads get the CPU), drains the command queue, ticks, and records
-how late the tick finished against its deadline (``t0 + (k + 1) · dt``). Every few ticks
-(about 125 Hz) it publishes a :class:`~backend.state.LiveFrame` by swapping one reference:
-readers take the latest frame and never block the thread.
+The thread sleeps until shortly before each tick's start slot (``t0 + k · dt``), waits out
+the last ``wake_margin_s`` holding the interpreter (so that no other thread takes the GIL
+at the slot), drains the command queue, ticks, and records how late the tick finished
+against its deadline (``t0 + (k + 1) · dt``). Every few ticks (about 125 Hz) it publishes a
+:class:`~backend.state.LiveFrame` by swapping one reference: readers take the latest frame
+and never block the thread.
+
+Threads that do much Python work (the 3D view, the live stream's encoding) ask
+:meth:`Runner.idle_wait` before each piece of it, and so run while the control thread
+sleeps instead of making its next tick wait for the GIL.
 
 While not running the thread waits on the command queue instead. An exception inside a
 tick stops the robots (zero velocity), records the message and the tick number, and puts
@@ -14,6 +19,8 @@ the runner in ``error`` until it is given a new application (reset).
 from __future__ import annotations
 
 import collections
+import ctypes
+import gc
 import logging
 import math
 import os
@@ -52,10 +59,49 @@ MAX_STEPS = 1000
 SWITCH_INTERVAL_S = 0.0005
 
 
+#: The runner wakes this long [s] before a tick's slot and waits out the rest holding the
+#: GIL (a wake-up from ``sleep`` is 50-150 µs late on a loaded VM, and the GIL may be busy).
+WAKE_MARGIN_S = 0.00015
+#: Timer slack [ns] of the control thread: Linux may delay a sleeping thread's wake-up by
+#: its timer slack (50 µs by default) to batch timers.
+TIMER_SLACK_NS = 1000
+#: ``prctl`` option that sets the calling thread's timer slack (linux/prctl.h).
+_PR_SET_TIMERSLACK = 29
+#: Extra time [s] after a tick's slot that :meth:`Runner.idle_wait` adds to the mean tick
+#: time before it looks again (the wake-up and the publication after a tick).
+IDLE_GUARD_S = 0.0002
+
+
 def favour_control_thread() -> None:
     """Shorten the interpreter's GIL switch interval (process-wide) for real-time ticking."""
     if sys.getswitchinterval() > SWITCH_INTERVAL_S:
         sys.setswitchinterval(SWITCH_INTERVAL_S)
+
+
+def freeze_long_lived_objects() -> None:
+    """Move every object alive now out of the garbage collector's generations
+    (``gc.freeze``).
+
+    Called when a run starts: the models, meshes, modules and the application built until
+    then are never garbage, yet a full (generation 2) collection would traverse them all,
+    holding the GIL for tens of milliseconds (75 ms measured for laser_tracing with the 3D
+    view). Frozen, they are skipped; what is allocated later is collected as usual. A frozen
+    object is still freed when its reference count drops to zero; only reference cycles that
+    were alive at a start and die later stay until the process ends.
+    """
+    gc.freeze()
+
+
+def tighten_timer_slack(nanoseconds: int = TIMER_SLACK_NS) -> bool:
+    """Set the calling thread's timer slack (Linux ``prctl(PR_SET_TIMERSLACK)``): its
+    sleeps then end within ``nanoseconds`` of their time. Returns whether it worked."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return int(libc.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(nanoseconds), 0, 0, 0)) == 0
+    except (OSError, AttributeError):
+        return False
 
 
 def make_thread_realtime(priority: int = 10) -> bool:
@@ -101,6 +147,8 @@ class Runner:
         sleep: sleeps for a time [s] of ``clock``.
         realtime: ask the OS for real-time scheduling of the runner thread.
         skills: the project's skills (FSMs), or None: the CCs' ``active`` flags decide.
+        wake_margin_s: wake this long before each slot and wait out the rest holding the
+            GIL (0: sleep right up to the slot).
     """
 
     def __init__(
@@ -112,8 +160,10 @@ class Runner:
         sleep: Callable[[float], None] = time.sleep,
         realtime: bool = False,
         skills: SkillsHook | None = None,
+        wake_margin_s: float = WAKE_MARGIN_S,
     ) -> None:
         self.commands = CommandQueue()
+        self.wake_margin_s = wake_margin_s
         self.realtime = realtime
         #: whether the OS granted real-time scheduling to the runner thread
         self.realtime_active = False
@@ -210,6 +260,7 @@ class Runner:
             )
         self._start_skills()
         if self.state is not RunState.RUNNING:
+            freeze_long_lived_objects()
             self.state = RunState.RUNNING
             self._next_start = self.clock()
 
@@ -284,6 +335,32 @@ class Runner:
         )
         self.published.set()
 
+    # ------------------------------------------------------- other threads: idle windows
+    def idle_wait(self, needed_s: float) -> float:
+        """How long [s] a thread should sleep before doing ``needed_s`` of GIL-holding work,
+        so that the work falls in the control thread's sleep (0: now is fine).
+
+        Safe from any thread (reads two floats). While running, the window before the next
+        slot ``t_slot`` is ``t_slot − now``; when it is shorter than ``needed_s`` (or the
+        tick is under way) the answer is the rest of that window plus the mean tick time
+        plus :data:`IDLE_GUARD_S`, after which the caller asks again. Not running: 0.
+        """
+        if self.state is not RunState.RUNNING:
+            return 0.0
+        window = self._next_start - self.clock()
+        if window >= needed_s:
+            return 0.0
+        return max(window, 0.0) + self.stats.tick_time_mean_s + IDLE_GUARD_S
+
+    def wait_for_idle(self, needed_s: float, *, limit_s: float = 0.01) -> None:
+        """Sleep (without the GIL) until :meth:`idle_wait` says ``needed_s`` of work fits
+        before the next tick, or ``limit_s`` has passed; for threads, not coroutines."""
+        waited = 0.0
+        while waited < limit_s and (delay := self.idle_wait(needed_s)) > 0.0:
+            delay = min(delay, limit_s - waited)
+            time.sleep(delay)
+            waited += delay
+
     # ----------------------------------------------------------------------------- loop
     def _hold_still(self) -> None:
         """Zero the applied joint velocities (the robots stand still)."""
@@ -314,6 +391,17 @@ class Runner:
             return False
         return True
 
+    def _wait_out_margin(self) -> None:
+        """Wait, holding the GIL, until the tick's slot; never longer than twice the margin
+        of real time (a clock that only moves with ``sleep`` cannot hang the loop)."""
+        if self.wake_margin_s <= 0.0:
+            return
+        give_up = time.perf_counter() + 2.0 * self.wake_margin_s
+        clock = self.clock
+        slot = self._next_start
+        while clock() < slot and time.perf_counter() < give_up:
+            pass
+
     def _execute(self, command: Command) -> None:
         future = command.future
         if not future.set_running_or_notify_cancel():
@@ -338,6 +426,7 @@ class Runner:
     def _loop(self) -> None:
         if self.realtime:
             self.realtime_active = make_thread_realtime()
+        tighten_timer_slack()
         since_publish = 0
         clock = self.clock
         while not self._shutdown.is_set():
@@ -349,8 +438,9 @@ class Runner:
                 continue
             period = self.app.dt
             wait = self._next_start - clock()
-            if wait > 0.0:
-                self.sleep(wait)
+            if wait > self.wake_margin_s:
+                self.sleep(wait - self.wake_margin_s)
+            self._wait_out_margin()
             if self._drain() and self.state is not RunState.RUNNING:
                 continue
             started = clock()

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -28,12 +29,22 @@ from backend.edits import (
 from backend.runner import Runner
 from backend.state import EventRecord, LiveFrame, RunState
 from studio.application import Application
+from studio.project.errors import ProjectValidationError
 from studio.project.files import atomic_write_text
 from studio.project.io import PROJECT_FILE, ProjectError, build_application, load_project
 from studio.project.schema import ProjectSpec
 from studio.project.sync import apply_spec
+from studio.project.validation import spec_of_document
 from studio.project.yaml_io import ProjectDocument, dump_yaml
-from studio.skills.project import ProjectSkills, load_project_skills
+from studio.skills.errors import Issue, SkillFileError, SourcePos
+from studio.skills.project import (
+    ProjectSkills,
+    load_project_skills,
+    skill_files_fingerprint,
+    skills_dir,
+)
+from studio.skills.references import renamed_texts
+from studio.tasks.constraint import ConstraintController
 
 T = TypeVar("T")
 
@@ -133,18 +144,169 @@ def with_joint_positions(spec: ProjectSpec, q_by_robot: dict[str, list[float]]) 
     return spec.model_copy(update={"robots": robots})
 
 
-def build_parts(spec: ProjectSpec, project_dir: Path) -> tuple[Application, ProjectSkills | None]:
+def build_parts(
+    spec: ProjectSpec, project_dir: Path, renames: Mapping[str, str] | None = None
+) -> tuple[Application, ProjectSkills | None]:
     """The application a project describes and its skills (None when it has none).
+
+    ``renames`` (old → new CC/VKC names) renames the skills' references on the way in
+    (:func:`studio.skills.references.renamed_texts`; the files are not written).
 
     Raises:
         ProjectError: the project or its skill files are invalid.
     """
     app = build_application(spec, project_dir)
+    folder = getattr(spec, "skills", None)
+    texts = renamed_texts(skills_dir(project_dir, folder), renames or {})
     try:
-        supervisor = load_project_skills(project_dir, app, folder=getattr(spec, "skills", None))
+        supervisor = load_project_skills(project_dir, app, folder=folder, texts=texts)
     except ValueError as error:  # SkillFileError lists every problem
         raise ProjectError(str(error)) from error
-    return app, ProjectSkills(app, supervisor) if supervisor is not None else None
+    if supervisor is None:
+        return app, None
+    fingerprint = skill_files_fingerprint(skills_dir(project_dir, folder))
+    return app, ProjectSkills(app, supervisor, fingerprint=fingerprint)
+
+
+@dataclass(frozen=True)
+class SkillsOff:
+    """The project's skill files fail the engine's checks: the session runs its tasks
+    without a supervisor (as a project without skills) until they are fixed.
+
+    ``issues`` are the problems with files relative to the project folder (``str(issue)``
+    is ``skills/composite_task.yaml:12:5: message``); ``folder`` is the skills folder
+    relative to the project folder.
+    """
+
+    folder: str
+    issues: tuple[Issue, ...]
+
+    @property
+    def messages(self) -> list[str]:
+        """Every problem as ``file:line:column: message``."""
+        return [str(issue) for issue in self.issues]
+
+    def summary(self) -> str:
+        """``skills off: N problems in skills/…`` (the studio's banner)."""
+        count = len(self.issues)
+        files = sorted({i.pos.file for i in self.issues if i.pos is not None})
+        where = ", ".join(files) if files else f"{self.folder}/"
+        return f"skills off: {count} problem{'s' if count != 1 else ''} in {where}"
+
+
+def _relative_issue(issue: Issue, project_dir: Path) -> Issue:
+    """``issue`` with its file named relative to ``project_dir`` (when inside it)."""
+    prefix = f"{project_dir}/"
+    message = issue.message.replace(prefix, "")
+    pos = issue.pos
+    if pos is not None:
+        pos = SourcePos(pos.file.removeprefix(prefix), pos.line, pos.column)
+    return Issue(message, pos)
+
+
+def skills_off(project_dir: Path, spec: ProjectSpec, issues: list[Issue]) -> SkillsOff:
+    """A :class:`SkillsOff` of ``issues`` (files made relative to ``project_dir``)."""
+    project_dir = project_dir.resolve()
+    folder = skills_dir(project_dir, getattr(spec, "skills", None)).resolve()
+    name = str(folder.relative_to(project_dir)) if folder.is_relative_to(project_dir) else str(
+        folder)
+    return SkillsOff(name, tuple(_relative_issue(i, project_dir) for i in issues))
+
+
+def load_project_for_studio(project_dir: Path) -> tuple[ProjectSpec, list[Issue]]:
+    """Load ``project.yaml`` like :func:`load_project`, except that problems that are all in
+    the skill files do not refuse it: they are returned (the studio opens the project with
+    its skills off, so that the skill editor can fix them).
+
+    Raises:
+        ProjectError: the project file itself is missing or invalid.
+    """
+    try:
+        return load_project(project_dir), []
+    except ProjectValidationError as error:
+        try:
+            spec = spec_of_document(ProjectDocument.load(project_dir))
+        except Exception:
+            raise error from None
+        folder = skills_dir(project_dir, getattr(spec, "skills", None)).resolve()
+        if not error.issues or not all(
+            Path(i.file).resolve().is_relative_to(folder) for i in error.issues
+        ):
+            raise
+        issues = [
+            Issue(i.message, SourcePos(i.file, i.line, i.column) if i.line > 0 else None)
+            if Path(i.file).resolve() != folder else Issue(f"{i.file}: {i.message}")
+            for i in error.issues
+        ]
+        return spec, issues
+
+
+def build_studio_parts(
+    spec: ProjectSpec, project_dir: Path, renames: Mapping[str, str] | None = None
+) -> tuple[Application, ProjectSkills | None, SkillsOff | None]:
+    """Like :func:`build_parts`, but skill files that fail the engine's checks leave the
+    skills off (third item: the problems) instead of refusing the project.
+
+    Raises:
+        ProjectError: the project itself is invalid.
+    """
+    app = build_application(spec, project_dir)
+    folder = getattr(spec, "skills", None)
+    texts = renamed_texts(skills_dir(project_dir, folder), renames or {})
+    try:
+        supervisor = load_project_skills(project_dir, app, folder=folder, texts=texts)
+    except SkillFileError as error:
+        return app, None, skills_off(project_dir, spec, error.issues)
+    except ValueError as error:
+        return app, None, skills_off(project_dir, spec, [Issue(str(error))])
+    if supervisor is None:
+        return app, None, None
+    fingerprint = skill_files_fingerprint(skills_dir(project_dir, folder))
+    return app, ProjectSkills(app, supervisor, fingerprint=fingerprint), None
+
+
+def carry_cc_run(previous: ConstraintController, cc: ConstraintController, *,
+                 generator: bool, tuning: bool) -> None:
+    """Give the rebuilt ``cc`` the run state of ``previous`` (the same CC before a rebuild).
+
+    Always ``Wy_global`` (the skills or the user switched it on or off); with ``generator``
+    the trajectory generator as it runs (the generator object a skill may have started, its
+    clock ``t0`` [s] so that ``yd(t − t0)`` goes on, whether it runs, and the held ``yd``
+    of a stopped one); with ``tuning`` also ``Kp`` [1/s] and the local weights ``Wy``
+    (a skill's ``set_gain``/``set_weights``). Only when the dimensions agree.
+    """
+    cc.wy_global = previous.wy_global
+    if previous.dimension != cc.dimension:
+        return
+    if generator:
+        cc.trajectory = previous.trajectory
+        cc.trajectory_start_time = previous.trajectory_start_time
+        cc.trajectory_running = previous.trajectory_running
+        cc._held = previous._held
+        cc.yd = previous.yd.copy()
+        cc.yd_dot = previous.yd_dot.copy()
+    if tuning:
+        cc.kp = previous.kp.copy()
+        cc.wy_local = previous.wy_local.copy()
+
+
+def composed_renames(pending: Mapping[str, str], renamed: Renames) -> dict[str, str]:
+    """``pending`` (names in the skill files → names now) followed by the CC and VKC
+    renames of ``renamed``; names renamed back to what the files say drop out."""
+    step = {**renamed.vkcs, **renamed.tasks}
+    result = {old: step.get(now, now) for old, now in pending.items()}
+    for old, new in step.items():
+        if old not in pending.values():
+            result.setdefault(old, new)
+    return {old: new for old, new in result.items() if old != new}
+
+
+def saved_renames(pending: Mapping[str, str], spec: ProjectSpec) -> dict[str, str]:
+    """The renames of ``pending`` that a save of ``spec`` makes true on disk: the new name
+    is a CC or VKC of ``spec`` and the old one is not."""
+    names = {cc.name for cc in spec.constraint_controllers}
+    names |= {vkc.name for vkc in spec.virtual_kinematic_chains}
+    return {old: new for old, new in pending.items() if new in names and old not in names}
 
 
 class Session:
@@ -163,9 +325,15 @@ class Session:
         app: Application,
         *,
         skills: ProjectSkills | None = None,
+        skills_off: SkillsOff | None = None,
         realtime: bool = False,
     ) -> None:
         self.project_dir = project_dir.resolve()
+        #: the skill files' problems while they keep the skills off (None: skills fine)
+        self.skills_off = skills_off
+        #: CC/VKC renames (name in the skill files → name now) that the running skills use
+        #: and the files do not yet: written into them when the project is saved
+        self.skill_renames: dict[str, str] = {}
         #: the folder whose project folders the session may switch to (fixed at start)
         self.projects_root = self.project_dir.parent
         self.realtime = realtime
@@ -176,11 +344,16 @@ class Session:
     def open(cls, project_dir: Path, *, realtime: bool = False) -> Session:
         """Load and build the project in ``project_dir`` (raises ``ProjectError``).
 
-        ``realtime`` asks the OS for real-time scheduling of the runner thread.
+        Skill files that fail the engine's checks do not refuse the project: it opens with
+        its skills off (:attr:`skills_off` lists the problems) so that the studio's skill
+        editor can fix them. ``realtime`` asks the OS for real-time scheduling of the
+        runner thread.
         """
-        spec = load_project(project_dir)
-        app, skills = build_parts(spec, project_dir)
-        return cls(project_dir, spec, app, skills=skills, realtime=realtime)
+        spec, problems = load_project_for_studio(project_dir)
+        app, skills, off = build_studio_parts(spec, project_dir)
+        if problems and off is None:  # the checks and the build disagree: keep them off
+            off, skills = skills_off(project_dir, spec, problems), None
+        return cls(project_dir, spec, app, skills=skills, skills_off=off, realtime=realtime)
 
     # ------------------------------------------------------------------------ lifecycle
     def start(self) -> None:
@@ -243,16 +416,34 @@ class Session:
         return await self.call("event", lambda runner: runner.post_event(name, source))
 
     async def reset(self) -> None:
-        """Rebuild the application from the current project: time 0, initial ``q``, no error."""
+        """Rebuild the application from the current project: time 0, initial ``q``, no error.
+
+        The skill files are read again; FSMs start from their initial states (skill files
+        with problems leave the skills off, as when opening the project)."""
         async with self._structure_lock:
             spec = self.spec
-            app, skills = await self._build(spec)
-            await self.call("reset", lambda runner: runner.reset_run(app, spec, skills))
+            app, skills, off = await self._build(spec, lenient=True)
+
+            def reset(runner: Runner) -> None:
+                runner.reset_run(app, spec, skills)
+                self.skills_off = off
+
+            await self.call("reset", reset)
 
     # ------------------------------------------------------------------ project edits
-    async def _build(self, spec: ProjectSpec) -> tuple[Application, ProjectSkills | None]:
+    async def _build(
+        self, spec: ProjectSpec, *, lenient: bool, renames: Mapping[str, str] | None = None
+    ) -> tuple[Application, ProjectSkills | None, SkillsOff | None]:
+        """Build ``spec`` in a worker thread with the skills' references renamed by
+        ``renames`` (default: :attr:`skill_renames`); ``lenient``: skill problems leave
+        the skills off (third item) instead of refusing the project."""
+        renames = self.skill_renames if renames is None else renames
         try:
-            return await run_in_threadpool(build_parts, spec, self.project_dir)
+            if lenient:
+                return await run_in_threadpool(build_studio_parts, spec, self.project_dir,
+                                               renames)
+            app, skills = await run_in_threadpool(build_parts, spec, self.project_dir, renames)
+            return app, skills, None
         except ProjectError as error:
             # name files relative to the project folder: clients need not see server paths
             message = str(error).replace(f"{self.project_dir}/", "")
@@ -267,9 +458,18 @@ class Session:
         """Apply a structural edit: the robots hold still while the application is rebuilt.
 
         The new application starts at the robots' current joint positions; CCs whose spec
-        did not change keep their trajectory clock; the run state is restored. The skills
-        are reloaded for the new application: their FSMs start again from their initial
-        states.
+        did not change keep their trajectory clock; the run state is restored.
+
+        Skills: when the skill files are unchanged, the rebuilt supervisor continues the
+        old one's run (:mod:`studio.skills.carry`: active states, entry times, event
+        memory, monitors, ramps), and every CC that exists before and after keeps its
+        ``Wy_global`` and (when its trajectory spec is unchanged) its running generator, so
+        a rename or a gain edit never restarts a skill. A renamed CC or VKC that the skills
+        name is renamed in the running skills too (:attr:`skill_renames`; the files follow
+        when the project is saved). Changed skill files (the skill editor saved them) start
+        the new FSMs from their initial states. While the skills are off
+        (:attr:`skills_off`) the edit is built leniently and the problems updated; while
+        they are on, an edit that breaks them is refused.
 
         ``renames`` tells, from the old and the new project, which CCs were only renamed
         (old name → new name): those keep their trajectory clock and activation too.
@@ -294,29 +494,48 @@ class Session:
 
             try:
                 new_spec = transform(spec)
-                app, skills = await self._build(with_joint_positions(new_spec, q_now))
+                renamed = renames(spec, new_spec) if renames is not None else Renames()
+                pending = composed_renames(self.skill_renames, renamed)
+                app, skills, off = await self._build(
+                    with_joint_positions(new_spec, q_now), lenient=self.skills_off is not None,
+                    renames=pending,
+                )
             except Exception:
                 await self.call("resume", resume)
                 raise
 
-            renamed = renames(spec, new_spec) if renames is not None else Renames()
             was_named = {new: old for old, new in renamed.tasks.items()}
 
             def swap(runner: Runner) -> None:
                 old = runner.app
+                old_skills = runner.skills
+                carried = (
+                    skills is not None
+                    and isinstance(old_skills, ProjectSkills)
+                    and skills.carry_from(old_skills, renamed.tasks)
+                )
                 old_specs = {cc.name: cc for cc in spec.constraint_controllers}
                 for cc_spec in new_spec.constraint_controllers:
                     cc = app.ccs[cc_spec.name]
                     old_name = was_named.get(cc_spec.name, cc_spec.name)
                     previous_spec = old_specs.get(old_name)
-                    if (previous_spec is not None and old_name in old.ccs
-                            and renamed.cc_renamed(previous_spec) == cc_spec):
-                        previous_cc = old.ccs[old_name]
+                    previous_cc = old.ccs.get(old_name)
+                    if previous_spec is None or previous_cc is None:
+                        cc.trajectory_start_time = old.time
+                        continue
+                    same = renamed.cc_renamed(previous_spec) == cc_spec
+                    if carried:
+                        carry_cc_run(previous_cc, cc,
+                                     generator=previous_spec.trajectory == cc_spec.trajectory,
+                                     tuning=same)
+                    elif same:
                         cc.trajectory_start_time = previous_cc.trajectory_start_time
                         cc.wy_global = previous_cc.wy_global
                     else:
                         cc.trajectory_start_time = old.time
                 runner.install(app, new_spec, keep_time=True, skills=skills)
+                self.skills_off = off
+                self.skill_renames = pending
                 resume(runner)
 
             await self.call("swap", swap)
@@ -348,7 +567,8 @@ class Session:
         A structural edit that keeps the project: the application is rebuilt with the new
         skills at the robots' current joint positions and time; a running session goes on
         running with the new FSMs from their initial states, an idle one starts them with
-        its next start.
+        its next start. Skills that were off (:attr:`skills_off`) turn on when the files
+        are valid now (else the problems are updated).
 
         Raises:
             CommandError: the skill files are invalid (the old skills keep running).
@@ -359,7 +579,9 @@ class Session:
     async def switch_to(self, project_dir: Path) -> ProjectSpec:
         """Make the project in ``project_dir`` the session's project.
 
-        The new application is built first (while the old one keeps running); then the old
+        Skill files with problems open the project with its skills off, as
+        :meth:`open` does. The new application is built first (while the old one keeps
+        running); then the old
         runner is stopped cleanly (its robots hold still, pending commands are refused) and
         the new one takes over, idle at time 0. Everything that reads the session's
         ``runner``, ``spec`` or ``frame`` (REST routes, the live stream, the 3D view)
@@ -371,8 +593,10 @@ class Session:
         async with self._structure_lock:
             project_dir = project_dir.resolve()
             try:
-                spec = await run_in_threadpool(load_project, project_dir)
-                app, skills = await run_in_threadpool(build_parts, spec, project_dir)
+                spec, problems = await run_in_threadpool(load_project_for_studio, project_dir)
+                app, skills, off = await run_in_threadpool(build_studio_parts, spec, project_dir)
+                if problems and off is None:
+                    off, skills = skills_off(project_dir, spec, problems), None
             except ProjectError as error:
                 message = str(error).replace(f"{self.projects_root}/", "")
                 raise CommandError(message, code="invalid_project") from error
@@ -385,6 +609,8 @@ class Session:
             await run_in_threadpool(old.shutdown)
             self.runner = runner
             self.project_dir = project_dir
+            self.skills_off = off
+            self.skill_renames = {}
             if was_alive:
                 runner.start_thread()
             return spec
@@ -400,4 +626,39 @@ class Session:
         path = confined_path(self.project_dir, relative_path)
         if path.suffix not in {".yaml", ".yml"}:
             raise CommandError("the project file must end in .yaml or .yml", path="path")
-        return save_spec(self.project_dir, self.spec, path)
+        spec = self.spec
+        written = save_spec(self.project_dir, spec, path)
+        if path == self.project_dir / PROJECT_FILE:
+            self.write_skill_renames(spec)
+        return written
+
+    # ------------------------------------------------------ skill references on save
+    def skill_texts_on_save(self, spec: ProjectSpec) -> dict[str, str]:
+        """The skill files a save of ``spec`` as the project file rewrites, with their new
+        texts (paths relative to the project folder): the references to CCs and VKCs that
+        were renamed in the session (:attr:`skill_renames`) and are renamed in ``spec``."""
+        folder = skills_dir(self.project_dir, getattr(spec, "skills", None))
+        texts = renamed_texts(folder, saved_renames(self.skill_renames, spec))
+        prefix = folder.relative_to(self.project_dir) if folder.is_relative_to(
+            self.project_dir) else folder
+        return {f"{prefix.as_posix()}/{file}": text for file, text in texts.items()}
+
+    def write_skill_renames(self, spec: ProjectSpec) -> list[str]:
+        """Make the skill files follow the renames a save of ``spec`` made true
+        (:meth:`skill_texts_on_save`; atomic writes, previous versions as ``<file>.bak``,
+        everything else of the files byte for byte). The running skills go on: they
+        already used these names. Returns the files written, relative to the project."""
+        texts = self.skill_texts_on_save(spec)
+        for file, text in texts.items():
+            target = confined_path(self.project_dir, file)
+            atomic_write_text(target, text, backup=True)
+        applied = saved_renames(self.skill_renames, spec)
+        if applied:
+            self.skill_renames = {
+                old: new for old, new in self.skill_renames.items() if old not in applied
+            }
+            skills = self.runner.skills
+            if isinstance(skills, ProjectSkills):  # the files now say what runs
+                folder = skills_dir(self.project_dir, getattr(spec, "skills", None))
+                skills.fingerprint = skill_files_fingerprint(folder)
+        return sorted(texts)

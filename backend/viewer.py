@@ -14,17 +14,27 @@ a line from o1 to o2, except a laser VKC (``laser_on_plane``, ``laser_on_cylinde
 as its beam from the laser (o2) to the spot; traces with, faintly, the desired path beside
 them: for every CC on all feature coordinates of its VKC, of its o1 frame; for a laser CC
 tracking the spot's coordinates, of the spot. The VKCs and CCs of imported task packages
-(``tasks:``) are drawn too.
+(``tasks:``) are drawn too. On request (:class:`ViewerOptions`, from viser's GUI checkbox or
+``PUT /api/studio/viewer``) each VKC's virtual joints are drawn as a chain from o1 to o2:
+small axes at every joint frame of the VKC's model at the current feature coordinates,
+joined by line segments and labelled with the feature coordinates' names.
+
+The mirror's Python work competes with the control thread for the GIL; it is done in
+chunks, each started only when the runner's next tick is far enough away
+(:meth:`backend.runner.Runner.wait_for_idle`).
 """
 
 from __future__ import annotations
 
 import collections
+import collections.abc
 import contextlib
 import logging
 import threading
 import time
+import weakref
 from concurrent.futures import Future
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -43,6 +53,7 @@ from studio.scene.models import resolve_robot_model
 from studio.snapshot import EngineSnapshot
 from studio.spatial import FloatArray, pose_from_xyz_rpy, xyz_rpy_from_pose
 from studio.tasks.library import make_chain
+from studio.tasks.vkc import VirtualKinematicChain
 
 logger = logging.getLogger(__name__)
 
@@ -56,6 +67,79 @@ LASER_CHAINS: dict[str, tuple[str, str]] = {
     "laser_on_cylinder": ("theta", "h"),
 }
 BEAM_LENGTH = "d"
+#: Poses placed per chunk of the mirror's work (about 40 µs each in viser).
+POSES_PER_CHUNK = 8
+#: First guess [s] of a chunk's duration, before any was measured.
+CHUNK_GUESS_S = 0.0004
+CHAIN_COLOR = (170, 70, 230)
+
+
+@dataclass
+class ViewerOptions:
+    """What the 3D view shows besides the scene; one per session, changed from viser's GUI
+    or over REST (``PUT /api/studio/viewer``), read by the mirror at every update.
+
+    Attributes:
+        show_vkc_chains: draw each VKC's virtual joints as a chain from o1 to o2.
+    """
+
+    show_vkc_chains: bool = False
+
+
+_OPTIONS: weakref.WeakKeyDictionary[Session, ViewerOptions] = weakref.WeakKeyDictionary()
+_OPTIONS_LOCK = threading.Lock()
+
+
+def viewer_options(session: Session) -> ViewerOptions:
+    """The view options of ``session`` (created with the defaults on first use)."""
+    with _OPTIONS_LOCK:
+        options = _OPTIONS.get(session)
+        if options is None:
+            options = _OPTIONS[session] = ViewerOptions()
+        return options
+
+
+@dataclass(frozen=True)
+class ChainDrawing:
+    """A VKC's virtual joints in the world, at its current feature coordinates.
+
+    Attributes:
+        points: (n + 2) × 3 [m]: o1, the origin of each of the n joint frames, o2.
+        joint_poses: n × 4 × 4 ``T_world_joint`` of the joint frames, in chain order.
+        names: the n feature coordinates' names.
+    """
+
+    points: FloatArray
+    joint_poses: FloatArray
+    names: tuple[str, ...]
+
+
+def chain_label_groups(vkc: VirtualKinematicChain) -> list[tuple[int, str]]:
+    """Labels of a VKC's joints: (index of the joint, text). A rotation whose fixed offset
+    does not translate turns about the previous frame's origin, so it always sits on the
+    previous joint's point: it joins that joint's label (``beam_rx, beam_ry, beam_rz``)."""
+    groups: list[tuple[int, str]] = []
+    for index, joint in enumerate(vkc.chain.joints):
+        on_previous = joint.kind == "rotation" and not np.any(joint.T_before.translation)
+        if groups and on_previous:
+            first, text = groups[-1]
+            groups[-1] = (first, f"{text}, {joint.name}")
+        else:
+            groups.append((index, joint.name))
+    return groups
+
+
+def vkc_chain_drawing(
+    vkc: VirtualKinematicChain, T_world_o1: FloatArray, chi: FloatArray
+) -> ChainDrawing:
+    """Where a VKC's joint frames are: ``T_world_o1 · T_o1_joint(χf)`` for each joint (the
+    engine's chain model, :meth:`VirtualKinematicChain.joint_poses`), and o2 at the end
+    (``T_world_o1 · T_o1_o2(χf)`` = ``T_world_o2`` when the loop is closed)."""
+    T1 = np.asarray(T_world_o1, dtype=float)
+    poses = [T1 @ T.homogeneous for T in vkc.joint_poses(chi)]
+    joints = np.array(poses[:-1]).reshape(-1, 4, 4)
+    points = np.vstack([T1[:3, 3], joints[:, :3, 3], poses[-1][:3, 3]])
+    return ChainDrawing(points, joints, tuple(vkc.feature_names))
 
 
 def wxyz_position(T: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -126,6 +210,17 @@ class ChainGeometry:
         return beam_endpoints(T_world_o2, chi[self.index[BEAM_LENGTH]])[1]
 
 
+def trace_segments(points: collections.abc.Sequence[FloatArray]) -> FloatArray:
+    """A polyline of ≥ 2 points as ``TRACE_POINTS − 1`` line segments (float32, shape
+    (TRACE_POINTS − 1, 2, 3)): the unused ones are zero-length at the last point, so a
+    trace keeps its shape and only its points are sent again."""
+    array = np.asarray(points, dtype=np.float32)[-TRACE_POINTS:]
+    padded = np.empty((TRACE_POINTS, 3), dtype=np.float32)
+    padded[: len(array)] = array
+    padded[len(array):] = array[-1]
+    return np.stack([padded[:-1], padded[1:]], axis=1)
+
+
 def scene_tasks(spec: ProjectSpec, project_dir: Path) -> tuple[list[VKCSpec], list[CCSpec]]:
     """The project's VKCs and CCs, with those of its imported task packages (a package that
     cannot be read is left out: the session could not build it either)."""
@@ -162,7 +257,8 @@ def _structure_key(spec: ProjectSpec) -> tuple[Any, ...]:
         tuple((r.name, r.model) for r in spec.robots),
         tuple((o.name, o.model, repr(o.parameters)) for o in spec.objects),
         tuple((f.name, f.body, f.segment) for f in spec.object_frames),
-        tuple((v.name, v.o1, v.o2) for v in spec.virtual_kinematic_chains),
+        tuple((v.name, v.o1, v.o2, v.chain, repr(v.parameters))
+              for v in spec.virtual_kinematic_chains),
         tuple((c.name, c.vkc) for c in spec.constraint_controllers),
         tuple((t.name, t.package, t.version, repr(t.bind), repr(t.set)) for t in spec.tasks),
     )
@@ -239,8 +335,23 @@ class SceneMirror:
         self._last_trace = 0.0
         self._dragging_until: dict[str, float] = {}
         self._sender = _LatestPoseSender(session)
-        #: wall time [s] of the updates (for measuring the mirror's cost)
+        self.options = viewer_options(session)
+        #: links drawn per robot (those carrying meshes; all links without meshes)
+        self._drawn_links: dict[str, set[str]] = {}
+        #: the engine's VKCs whose chains can be drawn, and their last drawing (float64)
+        self._engine_vkcs: dict[str, VirtualKinematicChain] = {}
+        self.chain_drawings: dict[str, ChainDrawing] = {}
+        self._chains_shown: bool | None = None
+        self._checkbox: Any = None
+        #: the application the scene was built from (its VKCs are drawn as chains)
+        self._app: Any = None
+        self._chunk_s = CHUNK_GUESS_S
+        #: CPU time [s] of drawing the VKC chains within each update (when shown)
+        self.chain_times_s: collections.deque[float] = collections.deque(maxlen=2000)
+        #: wall time [s] of the updates, waits for the runner's idle time included
         self.update_times_s: collections.deque[float] = collections.deque(maxlen=2000)
+        #: CPU time [s] of the mirror's thread per update (its cost; not viser's thread)
+        self.update_cpu_s: collections.deque[float] = collections.deque(maxlen=2000)
 
     @property
     def url(self) -> str:
@@ -256,11 +367,16 @@ class SceneMirror:
         self.port = self.server.get_port()
         # the studio shows the view in a panel: viser's own controls start collapsed, and the
         # camera starts close to a robot's workspace (about 2 m around the world origin)
-        self.server.gui.configure_theme(
-            control_layout="collapsible", show_logo=False, show_share_button=False
-        )
+        self.server.gui.configure_theme(show_logo=False, show_share_button=False)
+        self.server.gui.main_panel.dock_right()
+        self.server.gui.main_panel.minimize()
         self.server.initial_camera.position = (1.8, -1.4, 1.2)
         self.server.initial_camera.look_at = (0.3, 0.0, 0.3)
+        self._checkbox = self.server.gui.add_checkbox(
+            "VKC chains", self.options.show_vkc_chains,
+            hint="Draw each VKC's virtual joints (feature coordinates) from o1 to o2",
+        )
+        self._checkbox.on_update(self._checkbox_changed)
         self._thread = threading.Thread(target=self._loop, name="itasc-viewer", daemon=True)
         self._thread.start()
 
@@ -278,18 +394,20 @@ class SceneMirror:
     def _loop(self) -> None:
         period = 1.0 / self.rate_hz
         next_update = time.perf_counter()
-        published = self.session.runner.published
         while not self._stop.is_set():
             # start right after the runner's next publication (it follows a tick): the
             # update then runs while the control thread sleeps
+            published = self.session.runner.published
             published.clear()
             published.wait(period)
             started = time.perf_counter()
+            cpu = time.thread_time()
             try:
                 self.update(self.session.frame)
             except Exception:  # the view must never take the server down
                 logger.exception("3D view update failed")
             self.update_times_s.append(time.perf_counter() - started)
+            self.update_cpu_s.append(time.thread_time() - cpu)
             next_update += period
             delay = next_update - time.perf_counter()
             if delay < 0:
@@ -304,42 +422,170 @@ class SceneMirror:
             return
         spec = self.session.spec
         key = _structure_key(spec)
+        app = self.session.runner.app
+        if key == self._structure and app is not self._app:
+            self._follow_application(app)  # a reset or an edit rebuilt the engine
         if key != self._structure:
             self._rebuild(server, spec)
             self._structure = key
+            self._app = app
         snapshot = frame.snapshot
         with server.atomic():
-            for robot, links in snapshot.link_poses.items():
-                for link, T in links.items():
-                    self._place(f"/robots/{robot}/{link}", T)
-            for name, T in snapshot.frame_poses.items():
-                self._place(f"/frames/{name}", T)
-            for obj in spec.objects:
-                T = pose_from_xyz_rpy(obj.base.xyz, obj.base.rpy).homogeneous
-                self._place(f"/objects/{obj.name}", T)
-                self._place_gizmo(f"/gizmos/objects/{obj.name}", T)
-            for frame_spec in spec.object_frames:
-                if frame_spec.body in {o.name for o in spec.objects}:
-                    T_frame = snapshot.frame_poses.get(frame_spec.name)
-                    if T_frame is not None:
-                        self._place_gizmo(f"/gizmos/frames/{frame_spec.name}", T_frame)
-            beams = laser_spots(snapshot, self._vkcs, self._chains)
-            for vkc in self._vkcs:
-                handle = self._handles.get(f"/vkcs/{vkc.name}")
-                if handle is None:
-                    continue
-                if vkc.name in beams:
-                    start, end = beams[vkc.name]
-                else:
-                    T1 = snapshot.frame_poses.get(vkc.o1)
-                    T2 = snapshot.frame_poses.get(vkc.o2)
-                    if T1 is None or T2 is None:
-                        continue
-                    start, end = T1[:3, 3], T2[:3, 3]
-                points = np.array([[start, end]], dtype=np.float32)
-                if not self._same(f"/vkcs/{vkc.name}", points):
-                    handle.points = points
+            poses = self._poses(spec, snapshot)
+            for first in range(0, len(poses), POSES_PER_CHUNK):
+                self._yield_to_control()
+                started = time.perf_counter()
+                for name, T, gizmo in poses[first:first + POSES_PER_CHUNK]:
+                    if gizmo:
+                        self._place_gizmo(name, T)
+                    else:
+                        self._place(name, T)
+                self._chunk_done(time.perf_counter() - started)
+            self._yield_to_control()
+            self._update_vkc_lines(snapshot)
+            self._update_chains(server, snapshot)
             self._update_traces(server, spec, frame)
+            # leaving atomic() wakes viser's loop, which then encodes and sends the
+            # messages: let that, too, fall between two ticks
+            self._yield_to_control()
+
+    # -------------------------------------------------------------- sharing the GIL
+    def _yield_to_control(self) -> None:
+        """Wait (sleeping) until a chunk of work fits before the runner's next tick."""
+        self.session.runner.wait_for_idle(1.5 * self._chunk_s)
+
+    def _chunk_done(self, seconds: float) -> None:
+        """Track a chunk's duration (a running mean, so one slow chunk does not stall)."""
+        self._chunk_s += 0.1 * (seconds - self._chunk_s)
+
+    def _poses(self, spec: ProjectSpec, snapshot: EngineSnapshot) -> list[tuple[str, Any, bool]]:
+        """Every pose to place: (node name, ``T_world_node``, whether it is a gizmo)."""
+        poses: list[tuple[str, Any, bool]] = []
+        for robot, links in snapshot.link_poses.items():
+            drawn = self._drawn_links.get(robot)
+            for link, T in links.items():
+                if drawn is None or link in drawn:
+                    poses.append((f"/robots/{robot}/{link}", T, False))
+        for name, T in snapshot.frame_poses.items():
+            poses.append((f"/frames/{name}", T, False))
+        object_names = {o.name for o in spec.objects}
+        for obj in spec.objects:
+            T = pose_from_xyz_rpy(obj.base.xyz, obj.base.rpy).homogeneous
+            poses.append((f"/objects/{obj.name}", T, False))
+            poses.append((f"/gizmos/objects/{obj.name}", T, True))
+        for frame_spec in spec.object_frames:
+            if frame_spec.body in object_names:
+                T_frame = snapshot.frame_poses.get(frame_spec.name)
+                if T_frame is not None:
+                    poses.append((f"/gizmos/frames/{frame_spec.name}", T_frame, True))
+        return poses
+
+    def _update_vkc_lines(self, snapshot: EngineSnapshot) -> None:
+        """Each VKC's line o1 → o2 (a laser's beam up to the spot)."""
+        beams = laser_spots(snapshot, self._vkcs, self._chains)
+        for vkc in self._vkcs:
+            handle = self._handles.get(f"/vkcs/{vkc.name}")
+            if handle is None:
+                continue
+            if vkc.name in beams:
+                start, end = beams[vkc.name]
+            else:
+                T1 = snapshot.frame_poses.get(vkc.o1)
+                T2 = snapshot.frame_poses.get(vkc.o2)
+                if T1 is None or T2 is None:
+                    continue
+                start, end = T1[:3, 3], T2[:3, 3]
+            points = np.array([[start, end]], dtype=np.float32)
+            if not self._same(f"/vkcs/{vkc.name}", points):
+                handle.points = points
+
+    # ------------------------------------------------------------------ VKC chains
+    def _checkbox_changed(self, _event: Any) -> None:
+        """viser's checkbox (its callback pool): only the option changes; the mirror
+        draws or hides the chains at its next update."""
+        if self._checkbox is not None:
+            self.options.show_vkc_chains = bool(self._checkbox.value)
+
+    def _update_chains(self, server: viser.ViserServer, snapshot: EngineSnapshot) -> None:
+        """Show, hide and move the VKC chains as :attr:`options` asks."""
+        shown = self.options.show_vkc_chains
+        if self._checkbox is not None and bool(self._checkbox.value) != shown:
+            self._checkbox.value = shown  # a REST change: the checkbox follows
+        group = self._handles.get("/vkc_chains")
+        if group is not None and shown != self._chains_shown:
+            group.visible = shown
+            self._chains_shown = shown
+        if not shown:
+            return
+        started = time.thread_time()
+        for name, vkc in self._engine_vkcs.items():
+            T1 = snapshot.frame_poses.get(vkc.o1.name)
+            chi = snapshot.features.get(name)
+            if T1 is None or chi is None:
+                continue
+            self._yield_to_control()
+            drawing = vkc_chain_drawing(vkc, T1, chi)
+            self.chain_drawings[name] = drawing
+            self._draw_chain(name, drawing)
+        self.chain_times_s.append(time.thread_time() - started)
+
+    def _follow_application(self, app: Any) -> None:
+        """Take the VKCs of a rebuilt application; a changed chain rebuilds the scene."""
+        self._app = app
+        for name, old in list(self._engine_vkcs.items()):
+            new = app.vkcs.get(name)
+            if new is None or new.feature_names != old.feature_names:
+                self._structure = None
+                return
+            self._engine_vkcs[name] = new
+
+    def _draw_chain(self, name: str, drawing: ChainDrawing) -> None:
+        base = f"/vkc_chains/{name}"
+        links = self._handles.get(f"{base}/links")
+        if links is None:
+            return
+        points = drawing.points.astype(np.float32)
+        if self._same(f"{base}/links", points):
+            return  # nothing moved
+        links.points = np.stack([points[:-1], points[1:]], axis=1)
+        axes = self._handles[f"{base}/joints"]
+        quaternions = np.array([wxyz_position(T)[0] for T in drawing.joint_poses])
+        axes.batched_wxyzs = quaternions.astype(np.float32)
+        axes.batched_positions = points[1:-1]
+        for index, feature in enumerate(drawing.names):
+            label = self._handles.get(f"{base}/labels/{feature}")
+            if label is not None:
+                label.position = points[1 + index]
+
+    def _add_chains(self, server: viser.ViserServer) -> None:
+        """The chain nodes of every VKC the engine has (hidden until asked for)."""
+        self._engine_vkcs = {}
+        self.chain_drawings = {}
+        self._chains_shown = None
+        group = server.scene.add_frame("/vkc_chains", show_axes=False, visible=False)
+        self._handles["/vkc_chains"] = group
+        engine = self.session.runner.app.vkcs
+        for vkc_spec in self._vkcs:
+            vkc = engine.get(vkc_spec.name)
+            if vkc is None:
+                continue
+            self._engine_vkcs[vkc_spec.name] = vkc
+            base = f"/vkc_chains/{vkc_spec.name}"
+            n = vkc.n_features
+            self._handles[f"{base}/links"] = server.scene.add_line_segments(
+                f"{base}/links", np.zeros((n + 1, 2, 3), dtype=np.float32), CHAIN_COLOR,
+                thickness=0.004,
+            )
+            identity = np.tile(np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32), (n, 1))
+            self._handles[f"{base}/joints"] = server.scene.add_batched_axes(
+                f"{base}/joints", identity, np.zeros((n, 3), dtype=np.float32),
+                axes_length=0.035, axes_radius=0.0015,
+            )
+            for index, text in chain_label_groups(vkc):
+                feature = vkc.feature_names[index]
+                self._handles[f"{base}/labels/{feature}"] = server.scene.add_label(
+                    f"{base}/labels/{feature}", text
+                )
 
     # -------------------------------------------------------------------------- parts
     def _same(self, name: str, value: Any) -> bool:
@@ -368,6 +614,7 @@ class SceneMirror:
     def _rebuild(self, server: viser.ViserServer, spec: ProjectSpec) -> None:
         server.scene.reset()
         self._handles.clear()
+        self._drawn_links.clear()
         self._sent.clear()
         self._traces.clear()
         self._desired.clear()
@@ -400,6 +647,7 @@ class SceneMirror:
                 gizmo.on_update(partial(self._frame_dragged, frame_spec.name, gizmo_name))
                 self._handles[gizmo_name] = gizmo
         self._vkcs, self._ccs = scene_tasks(spec, self.session.project_dir)
+        self._add_chains(server)
         self._chains.clear()
         for vkc in self._vkcs:
             with contextlib.suppress(ValueError):  # not a ready chain: a line o1 -> o2
@@ -439,10 +687,13 @@ class SceneMirror:
         scene = urdf.scene
         if scene is None:
             return
+        # only the links that carry a mesh are seen: the others need no pose updates
+        drawn = self._drawn_links.setdefault(name, set())
         for geometry_name, mesh in scene.geometry.items():
             link = scene.graph.transforms.parents[geometry_name]
             if link not in links:
                 continue
+            drawn.add(link)
             T_link_geometry = urdf.get_transform(geometry_name, link)
             placed = mesh.copy()
             placed.apply_transform(T_link_geometry)
@@ -477,12 +728,17 @@ class SceneMirror:
             ):
                 if len(points) < 2:
                     continue
-                array = np.asarray(points, dtype=np.float32)
-                segments = np.stack([array[:-1], array[1:]], axis=1)
-                server.scene.add_line_segments(
-                    f"/traces/{cc.name}/{label}", segments, color,
-                    thickness=0.002 if label == "trace" else 0.001,
-                )
+                self._yield_to_control()
+                segments = trace_segments(points)
+                name = f"/traces/{cc.name}/{label}"
+                handle = self._handles.get(name)
+                if handle is None:  # created once; later only its points change
+                    self._handles[name] = server.scene.add_line_segments(
+                        name, segments, color,
+                        thickness=0.002 if label == "trace" else 0.001,
+                    )
+                else:
+                    handle.points = segments
 
     def _trace_points(
         self,

@@ -47,7 +47,7 @@ async def validate_project(
             errors=[f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in error.errors()],
         )
     try:
-        await run_in_threadpool(build_parts, spec, session.project_dir)
+        await run_in_threadpool(build_parts, spec, session.project_dir, session.skill_renames)
     except ProjectError as error:
         return Validation(valid=False, errors=str(error).splitlines())
     except Exception as error:  # an engine bug on a strange project is still a verdict

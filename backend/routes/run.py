@@ -121,6 +121,9 @@ async def get_skills(session: SessionDep) -> SkillsStatus:
     """Whether the project has skills, their active FSM states (from the latest frame)
     and the events their transitions wait for."""
     skills = session.runner.skills
+    off = session.skills_off
+    if off is not None:  # skill files with problems: the session runs without them
+        return SkillsStatus(present=False, off=off.summary(), problems=off.messages)
     if skills is None:
         return SkillsStatus(present=False)
     events = sorted(getattr(skills, "known_events", ()))

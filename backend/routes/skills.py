@@ -12,7 +12,11 @@ stays in :mod:`backend.routes.run`).
   file positions, editor warnings), each naming its machine/state/transition/monitor, and
   the model's events;
 * ``PUT /api/skills/model``: save an edited model into the skill files (comments kept;
-  refused with 422 while it has errors), then reload the session's skills.
+  refused with 422 while it has errors), then reload the session's skills (skills that
+  were off because of problems in their files turn on).
+
+While skill files with problems keep the session's skills off (``Session.skills_off``),
+``GET /api/skills/model`` lists those problems among its ``issues`` (file, line, column).
 """
 
 from __future__ import annotations
@@ -35,9 +39,10 @@ from studio.skills.catalogue import (
     lifecycle_machines,
     trajectory_catalogue,
 )
-from studio.skills.errors import SkillError
+from studio.skills.errors import Issue, SkillError
 from studio.skills.levels import SkillNames
 from studio.skills.project import skills_dir
+from studio.skills.references import renamed_texts
 from studio.skills.skill_checks import SkillIssue, check_model
 from studio.skills.skill_document import SkillDocument
 from studio.skills.skill_model import MachineModel, SkillModel
@@ -118,31 +123,61 @@ def _names_of(runner: Runner) -> SkillNames:
     return SkillNames.from_application(runner.app)
 
 
-def _load(folder: Path) -> SkillDocument:
-    return SkillDocument.load(folder)
+def _load(folder: Path, renames: dict[str, str] | None = None) -> SkillDocument:
+    """The skill files of ``folder`` with the session's unsaved reference renames applied
+    (``Session.skill_renames``: the editor edits what runs)."""
+    return SkillDocument.load(folder, renamed_texts(folder, renames or {}))
 
 
 @router.get("/model", summary="The skill files as a model")
 async def get_model(session: SessionDep) -> SkillsDocument:
     """The composite-task FSM and every task FSM of the project's skills folder."""
     folder = _folder(session)
-    document = await run_in_threadpool(_load, folder)
+    document = await run_in_threadpool(_load, folder, session.skill_renames)
+    issues = [
+        IssueModel(
+            severity="error",
+            message=i.message,
+            file=i.pos.file if i.pos else "",
+            line=i.pos.line if i.pos else None,
+            column=i.pos.column if i.pos else None,
+            element=ElementModel(machine=i.pos.file if i.pos else ""),
+        )
+        for i in document.issues
+    ]
+    off = session.skills_off
+    if off is not None:  # the problems that keep the skills off, each on its element
+        names = await _names(session)
+        located = await run_in_threadpool(_check, document.model(), folder, names,
+                                          session.skill_renames)
+        issues.extend(_issue(i) for i in located if i.severity == "error")
+        if not issues:  # the checks of the editor found nothing: show the engine's
+            issues.extend(_off_issue(i, folder, session.project_dir) for i in off.issues)
     return SkillsDocument(
         folder=str(folder.relative_to(session.project_dir))
         if folder.is_relative_to(session.project_dir)
         else str(folder),
         machines=document.model().machines,
-        issues=[
-            IssueModel(
-                severity="error",
-                message=i.message,
-                file=i.pos.file if i.pos else "",
-                line=i.pos.line if i.pos else None,
-                column=i.pos.column if i.pos else None,
-                element=ElementModel(machine=i.pos.file if i.pos else ""),
-            )
-            for i in document.issues
-        ],
+        issues=issues,
+    )
+
+
+def _off_issue(issue: Issue, folder: Path, project_dir: Path) -> IssueModel:
+    """A problem that keeps the skills off as an editor issue (``issue.pos.file`` is
+    relative to the project folder; the editor names machines relative to ``folder``)."""
+    pos = issue.pos
+    machine = ""
+    if pos is not None:
+        path = (project_dir / pos.file).resolve()
+        machine = str(path.relative_to(folder.resolve())) if path.is_relative_to(
+            folder.resolve()) else pos.file
+    return IssueModel(
+        severity="error",
+        message=issue.message,
+        file=pos.file if pos else "",
+        line=pos.line if pos else None,
+        column=pos.column if pos else None,
+        element=ElementModel(machine=machine),
     )
 
 
@@ -152,7 +187,7 @@ async def get_catalogue(session: SessionDep) -> SkillCatalogue:
     the application and iTaSC levels, the tasks with their outputs, feature coordinates,
     joints, and the events of the saved skills — all from the engine."""
     names = await _names(session)
-    document = await run_in_threadpool(_load, _folder(session))
+    document = await run_in_threadpool(_load, _folder(session), session.skill_renames)
     model = document.model()
     tasks = [m.name for m in model.machines if m.kind == "task"]
     return SkillCatalogue(
@@ -166,9 +201,10 @@ async def get_catalogue(session: SessionDep) -> SkillCatalogue:
     )
 
 
-def _check(model: SkillModel, folder: Path, names: SkillNames) -> list[SkillIssue]:
+def _check(model: SkillModel, folder: Path, names: SkillNames,
+           renames: dict[str, str] | None = None) -> list[SkillIssue]:
     try:
-        return check_model(model, folder, names)
+        return check_model(model, folder, names, renamed_texts(folder, renames or {}))
     except SkillError as error:
         raise CommandError(str(error), path="machines") from error
 
@@ -178,7 +214,8 @@ async def validate(body: SkillModel, session: SessionDep) -> ValidationAnswer:
     """Every problem of the model as it would be saved: the engine's errors (file, line,
     column) and the editor's warnings, each naming the element at fault."""
     names = await _names(session)
-    issues = await run_in_threadpool(_check, body, _folder(session), names)
+    issues = await run_in_threadpool(_check, body, _folder(session), names,
+                                     session.skill_renames)
     return ValidationAnswer(
         valid=not any(i.severity == "error" for i in issues),
         issues=[_issue(i) for i in issues],
@@ -186,8 +223,8 @@ async def validate(body: SkillModel, session: SessionDep) -> ValidationAnswer:
     )
 
 
-def _save(model: SkillModel, folder: Path) -> list[str]:
-    document = SkillDocument.load(folder)
+def _save(model: SkillModel, folder: Path, renames: dict[str, str]) -> list[str]:
+    document = _load(folder, renames)
     try:
         written = document.save(model)
     except SkillError as error:
@@ -205,7 +242,7 @@ async def put_model(body: SkillModel, session: SessionDep) -> SaveAnswer:
         raise CommandError("the model has no machines", path="machines")
     folder = _folder(session)
     names = await _names(session)
-    issues = await run_in_threadpool(_check, body, folder, names)
+    issues = await run_in_threadpool(_check, body, folder, names, session.skill_renames)
     errors = [i for i in issues if i.severity == "error"]
     if errors:
         shown = "; ".join(
@@ -216,12 +253,12 @@ async def put_model(body: SkillModel, session: SessionDep) -> SaveAnswer:
             f"the skills have {len(errors)} error(s), nothing was saved: {shown}{more}",
             path="machines",
         )
-    written = await run_in_threadpool(_save, body, folder)
+    written = await run_in_threadpool(_save, body, folder, session.skill_renames)
     reloaded = False
     if written:
         await session.reload_skills()
         reloaded = True
-    document = await run_in_threadpool(_load, folder)
+    document = await run_in_threadpool(_load, folder, session.skill_renames)
     return SaveAnswer(
         written=written,
         machines=document.model().machines,

@@ -13,9 +13,10 @@
 * ``POST /api/studio/open``, ``POST /api/studio/new``: switch the session to another project
   of the projects root, or to a new one made from a template;
 * ``POST /api/studio/preview``: what saving a draft would change in ``project.yaml`` (the
-  same path as saving, without writing), as before/after text and a unified diff;
+  same path as saving, without writing), as before/after text and a unified diff, with the
+  skill files whose references to renamed CCs/VKCs the save renames;
 * ``POST /api/studio/rename``: rename an object frame, VKC or CC of the running session
-  (references follow), keeping the run going.
+  (references follow, in the running skills too), keeping the run and its FSM states.
 """
 
 from __future__ import annotations
@@ -128,12 +129,24 @@ class OpenedProject(BaseModel):
     project: ProjectSpec
 
 
+class SkillFilePreview(BaseModel):
+    """A skill file that saving rewrites (renamed references)."""
+
+    file: str = Field(description="relative to the project folder")
+    before: str
+    after: str
+    diff: str
+
+
 class SavePreview(BaseModel):
     """What saving would write: the file now, the file after saving, a unified diff."""
 
     before: str
     after: str
-    diff: str = Field(description="unified diff of project.yaml (empty: nothing changes)")
+    diff: str = Field(description="unified diff of project.yaml, then of each skill file "
+                      "saving rewrites (empty: nothing changes)")
+    skill_files: list[SkillFilePreview] = Field(
+        default_factory=list, description="skill files whose references saving renames")
 
 
 class RenameElement(BaseModel):
@@ -192,14 +205,25 @@ async def saved(session: SessionDep) -> ProjectSpec:
         raise CommandError(message, code="invalid_project") from error
 
 
+class SavedDraft(BaseModel):
+    """What a save wrote."""
+
+    path: str = Field(examples=[PROJECT_FILE])
+    skill_files: list[str] = Field(
+        default_factory=list,
+        description="skill files whose references to renamed CCs/VKCs were renamed too")
+
+
 @router.post("/save", summary="Save a draft as the project file")
-async def save_draft(body: SaveDraft, session: SessionDep) -> dict[str, str]:
+async def save_draft(body: SaveDraft, session: SessionDep) -> SavedDraft:
     """Write ``project`` to ``project.yaml``, changing only what differs from the file on disk
     (comments and formatting survive; the previous file is kept as ``project.yaml.bak``); the
-    running session is not touched."""
+    running session is not touched. CCs and VKCs renamed in the session that the skill files
+    name are renamed in those files too (only those words change; ``<file>.bak`` kept)."""
     path = confined_path(session.project_dir, PROJECT_FILE)
     await run_in_threadpool(save_spec, session.project_dir, body.project, path)
-    return {"path": PROJECT_FILE}
+    written = await run_in_threadpool(session.write_skill_renames, body.project)
+    return SavedDraft(path=PROJECT_FILE, skill_files=written)
 
 
 def _description(project_dir: Path) -> str:
@@ -299,10 +323,19 @@ async def new_project(body: NewProject, session: SessionDep) -> OpenedProject:
     return OpenedProject(name=folder.name, project=spec)
 
 
-def preview_save(project_dir: Path, spec: ProjectSpec) -> SavePreview:
+def _unified(before: str, after: str, file: str) -> str:
+    return "".join(difflib.unified_diff(
+        before.splitlines(keepends=True), after.splitlines(keepends=True),
+        fromfile=f"{file} (file)", tofile=f"{file} (after saving)", n=2))
+
+
+def preview_save(
+    project_dir: Path, spec: ProjectSpec, skill_texts: dict[str, str] | None = None
+) -> SavePreview:
     """The text ``project.yaml`` has and would have after saving ``spec`` (the path of
     :func:`backend.session.save_spec`: :func:`backend.session.updated_document`, nothing
-    written)."""
+    written), and the skill files ``skill_texts`` (path relative to the project → text
+    after saving) that the save rewrites."""
     path = project_dir / PROJECT_FILE
     before = path.read_text(encoding="utf-8") if path.is_file() else ""
     document = updated_document(project_dir, spec)
@@ -310,22 +343,29 @@ def preview_save(project_dir: Path, spec: ProjectSpec) -> SavePreview:
         after = document.dumps()
     else:  # no valid file to edit: it is written afresh
         after = dump_yaml(spec.model_dump(mode="json", exclude_none=True))
-    diff = "".join(difflib.unified_diff(
-        before.splitlines(keepends=True), after.splitlines(keepends=True),
-        fromfile=f"{PROJECT_FILE} (file)", tofile=f"{PROJECT_FILE} (after saving)", n=2))
-    return SavePreview(before=before, after=after, diff=diff)
+    diff = _unified(before, after, PROJECT_FILE)
+    skill_files: list[SkillFilePreview] = []
+    for file, new in sorted((skill_texts or {}).items()):
+        old = (project_dir / file).read_text(encoding="utf-8")
+        skill_files.append(SkillFilePreview(file=file, before=old, after=new,
+                                            diff=_unified(old, new, file)))
+    diff += "".join(f.diff for f in skill_files)
+    return SavePreview(before=before, after=after, diff=diff, skill_files=skill_files)
 
 
 @router.post("/preview", summary="What saving a draft would change in the file")
 async def preview(body: SaveDraft, session: SessionDep) -> SavePreview:
     """Run the same path as ``POST /api/studio/save`` without writing: the project file now,
-    after saving ``project``, and the unified diff between them."""
-    return await run_in_threadpool(preview_save, session.project_dir, body.project)
+    after saving ``project``, and the unified diff between them, followed by the diffs of
+    the skill files whose references to renamed CCs/VKCs the save renames."""
+    texts = await run_in_threadpool(session.skill_texts_on_save, body.project)
+    return await run_in_threadpool(preview_save, session.project_dir, body.project, texts)
 
 
 @router.post("/rename", summary="Rename an element of the running session")
 async def rename(body: RenameElement, session: SessionDep) -> ProjectSpec:
-    """Rename an object frame, VKC or CC of the running project; references follow. The run
-    goes on: state, time, joint positions, trajectory clocks and activations are kept, only
-    the names in the live stream change."""
+    """Rename an object frame, VKC or CC of the running project; references follow (in the
+    running skills too; the skill files follow when the project is saved). The run goes
+    on: state, time, joint positions, trajectory clocks, activations and the skills' FSM
+    states are kept, only the names in the live stream change."""
     return await session.rename(body.resource, body.old, body.new)

@@ -13,6 +13,7 @@ import { AddDialog, type AddKind } from "./AddDialog";
 import type { SchemaNode } from "./forms";
 import { WORKSPACES } from "./workspaces";
 import { SkillTimeline } from "./skills/Timeline";
+import { SkillsOffBanner } from "./skills/SkillsOffBanner";
 import { GlossaryPanel, Term, openGlossary } from "./glossary";
 import { ImportedTasks } from "./library/ImportedTasks";
 
@@ -317,6 +318,7 @@ export function App() {
         {busy && <span className="busy">{busy}</span>}
       </header>
       {banner && <div className="banner" role="alert" data-testid="banner">{banner}<button className="small" onClick={() => setBanner(null)}>✕</button></div>}
+      <SkillsOffBanner sceneVersion={sceneVersion} />
       {(() => {
         const other = WORKSPACES.find((w) => w.id === workspace);
         if (!other) return null;

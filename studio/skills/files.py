@@ -15,7 +15,7 @@ actions are the vocabulary of :mod:`studio.skills.actions`.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -498,9 +498,14 @@ def load_skills(
     composite: str | Path | None = None,
     tasks: Sequence[str | Path] = (),
     names: SkillNames | None = None,
+    texts: Mapping[str, str] | None = None,
 ) -> SkillSet:
     """Load and validate a skill set: ``directory`` (``composite_task.yaml`` and
-    ``tasks/*.yaml``) or explicit files. Raises :class:`SkillFileError` with every problem."""
+    ``tasks/*.yaml``) or explicit files. Raises :class:`SkillFileError` with every problem.
+
+    ``texts`` replaces the contents of some files of ``directory`` (by path relative to it,
+    e.g. ``tasks/x.yaml``) without writing them; positions still name the files."""
+    overrides = dict(texts or {})
     composite_path = Path(composite) if composite is not None else None
     task_paths = [Path(p) for p in tasks]
     if directory is not None:
@@ -511,13 +516,24 @@ def load_skills(
             task_paths = sorted((folder / TASKS_DIR).glob("*.yaml"))
     issues: list[Issue] = []
     skills = SkillSet()
+    def text_of(path: Path) -> str | None:
+        if directory is None or not overrides:
+            return None
+        try:
+            relative = path.relative_to(Path(directory)).as_posix()
+        except ValueError:
+            return None
+        return overrides.get(relative)
+
     if composite_path is not None:
-        machine, found = read_skill_file(composite_path, "composite_task")
+        machine, found = read_skill_file(
+            composite_path, "composite_task", text=text_of(composite_path)
+        )
         issues.extend(found)
         skills.composite = machine
         skills.files.append(str(composite_path))
     for path in task_paths:
-        machine, found = read_skill_file(path, "task")
+        machine, found = read_skill_file(path, "task", text=text_of(path))
         issues.extend(found)
         if machine is not None:
             skills.tasks.append(machine)

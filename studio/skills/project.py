@@ -19,11 +19,14 @@ same problems as a list, for ``itasc-studio validate``.
 
 from __future__ import annotations
 
+import hashlib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from studio.skills.carry import restore, snapshot
 from studio.skills.context import ApplicationContext
 from studio.skills.errors import Issue, SkillError, SkillFileError
 from studio.skills.files import COMPOSITE_FILE, TASKS_DIR, load_skills
@@ -41,6 +44,7 @@ __all__ = [
     "check_project_skills",
     "has_skills",
     "load_project_skills",
+    "skill_files_fingerprint",
     "skills_dir",
     "stand_still",
 ]
@@ -71,7 +75,11 @@ def has_skills(directory: str | Path) -> bool:
 
 
 def load_project_skills(
-    project_dir: str | Path, app: Application, *, folder: str | Path | None = None
+    project_dir: str | Path,
+    app: Application,
+    *,
+    folder: str | Path | None = None,
+    texts: Mapping[str, str] | None = None,
 ) -> Supervisor | None:
     """Load and check the project's skills against ``app``; None when it has none.
 
@@ -81,6 +89,8 @@ def load_project_skills(
             names the skills may use).
         folder: the skills folder relative to the project (the project file's ``skills:``;
             default ``skills``).
+        texts: contents to use instead of some files' (path relative to the skills folder
+            → text), e.g. with renamed references not yet saved.
 
     Returns:
         A :class:`Supervisor` on ``ApplicationContext(app)``, not yet configured, or None
@@ -98,7 +108,7 @@ def load_project_skills(
     if not has_skills(directory):
         return None
     names = SkillNames.from_application(app)
-    skills = load_skills(directory, names=names)
+    skills = load_skills(directory, names=names, texts=texts)
     return skills.supervisor(ApplicationContext(app), names)
 
 
@@ -111,6 +121,21 @@ def check_project_skills(
     except SkillFileError as error:
         return list(error.issues)
     return []
+
+
+def skill_files_fingerprint(directory: str | Path) -> str:
+    """A digest of every ``*.yaml`` file under the skills folder ``directory`` (relative
+    paths and contents): equal digests mean the same skills ("" when there is none)."""
+    folder = Path(directory)
+    if not folder.is_dir():
+        return ""
+    digest = hashlib.sha256()
+    for path in sorted(folder.rglob("*.yaml")):
+        digest.update(str(path.relative_to(folder)).encode())
+        digest.update(b"\0")
+        digest.update(path.read_bytes())
+        digest.update(b"\0")
+    return digest.hexdigest()
 
 
 def stand_still(app: Application) -> FloatArray:
@@ -142,15 +167,42 @@ class ProjectSkills:
     the sub-FSMs (``supervisor.step(app.time)``).
     """
 
-    def __init__(self, app: Application, supervisor: Supervisor) -> None:
+    def __init__(self, app: Application, supervisor: Supervisor, *, fingerprint: str = "") -> None:
         self.app = app
         self.supervisor = supervisor
         self.known_events = _used_events(supervisor)
+        #: :func:`skill_files_fingerprint` of the files the supervisor was loaded from
+        self.fingerprint = fingerprint
+        #: the FSMs continue a carried-over run (:meth:`carry_from`): no lifecycle restart
+        self.carried = False
 
     def start(self) -> None:
-        """Configure and start every level through the lifecycle FSMs."""
+        """Configure and start every level through the lifecycle FSMs (nothing to do when
+        the FSMs continue a run carried over from a previous application)."""
+        if self.carried:
+            return
         self.supervisor.configure()
         self.supervisor.start()
+
+    def carry_from(
+        self, previous: ProjectSkills, renames: Mapping[str, str] | None = None
+    ) -> bool:
+        """Continue ``previous``'s run (:mod:`studio.skills.carry`) when both were loaded
+        from the same skill files and ``previous`` has started; returns whether it did.
+
+        ``renames`` (old → new CC names) are the only difference between the two: the
+        skills' references were renamed with the CCs, so running ramps follow the names."""
+        if not self.fingerprint or self.fingerprint != previous.fingerprint:
+            return False
+        saved = snapshot(previous.supervisor, renames)
+        if not saved.started:
+            return False
+        try:
+            restore(self.supervisor, saved)
+        except SkillError:
+            return False
+        self.carried = True
+        return True
 
     def post_event(self, name: str, source: str = "user") -> None:
         """Queue an event for the FSMs; it is handled at the next :meth:`tick`."""

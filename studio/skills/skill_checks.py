@@ -14,6 +14,7 @@ machine) that is not ``final``.
 from __future__ import annotations
 
 from bisect import bisect_right
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -159,14 +160,20 @@ def _no_way_out(machine: MachineModel) -> list[SkillIssue]:
 
 
 def check_model(
-    model: SkillModel, directory: Path | None = None, names: SkillNames | None = None
+    model: SkillModel,
+    directory: Path | None = None,
+    names: SkillNames | None = None,
+    texts: Mapping[str, str] | None = None,
 ) -> list[SkillIssue]:
-    """Every problem of ``model`` as it would be saved into the skills folder ``directory``.
+    """Every problem of ``model`` as it would be saved into the skills folder ``directory``
+    (``texts``: contents used instead of some of its files', see ``SkillDocument.load``).
 
     Errors (``severity: error``) are the engine's: a run would refuse these skills. Warnings
     are the editor's. Errors come first, each list in file and line order.
     """
-    document = SkillDocument.load(directory) if directory is not None else SkillDocument(Path())
+    document = (
+        SkillDocument.load(directory, texts) if directory is not None else SkillDocument(Path())
+    )
     document.apply(model)
     texts = document.texts()
     indexes = {m.file: element_index(m.file, texts[m.file]) for m in model.machines}

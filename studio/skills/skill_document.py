@@ -14,7 +14,7 @@ as ``<file>.bak``) after checking that every written text reads back as the mode
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -81,11 +81,17 @@ class SkillDocument:
         self.directory = directory
         self.files: dict[str, SkillFile] = {}
         self.issues: list[Issue] = []
+        self._texts: dict[str, str] = {}
 
     @classmethod
-    def load(cls, directory: Path) -> SkillDocument:
-        """Read ``composite_task.yaml`` and ``tasks/*.yaml`` of ``directory`` (may not exist)."""
+    def load(cls, directory: Path, texts: Mapping[str, str] | None = None) -> SkillDocument:
+        """Read ``composite_task.yaml`` and ``tasks/*.yaml`` of ``directory`` (may not exist).
+
+        ``texts`` replaces some files' contents (by relative path; e.g. references renamed
+        but not saved yet): they are edited as if read, and :meth:`save` writes them when
+        the model changes them."""
         document = cls(directory)
+        document._texts = dict(texts or {})
         paths: list[tuple[str, MachineKind]] = []
         if (directory / COMPOSITE_FILE).is_file():
             paths.append((COMPOSITE_FILE, "composite_task"))
@@ -100,7 +106,9 @@ class SkillDocument:
 
     def _read(self, file: str, kind: MachineKind) -> None:
         try:
-            text = (self.directory / file).read_text(encoding="utf-8")
+            text = self._texts.get(file)
+            if text is None:
+                text = (self.directory / file).read_text(encoding="utf-8")
         except OSError as error:
             message = f"cannot read the file: {error.strerror}"
             self.issues.append(Issue(message, SourcePos(file, 1, 1)))

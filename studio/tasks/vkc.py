@@ -256,6 +256,19 @@ class VirtualKinematicChain:
         T_chain = pin.updateFramePlacement(self._model, self._data, self._tip)
         return np.asarray(pin.log6(T_chain.actInv(T_o1_o2)).vector)
 
+    def joint_poses(self, chi: FloatArray) -> list[pin.SE3]:
+        """``T_o1_joint`` of every virtual joint at ``chi`` (in chain order), then ``T_o1_o2``.
+
+        Read-only and safe from any thread: it evaluates the chain's (immutable) model with
+        a data object of its own, never the working data of :meth:`update`. At the feature
+        coordinates of a closed loop the last pose is ``T_world_o1⁻¹ T_world_o2`` (to the
+        loop-closure residual).
+        """
+        data = self._model.createData()
+        pin.forwardKinematics(self._model, data, np.asarray(chi, dtype=float))
+        joints = [data.oMi[index].copy() for index in range(1, self._model.njoints)]
+        return [*joints, pin.updateFramePlacement(self._model, data, self._tip).copy()]
+
     # ------------------------------------------------------------------------ control tick
     def relative_pose(self) -> pin.SE3:
         """``T_o1_o2 = T_world_o1⁻¹ T_world_o2`` from the object frames' current poses."""

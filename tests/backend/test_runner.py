@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import ctypes
+import gc
+import sys
+import threading
 import time
 from concurrent.futures import Future
 from pathlib import Path
@@ -12,11 +16,13 @@ import pytest
 from backend_helpers import wait_for
 
 from backend.commands import CommandError, CommandQueue
-from backend.runner import Runner
+from backend.runner import IDLE_GUARD_S, Runner, tighten_timer_slack
 from backend.state import RunState, TickStatistics
 from studio.project.io import build_application, load_project
 
 TRACE_LINE = Path(__file__).resolve().parents[2] / "projects" / "trace_line"
+#: ``prctl`` option that reads the calling thread's timer slack [ns] (linux/prctl.h)
+_PR_GET_TIMERSLACK = 30
 
 
 @pytest.fixture
@@ -170,3 +176,63 @@ def test_a_stall_is_late_by_its_length_and_skips_slots() -> None:
     assert runner.stats.skipped_periods >= 20
     assert runner.stats.worst_lateness_s >= 0.045
     assert runner.stats.late_ticks >= 1
+
+
+def test_ticks_never_start_before_their_slot(runner: Runner) -> None:
+    """The runner wakes ``wake_margin_s`` early but waits out the rest: each tick starts at
+    or after its slot (``_next_start`` is the slot of the tick under way)."""
+    assert runner.wake_margin_s > 0.0 and runner.skills is None
+    early: list[float] = []
+    original = runner.app.tick
+
+    def tick() -> Any:
+        early.append(runner._next_start - time.perf_counter())
+        return original()
+
+    runner.app.tick = tick  # type: ignore[method-assign]
+    call(runner, Runner.start)
+    wait_for(lambda: len(early) >= 200)
+    call(runner, Runner.stop)
+    assert max(early) <= 0.0
+
+
+def test_idle_wait_points_past_the_next_tick() -> None:
+    """Other threads ask how long to wait so that their work falls between two ticks."""
+    spec = load_project(TRACE_LINE)
+    now = [10.0]
+    runner = Runner(build_application(spec, TRACE_LINE), spec, clock=lambda: now[0])
+    assert runner.idle_wait(1.0) == 0.0  # not running: never wait
+    runner.start()  # the next slot is now (10 s)
+    runner.stats.record(0.0004, -0.001)  # mean tick time 0.4 ms
+    now[0] = 10.0 - 0.0012  # 1.2 ms before the slot
+    assert runner.idle_wait(0.001) == 0.0
+    assert runner.idle_wait(0.0015) == pytest.approx(0.0012 + 0.0004 + IDLE_GUARD_S)
+    now[0] = 10.0 + 0.0001  # the tick is under way
+    assert runner.idle_wait(0.0001) == pytest.approx(0.0004 + IDLE_GUARD_S)
+    runner.stop()
+    assert runner.idle_wait(1.0) == 0.0
+
+
+def test_a_run_freezes_the_objects_built_before_it(runner: Runner) -> None:
+    gc.unfreeze()
+    assert gc.get_freeze_count() == 0
+    call(runner, Runner.start)
+    call(runner, Runner.stop)
+    assert gc.get_freeze_count() > 1000
+    gc.unfreeze()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="prctl is Linux's")
+def test_the_control_thread_gets_a_tight_timer_slack() -> None:
+    libc = ctypes.CDLL(None)
+    seen: list[int] = []
+
+    def in_thread() -> None:
+        seen.append(int(libc.prctl(_PR_GET_TIMERSLACK, 0, 0, 0, 0)))
+        assert tighten_timer_slack(2000)
+        seen.append(int(libc.prctl(_PR_GET_TIMERSLACK, 0, 0, 0, 0)))
+
+    thread = threading.Thread(target=in_thread)
+    thread.start()
+    thread.join()
+    assert seen[0] != 2000 and seen[1] == 2000

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 from collections.abc import Iterator
 from typing import Any
@@ -13,6 +14,7 @@ import websockets
 from backend_helpers import wait_for
 
 from backend.app import create_app
+from backend.live import FrameEncoder, frame_message
 from backend.server import ServerThread
 from backend.session import Session
 
@@ -64,3 +66,21 @@ def test_a_slow_client_does_not_slow_the_runner(server: ServerThread) -> None:
         assert last > first
         status = http.post("/api/run/stop").json()
         assert status["stats"]["ticks"] > 0
+
+
+def test_frames_are_encoded_once_as_json_with_null_for_non_finite(session: Session) -> None:
+    frame = session.frame
+    q = frame.snapshot.q.copy()
+    q[0], q[1] = float("nan"), float("inf")
+    broken = dataclasses.replace(
+        frame, seq=frame.seq + 1, snapshot=dataclasses.replace(frame.snapshot, q=q)
+    )
+    encoder = FrameEncoder()
+    text = encoder.encode(broken)
+    message = json.loads(text)
+    assert message["type"] == "frame" and message["seq"] == broken.seq
+    assert message["q"][:2] == [None, None]
+    assert message["q"][2:] == pytest.approx(q[2:].tolist())
+    assert message == json.loads(json.dumps(frame_message(broken), default=str)
+                                 .replace("NaN", "null").replace("Infinity", "null"))
+    assert encoder.encode(broken) is text  # the same frame: encoded once

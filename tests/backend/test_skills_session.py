@@ -12,6 +12,7 @@ from fastapi.testclient import TestClient
 
 from backend.app import create_app
 from backend.session import Session
+from studio.project.io import load_project
 
 COMPOSITE = """\
 format: 1
@@ -72,12 +73,19 @@ def test_reset_restarts_the_fsms(skilled: TestClient) -> None:
 
 def test_a_project_without_skills(client: TestClient) -> None:
     assert client.get("/api/skills").json() == {
-        "present": False, "active_states": [], "events": []
+        "present": False, "active_states": [], "events": [], "off": None, "problems": []
     }
 
 
-def test_invalid_skill_files_are_a_project_error(project_dir: Path) -> None:
+def test_invalid_skill_files_are_refused_headless(project_dir: Path) -> None:
+    """``itasc-studio run``/``validate`` load the project strictly: a CI must fail."""
+    from studio.cli import main
+
     (project_dir / "skills").mkdir()
     (project_dir / "skills" / "composite_task.yaml").write_text("format: 1\nkind: nonsense\n")
     with pytest.raises(ValueError):
-        Session.open(project_dir)
+        load_project(project_dir)
+    assert main(["validate", str(project_dir)]) != 0
+    # the studio opens it all the same, with its skills off
+    session = Session.open(project_dir)
+    assert session.skills_off is not None and session.runner.skills is None

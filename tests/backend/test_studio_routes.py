@@ -39,7 +39,7 @@ def test_save_writes_the_draft_not_the_session(client: TestClient, project_dir: 
     draft = client.get("/api/studio/saved").json()
     draft["object_frames"].append({"name": "mount", "body": "Robot", "segment": "panda_link8"})
     assert client.post("/api/studio/save", json={"project": draft}).json() == {
-        "path": "project.yaml"}
+        "path": "project.yaml", "skill_files": []}
     text = (project_dir / "project.yaml").read_text()
     on_disk = yaml.safe_load(text)
     assert "mount" in {f["name"] for f in on_disk["object_frames"]}

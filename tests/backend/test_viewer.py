@@ -97,3 +97,16 @@ def test_pose_sender_does_not_deadlock_when_the_command_is_done_at_once() -> Non
     worker.join(5.0)
     assert not worker.is_alive(), "send() deadlocked"
     assert submitted == ["pose0", "pose1", "pose2"]
+
+
+def test_a_trace_keeps_its_shape_with_zero_length_padding() -> None:
+    from backend.viewer import TRACE_POINTS, trace_segments
+
+    points = [np.array([0.0, 0, 0]), np.array([1.0, 0, 0]), np.array([1.0, 2.0, 0])]
+    segments = trace_segments(points)
+    assert segments.shape == (TRACE_POINTS - 1, 2, 3) and segments.dtype == np.float32
+    assert np.array_equal(segments[0], [[0, 0, 0], [1, 0, 0]])
+    assert np.array_equal(segments[1], [[1, 0, 0], [1, 2, 0]])
+    assert np.all(segments[2:] == np.array([1.0, 2.0, 0], dtype=np.float32))
+    full = trace_segments([np.array([float(i), 0, 0]) for i in range(TRACE_POINTS + 5)])
+    assert full[0, 0, 0] == 5.0 and full[-1, 1, 0] == TRACE_POINTS + 4
