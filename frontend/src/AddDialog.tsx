@@ -23,6 +23,7 @@ export function featuresOf(ctx: StudioContext, vkc: string): string[] {
   const fromRun = ctx.live.hello?.vkcs[vkc];
   if (fromRun) return fromRun;
   const spec = ctx.draft.virtual_kinematic_chains.find((v) => v.name === vkc);
+  if (Array.isArray(spec?.joints)) return (spec.joints as { name: string }[]).map((j) => j.name);
   return CHAIN_FEATURES[spec?.chain ?? "cartesian"] ?? [];
 }
 
@@ -30,6 +31,8 @@ export function featuresOf(ctx: StudioContext, vkc: string): string[] {
 export const OBJECT_PARAMETERS: Record<string, Record<string, number>> = {
   table: { size: 2, height: 1, thickness: 1 }, barrel: { radius: 1, height: 1 }, sphere: { radius: 1 }, box: { size: 3 },
 };
+/** The chain of a VKC that lists its own joints (studio.project.schema.CUSTOM_CHAIN). */
+export const CUSTOM_CHAIN = "custom";
 /** Parameters of the ready VKC chains that take some (studio.tasks.library). */
 export const CHAIN_PARAMETERS: Record<string, string[]> = { laser_on_cylinder: ["radius"] };
 const POSITIVE = ["speed", "frequency", "max_velocity", "max_acceleration", "radius", "side"];
@@ -76,7 +79,13 @@ export function buildFields(kind: AddKind, ctx: StudioContext, values: FormValue
       });
     }
     case "vkc": {
-      const fields = fieldsFromSchema(schema, DEFS.vkc, { o1: { kind: "select", options: frames, help: "the frame the chain starts at" }, o2: { kind: "select", options: frames, help: "the frame the chain ends at" }, chain: { kind: "select", options: catalog?.chains ?? [], help: "a ready chain; its joints are the feature coordinates χf" } }, ["initial"]);
+      const custom = values.chain === CUSTOM_CHAIN;
+      const fields = fieldsFromSchema(schema, DEFS.vkc, {
+        o1: { kind: "select", options: frames, help: "the frame the chain starts at" }, o2: { kind: "select", options: frames, help: "the frame the chain ends at" },
+        chain: { kind: "select", options: [...(catalog?.chains ?? []), CUSTOM_CHAIN], help: custom ? "custom: your own joint list below" : "a ready chain, or custom: your own joint list; its joints are the feature coordinates χf" },
+        joints: { kind: "joints", label: "joints (o1 → o2)", help: "1-DOF virtual joints in order from o1 to o2; each joint's value is a feature coordinate χf (translation [m], rotation [rad]); the offset moves the joint's frame from the previous one's" },
+      }, custom ? ["initial"] : ["initial", "joints", "tip"]).map((f) => (f.key.startsWith("tip.") ? { ...f, label: `o2 offset ${f.key.slice(4)}`, help: `${f.key.endsWith("rpy") ? "roll, pitch, yaw" : "x, y, z"} of o2 in the last joint's frame (empty: none)` } : f));
+      if (custom) return fields;
       for (const param of CHAIN_PARAMETERS[values.chain as string] ?? []) fields.push({ key: `parameters.${param}`, label: `  ${param}`, kind: "number", unit: "m", exclusiveMin: 0, help: "empty: the chain's default" });
       return fields;
     }
@@ -109,7 +118,9 @@ export function mapErrors(messages: string[], list: string, index: number, field
         if (f) key = f.key;
       }
     }
-    const text = match ? match[3].replace(/^trajectory:\s*/, "") : m.replace(/^.*?project\.yaml:\s*/, "");
+    let text = match ? match[3].replace(/^trajectory:\s*/, "") : m.replace(/^.*?project\.yaml:\s*/, "");
+    const joint = m.match(new RegExp(`${list}\\.${index}\\.joints\\.(\\d+)\\.`));
+    if (match && joint && !text.startsWith("joint ")) text = `joint ${Number(joint[1]) + 1}: ${text}`; // the row of the joint table
     if (match && key) fieldErrors[key] = text;
     else other.push(text);
   }

@@ -2,7 +2,7 @@
 // for a running constraint-controller, live tuning of Kp, weights, activation, setpoint.
 import { useEffect, useMemo, useRef, useState } from "react";
 import { api, type CcSpec, type ProjectSpec } from "./api";
-import { buildFields, featuresOf, type AddKind } from "./AddDialog";
+import { buildFields, CUSTOM_CHAIN, featuresOf, type AddKind } from "./AddDialog";
 import { same } from "./draft";
 import { fieldPath, Form, formValues, parseForm, type FormValues } from "./forms";
 import { Term } from "./glossary";
@@ -54,8 +54,11 @@ function Definition({ ctx, kind, item, select }: { ctx: StudioContext; kind: Add
     setValues(v); original.current = JSON.stringify(item);
   }, [JSON.stringify(item)]); // eslint-disable-line react-hooks/exhaustive-deps
 
+  // the latest values, for commits scheduled from an onChange (whose closure holds the old ones)
+  const latest = useRef(values);
+  latest.current = values;
   const commit = () => {
-    const { value, errors: found } = parseForm(fields, values);
+    const { value, errors: found } = parseForm(fields, latest.current);
     setErrors(found);
     if (Object.keys(found).length) return;
     const merged: Record<string, unknown> = { ...item, ...value };
@@ -69,6 +72,10 @@ function Definition({ ctx, kind, item, select }: { ctx: StudioContext; kind: Add
       const shown = new Set(fields.filter((f) => f.key.startsWith("parameters.")).map((f) => f.key.slice(11)));
       const kept = Object.fromEntries(Object.entries(item.parameters as Record<string, unknown>).filter(([k]) => !shown.has(k)));
       merged.parameters = { ...kept, ...((value.parameters as Record<string, unknown> | undefined) ?? {}) };
+    }
+    if (kind === "vkc") { // a custom chain has joints (and maybe a tip), a ready chain neither
+      if (merged.chain === CUSTOM_CHAIN) { if (Object.keys((merged.parameters as object | undefined) ?? {}).length) delete merged.parameters; if (!value.tip) delete merged.tip; }
+      else { delete merged.joints; delete merged.tip; }
     }
     if (same(merged, item)) return;
     const name = item.name as string;
@@ -106,10 +113,10 @@ function Definition({ ctx, kind, item, select }: { ctx: StudioContext; kind: Add
     <div className="section" onBlur={commit} onKeyDown={(e) => { if (e.key === "Enter") commit(); }} onChange={() => undefined}>
       <div className="section-head">Definition <span className="muted">(draft — Configure to run, Save to keep)</span></div>
       <Form fields={fields} values={values} errors={errors} idPrefix={`edit-${kind}`} onChange={(k, v) => {
-        setValues((old) => ({ ...old, [k]: v }));
+        setValues((old) => (latest.current = { ...old, [k]: v }));
         const field = fields.find((f) => f.key === k);
         if (field) { const r = parseForm([field], { [k]: v }); setErrors((e) => { const n = { ...e }; if (r.errors[k]) n[k] = r.errors[k]; else delete n[k]; return n; }); }
-        if (typeof v !== "string") window.setTimeout(commit, 0);
+        if (typeof v !== "string" && field?.kind !== "joints") window.setTimeout(commit, 0); // the joint table: on leaving it (blur) or Enter
       }} />
       <div className="buttons"><button className="danger small" onClick={remove}>Remove from the draft</button></div>
     </div>
@@ -126,10 +133,12 @@ function rename(spec: ProjectSpec, kind: AddKind, from: string, to: string): voi
 function FeatureValues({ ctx, vkc }: { ctx: StudioContext; vkc: string }) {
   const values = ctx.live.frame?.features[vkc];
   const names = featuresOf(ctx, vkc);
+  const joints = ctx.draft.virtual_kinematic_chains.find((v) => v.name === vkc)?.joints;
+  const units: Record<string, string> = Array.isArray(joints) ? Object.fromEntries((joints as { name: string; kind: string }[]).map((j) => [j.name, j.kind === "rotation" ? "rad" : "m"])) : {};
   return (
-    <div className="section">
+    <div className="section" data-testid="feature-values">
       <div className="section-head"><Term term="feature coordinates">Feature coordinates χf</Term> (live)</div>
-      {values ? <table className="values"><tbody>{names.map((n, i) => <tr key={n}><td>{n}</td><td>{fmt(values[i])}</td></tr>)}</tbody></table> : <div className="muted">not in the running session</div>}
+      {values ? <table className="values"><tbody>{names.map((n, i) => <tr key={n} data-testid={`feature-${n}`}><td>{n}</td><td>{fmt(values[i])}</td><td className="hint">{units[n] ?? ""}</td></tr>)}</tbody></table> : <div className="muted">not in the running session</div>}
     </div>
   );
 }

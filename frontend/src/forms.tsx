@@ -2,13 +2,14 @@
 // property, with units, bounds and the validation message next to the field.
 import type { Json } from "./api";
 import { Term } from "./glossary";
+import { JointTable, jointRows, parseJointRows, type JointRow } from "./JointTable";
 
 export type SchemaNode = { [k: string]: unknown };
-export type FormValues = Record<string, string | boolean | string[]>;
+export type FormValues = Record<string, string | boolean | string[] | JointRow[]>;
 
 export interface FieldDef {
   key: string; label: string; help?: string; unit?: string; required?: boolean;
-  kind: "text" | "number" | "integer" | "bool" | "select" | "multi" | "vector" | "numlist" | "range";
+  kind: "text" | "number" | "integer" | "bool" | "select" | "multi" | "vector" | "numlist" | "range" | "joints";
   min?: number; max?: number; exclusiveMin?: number; length?: number; options?: string[];
   /** a glossary entry explaining the field (<Term>) */
   term?: string;
@@ -24,7 +25,7 @@ const UNITS: Record<string, string> = {
   kp: "1/s", "offset.xyz": "m", "offset.rpy": "rad", "base.xyz": "m", "base.rpy": "rad",
   speed: "m/s or rad/s", radius: "m", side: "m", frequency: "Hz", rate_hz: "Hz",
   max_velocity: "per s", max_acceleration: "per s²", q: "rad",
-  max_error: "unit of the output", ramp_time: "s",
+  max_error: "unit of the output", ramp_time: "s", "tip.xyz": "m", "tip.rpy": "rad",
 };
 const EXTRA_MIN: Record<string, number> = { kp: 0, weights: 0, max_error: 0 };
 /** Fields whose label is an iTaSC term (the glossary explains it on hover). */
@@ -93,6 +94,7 @@ function bounds(field: FieldDef, v: number): string | null {
 /** Check one field; returns the parsed value or an error message. */
 export function parseField(field: FieldDef, raw: FormValues[string] | undefined): { value?: Json; error?: string } {
   if (field.kind === "bool") return { value: Boolean(raw) };
+  if (field.kind === "joints") return parseJointRows((raw as JointRow[] | undefined) ?? []);
   if (field.kind === "range") {
     const [low, high] = ((raw as string[] | undefined) ?? ["", ""]).map((t) => (t ?? "").trim());
     if (!low && !high) return { value: null };
@@ -151,6 +153,7 @@ export function formValues(fields: FieldDef[], item: Record<string, unknown>): F
     let v: unknown = item;
     for (const p of fieldPath(field)) v = v && typeof v === "object" ? (v as Record<string, unknown>)[p] : undefined;
     if (field.kind === "bool") out[field.key] = Boolean(v);
+    else if (field.kind === "joints") out[field.key] = jointRows(v);
     else if (field.kind === "range") out[field.key] = Array.isArray(v) ? [0, 1].map((i) => (v[i] === null || v[i] === undefined ? "" : String(v[i]))) : ["", ""];
     else if (field.kind === "multi") out[field.key] = Array.isArray(v) ? (v as string[]) : [];
     else if (Array.isArray(v)) out[field.key] = (v as number[]).join(", ");
@@ -177,6 +180,8 @@ export function Form(props: { fields: FieldDef[]; values: FormValues; errors: Re
               {(f.options ?? []).map((o) => <option key={o} value={o}>{o}</option>)}
             </select>
           );
+        } else if (f.kind === "joints") {
+          input = <JointTable id={id} rows={(values[f.key] as JointRow[] | undefined) ?? []} error={error} onChange={(rows) => onChange(f.key, rows)} />;
         } else if (f.kind === "range") {
           const [low, high] = (values[f.key] as string[] | undefined) ?? ["", ""];
           input = (
@@ -205,7 +210,7 @@ export function Form(props: { fields: FieldDef[]; values: FormValues; errors: Re
             aria-invalid={Boolean(error)} onChange={(e) => onChange(f.key, e.target.value)} />;
         }
         return (
-          <div className={`field ${error ? "invalid" : ""}`} key={f.key}>
+          <div className={`field ${error ? "invalid" : ""} ${f.kind === "joints" ? "wide" : ""}`} key={f.key}>
             <label htmlFor={id} title={f.help}>{(f.term ?? TERMS[f.key]) ? <Term term={(f.term ?? TERMS[f.key]) as string}>{f.label}</Term> : f.label}{f.required ? " *" : ""}</label>
             <div className="control">
               {input}

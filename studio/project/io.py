@@ -12,8 +12,9 @@ from studio.application import (
     JointLimitOverride,
     JointLimitSettings,
 )
+from studio.project.chains import custom_chain
 from studio.project.errors import ProjectError, ProjectIssue, ProjectValidationError
-from studio.project.schema import JointLimitsSpec, ProjectSpec, UncertaintySpec
+from studio.project.schema import CUSTOM_CHAIN, JointLimitsSpec, ProjectSpec, UncertaintySpec
 from studio.project.yaml_io import PROJECT_FILE, ProjectDocument, project_file
 from studio.scene.motion import motion_from_spec
 from studio.spatial import pose_from_xyz_rpy
@@ -148,9 +149,18 @@ def build_application(
                 pose_from_xyz_rpy(frame.offset.xyz, frame.offset.rpy),
             )
         for vkc in vkc_specs:
-            app.add_virtual_kinematic_chain(
-                vkc.name, vkc.o1, vkc.o2, vkc.chain, initial=vkc.initial, **vkc.parameters
-            )
+            if vkc.chain == CUSTOM_CHAIN or vkc.joints is not None:
+                try:
+                    definition = custom_chain(vkc)
+                except ValueError as error:
+                    raise ConfigurationError(f"VKC {vkc.name!r}: {error}") from error
+                app.add_virtual_kinematic_chain(
+                    vkc.name, vkc.o1, vkc.o2, definition, initial=vkc.initial
+                )
+            else:
+                app.add_virtual_kinematic_chain(
+                    vkc.name, vkc.o1, vkc.o2, vkc.chain, initial=vkc.initial, **vkc.parameters
+                )
         for cc in cc_specs:
             o1, o2 = cc.o1, cc.o2
             if cc.vkc is not None and cc.vkc in app.vkcs:

@@ -137,15 +137,71 @@ class ObjectFrameSpec(_Strict):
     offset: Pose = Field(default_factory=Pose)
 
 
+#: The ``chain`` of a VKC that defines its own joint list (``joints``).
+CUSTOM_CHAIN = "custom"
+
+
+class VirtualJointSpec(_Strict):
+    """One 1-DOF virtual joint of a custom chain: its value is a feature coordinate χf.
+
+    The joint's frame is the previous joint's frame (or o1) moved by ``T_before``; the
+    joint then translates along, or rotates about, ``axis`` of that frame.
+    """
+
+    name: str = Field(min_length=1, description="the feature coordinate's name (x, theta, d)")
+    kind: Literal["translation", "rotation"] = Field(
+        description="translation: the value is a length [m]; rotation: an angle [rad]"
+    )
+    axis: Literal["x", "y", "z", "-x", "-y", "-z"] = Field(
+        description="axis of the joint's frame it moves along or turns about"
+    )
+    T_before: Pose | None = Field(
+        default=None,
+        description="fixed offset from the previous joint's frame (or o1) to this joint: "
+        "xyz [m], rpy [rad] (omitted: none)",
+    )
+
+
 class VKCSpec(_Strict):
-    """A virtual kinematic chain from object frame ``o1`` to ``o2``."""
+    """A virtual kinematic chain from object frame ``o1`` to ``o2``.
+
+    Either a ready chain (``chain``: a name of studio.tasks.library, with its
+    ``parameters``) or a custom chain: ``joints`` (at least 6, o1 → o2) and an optional
+    ``tip`` offset, with ``chain: custom`` (``chain`` omitted means custom too).
+    """
 
     name: str = Field(min_length=1)
     o1: str
     o2: str
-    chain: str = Field(default="cartesian", description="a ready chain of studio.tasks.library")
-    parameters: dict[str, float] = Field(default_factory=dict)
-    initial: list[float] | None = None
+    chain: str = Field(
+        default="cartesian",
+        description="a ready chain of studio.tasks.library, or custom (with joints); "
+        "default: cartesian, or custom when joints are given",
+    )
+    parameters: dict[str, float] = Field(
+        default_factory=dict, description="parameters of the ready chain (radius [m])"
+    )
+    joints: list[VirtualJointSpec] | None = Field(
+        default=None,
+        description="the virtual joints of a custom chain in order from o1 to o2 (at least "
+        "6); their values are the feature coordinates χf [m or rad]",
+    )
+    tip: Pose | None = Field(
+        default=None,
+        description="custom chain: fixed offset from the last joint's frame to o2: xyz [m], "
+        "rpy [rad]",
+    )
+    initial: list[float] | None = Field(
+        default=None, description="initial guess of the feature coordinates χf [m, rad]"
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _custom_when_joints(cls, data: Any) -> Any:
+        """``joints`` without ``chain``: the chain is ``custom``."""
+        if isinstance(data, dict) and data.get("joints") is not None and "chain" not in data:
+            return {**data, "chain": CUSTOM_CHAIN}
+        return data
 
 
 class CCSpec(_Strict):

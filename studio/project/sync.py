@@ -77,6 +77,7 @@ def _sync(document: ProjectDocument, path: Path, old: Any, new: Any, compact: An
         and path
         and _named(old)
         and _named(new)
+        and _appends_only(old, new)
         and _exists(document, path)
     ):
         old_items, new_items = _by_name(old), _by_name(new)
@@ -90,6 +91,16 @@ def _sync(document: ProjectDocument, path: Path, old: Any, new: Any, compact: An
                 document.append(path, compact_items.get(name, item))
         return
     _set(document, path, new, compact)
+
+
+def _appends_only(old: Sequence[Any], new: Sequence[Any]) -> bool:
+    """Whether ``new`` is ``old`` with items removed and new ones appended at the end (an
+    edit by name keeps the order; otherwise the whole list is written, e.g. reordered
+    joints of a custom chain)."""
+    old_names = [item["name"] for item in old]
+    new_names = [item["name"] for item in new]
+    kept = [name for name in old_names if name in new_names]
+    return new_names[: len(kept)] == kept and not set(new_names[len(kept) :]) & set(old_names)
 
 
 def _exists(document: ProjectDocument, path: Path) -> bool:

@@ -157,9 +157,17 @@ def append_item(text: str, key: str, item: dict[str, Any]) -> str | None:
     end = len(text) if end < 0 else end
     lines = []
     for index, (field, value) in enumerate(item.items()):
+        prefix = " " * (column - 2) + "- " if index == 0 else " " * column
+        if isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+            # a list of mappings (a custom chain's joints): one flow mapping per line
+            rows = [flow_text(v) for v in value]
+            if any(row is None for row in rows):
+                return None
+            lines.append(f"{prefix}{field}:")
+            lines.extend(f"{' ' * (column + 2)}- {row}" for row in rows)
+            continue
         rendered = flow_text(value)
         if rendered is None:
             return None
-        prefix = " " * (column - 2) + "- " if index == 0 else " " * column
         lines.append(f"{prefix}{field}: {rendered}")
     return text[:end] + "\n" + "\n".join(lines) + text[end:]

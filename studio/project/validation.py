@@ -27,6 +27,7 @@ from pydantic import BaseModel, ValidationError
 
 from studio.project.errors import DataPath, ProjectIssue, ProjectValidationError
 from studio.project.schema import (
+    CUSTOM_CHAIN,
     CCSpec,
     ObjectFrameSpec,
     ObjectSpec,
@@ -390,6 +391,62 @@ class _Checker:
         )
         return False
 
+    def custom_chain(
+        self, vkc: VKCSpec, at: Callable[..., DataPath]
+    ) -> list[str] | None:
+        """Check a custom chain (``joints``); its feature coordinates if it is valid."""
+        from studio.project.chains import custom_chain, structural_rank
+
+        if vkc.chain != CUSTOM_CHAIN:
+            self.error(
+                at("chain"),
+                f"a joint list defines a custom chain: chain must be {CUSTOM_CHAIN!r} (or "
+                f"omitted), not the ready chain {vkc.chain!r}",
+            )
+            return None
+        if vkc.joints is None:
+            self.error(
+                at("chain"),
+                f"chain {CUSTOM_CHAIN!r} needs a joint list: at least 6 virtual joints, each "
+                "{name, kind: translation|rotation, axis: x|y|z|-x|-y|-z}",
+            )
+            return None
+        valid = True
+        if vkc.parameters:
+            self.error(
+                at("parameters"),
+                f"a custom chain takes no parameters (got {_names(vkc.parameters)})",
+            )
+        if len(vkc.joints) < 6:
+            self.error(
+                at("joints"),
+                f"a VKC needs at least 6 virtual joints to reach every relative pose; "
+                f"got {len(vkc.joints)}",
+            )
+            valid = False
+        seen: dict[str, int] = {}
+        for index, joint in enumerate(vkc.joints):
+            if joint.name in seen:
+                self.error(
+                    at("joints", index, "name"),
+                    f"joint {index + 1}: the name {joint.name!r} is already joint "
+                    f"{seen[joint.name] + 1}'s (feature coordinates need unique names)",
+                )
+                valid = False
+            seen.setdefault(joint.name, index)
+        if not valid:
+            return None
+        chain = custom_chain(vkc)
+        rank = structural_rank(chain)
+        if rank < 6:
+            self.error(
+                at("joints"),
+                f"the joints cannot move o2 in every direction: Jf has rank {rank} < 6 "
+                "(e.g. rotations only, or translations only, or repeated axes)",
+            )
+            return None
+        return chain.feature_names
+
     def vkc(self, vkc: VKCSpec, path: DataPath, where: DataPath | None = None) -> None:
         """Check one VKC (``where``: report there instead, e.g. a package task)."""
         from studio.tasks.library import CHAINS, make_chain
@@ -404,8 +461,16 @@ class _Checker:
         if vkc.o1 == vkc.o2:
             self.error(at("o2"), f"o1 and o2 are the same object frame {vkc.o1!r}")
         features: list[str] | None = None
-        if vkc.chain not in CHAINS:
-            self.error(at("chain"), f"unknown chain {vkc.chain!r} (ready chains: {_names(CHAINS)})")
+        if vkc.chain == CUSTOM_CHAIN or vkc.joints is not None:
+            features = self.custom_chain(vkc, at)
+        elif vkc.tip is not None:
+            self.error(at("tip"), f"a tip offset belongs to a custom chain (chain {vkc.chain!r})")
+        elif vkc.chain not in CHAINS:
+            self.error(
+                at("chain"),
+                f"unknown chain {vkc.chain!r} (ready chains: {_names(CHAINS)}; or "
+                f"{CUSTOM_CHAIN!r} with a joint list)",
+            )
         else:
             try:
                 features = make_chain(vkc.chain, **vkc.parameters).feature_names
