@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import httpx
 import numpy as np
 import pytest
 
@@ -95,14 +96,16 @@ def test_step_three_ticks_glossary_and_tutorial(studio: Any, browser: Any, artif
     page.screenshot(path=str(artifacts / "teach-02-glossary.png"))
     page.get_by_test_id("glossary").get_by_role("button", name="close").click()
 
-    # the VKC chains in 3D: on, or a clear note that this server cannot draw them yet
+    # the VKC chains in 3D: the toggle switches the 3D view's chains on (and off again)
     page.get_by_test_id("teach-chains").check()
     note = page.get_by_test_id("teach-chains-note")
     note.wait_for()
-    if "cannot draw" in note.inner_text():
-        assert not page.get_by_test_id("teach-chains").is_checked()
-    else:
-        assert page.get_by_test_id("teach-chains").is_checked()
+    assert "draws each VKC's virtual joints" in note.inner_text()
+    assert page.get_by_test_id("teach-chains").is_checked()
+    assert httpx.get(studio.url + "/api/studio/viewer").json()["show_vkc_chains"] is True
+    page.get_by_test_id("teach-chains").uncheck()
+    page.wait_for_function("() => !document.querySelector('[data-testid=teach-chains-note]')")
+    assert httpx.get(studio.url + "/api/studio/viewer").json()["show_vkc_chains"] is False
 
     # the trace_line tutorial's first steps
     page.get_by_test_id("tutorial-start-trace_line").click()
