@@ -19,6 +19,15 @@ tracking the spot's coordinates, of the spot. The VKCs and CCs of imported task 
 small axes at every joint frame of the VKC's model at the current feature coordinates,
 joined by line segments and labelled with the feature coordinates' names.
 
+Geometric uncertainty (docs/estimation.md): an uncertain object is drawn solid at its TRUE
+pose (what a camera would see in simulation) and as a translucent ghost labelled
+"<name> (estimate)" at its ESTIMATED pose, where the object frames on it sit, with an
+ellipsoid of ±1σ of its base translation along the world axes (a flat disc along an axis
+without a coordinate); an uncertain robot's links are drawn at its true base
+(``T_true · T_nominal⁻¹ · T_world_link``: the engine's kinematics is at the nominal base)
+with a ghost base marker (axes) at the estimate. All from the snapshot's
+``uncertain_bodies``; certain objects and robots are drawn as before.
+
 The mirror's Python work competes with the control thread for the GIL; it is done in
 chunks, each started only when the runner's next tick is far enough away
 (:meth:`backend.runner.Runner.wait_for_idle`).
@@ -72,6 +81,15 @@ POSES_PER_CHUNK = 8
 #: First guess [s] of a chunk's duration, before any was measured.
 CHUNK_GUESS_S = 0.0004
 CHAIN_COLOR = (170, 70, 230)
+#: the ghost of an uncertain object at its estimated pose, and its ±1σ ellipsoid
+GHOST_COLOR = (90, 160, 255)
+GHOST_OPACITY = 0.35
+SIGMA_COLOR = (255, 140, 0)
+SIGMA_OPACITY = 0.7
+#: the ellipsoid's smallest half axis [m] (an axis without a coordinate: a flat disc)
+SIGMA_MIN_M = 0.001
+#: the ellipsoid of an object sits this far above its top, at the centre of its outline [m]
+SIGMA_LIFT_M = 0.003
 
 
 @dataclass
@@ -251,9 +269,33 @@ def laser_spots(
     return beams
 
 
+def sigma_ellipsoid_scale(sigma_xyz: FloatArray) -> FloatArray:
+    """Half axes [m] of the ±1σ ellipsoid of a base translation: the 1σ along the world
+    x, y, z axes, at least :data:`SIGMA_MIN_M` so that a certain axis is a thin disc."""
+    result: FloatArray = np.maximum(np.asarray(sigma_xyz, dtype=float), SIGMA_MIN_M)
+    return result
+
+
+def ghost_label(name: str) -> str:
+    """The label of an uncertain body's ghost at its estimated pose."""
+    return f"{name} (estimate)"
+
+
+def _uncertainty_key(spec: ProjectSpec) -> tuple[Any, ...]:
+    """The uncertain bodies and their coordinates' axes (the ghosts drawn)."""
+    bodies = [(r.name, r.uncertainty) for r in spec.robots]
+    bodies += [(o.name, o.uncertainty) for o in spec.objects]
+    return tuple(
+        (name, tuple((c.name, c.axis) for c in uncertainty.coordinates))
+        for name, uncertainty in bodies
+        if uncertainty is not None
+    )
+
+
 def _structure_key(spec: ProjectSpec) -> tuple[Any, ...]:
     """What, when it changes, needs the scene rebuilt (not mere pose changes)."""
     return (
+        _uncertainty_key(spec),
         tuple((r.name, r.model) for r in spec.robots),
         tuple((o.name, o.model, repr(o.parameters)) for o in spec.objects),
         tuple((f.name, f.body, f.segment) for f in spec.object_frames),
@@ -336,6 +378,9 @@ class SceneMirror:
         self._dragging_until: dict[str, float] = {}
         self._sender = _LatestPoseSender(session)
         self.options = viewer_options(session)
+        #: the ghosts' ±1σ ellipsoids: per uncertain body, the ellipsoid's centre in the
+        #: body's base frame (an object's mesh centre; a robot's base origin)
+        self._sigma_centres: dict[str, FloatArray] = {}
         #: links drawn per robot (those carrying meshes; all links without meshes)
         self._drawn_links: dict[str, set[str]] = {}
         #: the engine's VKCs whose chains can be drawn, and their last drawing (float64)
@@ -442,6 +487,7 @@ class SceneMirror:
                         self._place(name, T)
                 self._chunk_done(time.perf_counter() - started)
             self._yield_to_control()
+            self._update_sigma_scales(snapshot)
             self._update_vkc_lines(snapshot)
             self._update_chains(server, snapshot)
             self._update_traces(server, spec, frame)
@@ -461,24 +507,51 @@ class SceneMirror:
     def _poses(self, spec: ProjectSpec, snapshot: EngineSnapshot) -> list[tuple[str, Any, bool]]:
         """Every pose to place: (node name, ``T_world_node``, whether it is a gizmo)."""
         poses: list[tuple[str, Any, bool]] = []
+        uncertain = snapshot.uncertain_bodies
         for robot, links in snapshot.link_poses.items():
             drawn = self._drawn_links.get(robot)
+            body = uncertain.get(robot)
+            # an uncertain base: the engine's links are at the nominal base, the robot is
+            # really at the true one
+            correction = None if body is None else body.true_from_nominal
             for link, T in links.items():
                 if drawn is None or link in drawn:
-                    poses.append((f"/robots/{robot}/{link}", T, False))
+                    T_drawn = T if correction is None else correction @ T
+                    poses.append((f"/robots/{robot}/{link}", T_drawn, False))
         for name, T in snapshot.frame_poses.items():
             poses.append((f"/frames/{name}", T, False))
         object_names = {o.name for o in spec.objects}
         for obj in spec.objects:
             T = pose_from_xyz_rpy(obj.base.xyz, obj.base.rpy).homogeneous
-            poses.append((f"/objects/{obj.name}", T, False))
-            poses.append((f"/gizmos/objects/{obj.name}", T, True))
+            body = uncertain.get(obj.name)
+            poses.append((f"/objects/{obj.name}", T if body is None else body.T_world_true,
+                          False))
+            poses.append((f"/gizmos/objects/{obj.name}", T, True))  # edits the nominal pose
+        for name, body in uncertain.items():
+            centre = self._sigma_centres.get(name)
+            if centre is None:
+                continue
+            T_sigma = np.eye(4)  # the translations are along the world axes
+            T_sigma[:3, 3] = body.T_world_estimate[:3, :3] @ centre + body.T_world_estimate[:3, 3]
+            poses.append((f"/uncertainty/{name}/estimate", body.T_world_estimate, False))
+            poses.append((f"/uncertainty/{name}/sigma", T_sigma, False))
         for frame_spec in spec.object_frames:
             if frame_spec.body in object_names:
                 T_frame = snapshot.frame_poses.get(frame_spec.name)
                 if T_frame is not None:
                     poses.append((f"/gizmos/frames/{frame_spec.name}", T_frame, True))
         return poses
+
+    def _update_sigma_scales(self, snapshot: EngineSnapshot) -> None:
+        """Each ghost's ellipsoid to the current ±1σ (sent only when it changed)."""
+        for name, body in snapshot.uncertain_bodies.items():
+            node = f"/uncertainty/{name}/sigma"
+            handle = self._handles.get(node)
+            if handle is None:
+                continue
+            scale = sigma_ellipsoid_scale(body.translation_sigma())
+            if not self._same(f"{node}:scale", scale):
+                handle.scale = tuple(float(v) for v in scale)
 
     def _update_vkc_lines(self, snapshot: EngineSnapshot) -> None:
         """Each VKC's line o1 → o2 (a laser's beam up to the spot)."""
@@ -618,6 +691,7 @@ class SceneMirror:
         self._sent.clear()
         self._traces.clear()
         self._desired.clear()
+        self._sigma_centres.clear()
         server.scene.add_grid("/grid", width=4.0, height=4.0, cell_size=0.1)
         app = self.session.runner.app
         for robot in spec.robots:
@@ -634,6 +708,11 @@ class SceneMirror:
             gizmo = server.scene.add_transform_controls(gizmo_name, scale=0.25)
             gizmo.on_update(partial(self._object_dragged, obj_spec.name, gizmo_name))
             self._handles[gizmo_name] = gizmo
+            if obj_spec.uncertainty is not None:
+                self._add_object_ghost(server, obj_spec.name, obj)
+        for robot_spec in spec.robots:
+            if robot_spec.uncertainty is not None:
+                self._add_robot_ghost(server, robot_spec.name)
         object_names = {o.name for o in spec.objects}
         for frame_spec in spec.object_frames:
             name = f"/frames/{frame_spec.name}"
@@ -658,6 +737,44 @@ class SceneMirror:
                 name, np.zeros((1, 2, 3), dtype=np.float32),
                 (255, 40, 40) if laser else (255, 200, 0), thickness=0.003,
             )
+
+    def _add_sigma(self, server: viser.ViserServer, name: str, centre: FloatArray) -> None:
+        """The ±1σ ellipsoid of a body's base translation, centred on ``centre`` (in the
+        body's base frame) at the estimate; its scale is set at every update."""
+        node = f"/uncertainty/{name}/sigma"
+        self._handles[node] = server.scene.add_icosphere(
+            node, radius=1.0, color=SIGMA_COLOR, subdivisions=2, opacity=SIGMA_OPACITY,
+            scale=SIGMA_MIN_M, cast_shadow=False, receive_shadow=False,
+        )
+        self._sigma_centres[name] = np.asarray(centre, dtype=float)
+
+    def _add_object_ghost(self, server: viser.ViserServer, name: str, obj: Any) -> None:
+        """An uncertain object's translucent ghost at its estimate, and its ±1σ ellipsoid
+        and label on top of it (above the centre of its outline, so that it is seen)."""
+        node = f"/uncertainty/{name}/estimate"
+        self._handles[node] = server.scene.add_frame(node, show_axes=False)
+        centre = np.zeros(3)
+        if obj is not None and obj.shapes:
+            mesh: Any = trimesh.util.concatenate([s.to_trimesh() for s in obj.shapes])
+            low, high = np.asarray(mesh.bounds, dtype=float)
+            centre = np.array([*(0.5 * (low[:2] + high[:2])), high[2] + SIGMA_LIFT_M])
+            server.scene.add_mesh_simple(
+                f"{node}/mesh", np.asarray(mesh.vertices, dtype=np.float32),
+                np.asarray(mesh.faces, dtype=np.uint32), color=GHOST_COLOR,
+                opacity=GHOST_OPACITY, cast_shadow=False, receive_shadow=False,
+            )
+        server.scene.add_label(f"{node}/label", ghost_label(name), position=centre)
+        self._add_sigma(server, name, centre)
+
+    def _add_robot_ghost(self, server: viser.ViserServer, name: str) -> None:
+        """An uncertain robot's base marker (axes, labelled) at the estimated base, and the
+        ±1σ ellipsoid of its base translation there."""
+        node = f"/uncertainty/{name}/estimate"
+        self._handles[node] = server.scene.add_frame(
+            node, axes_length=0.2, axes_radius=0.006
+        )
+        server.scene.add_label(f"{node}/label", ghost_label(name))
+        self._add_sigma(server, name, np.zeros(3))
 
     def _add_robot(self, server: viser.ViserServer, name: str, model: str) -> None:
         app = self.session.runner.app

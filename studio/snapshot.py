@@ -4,17 +4,21 @@ The control thread takes a snapshot between ticks (a few microseconds: small arr
 readers in other threads (a live stream, a 3D view, a notebook's plot) use it without
 touching the engine. Nothing here imports a web framework.
 
-Poses are 4 × 4 homogeneous matrices in the world frame [m].
+Poses are 4 × 4 homogeneous matrices in the world frame [m]. With geometric uncertainty
+(docs/estimation.md) each uncertain body (object or robot base) is copied with its three
+poses side by side: nominal (the project's), estimated (``χ̂u``: where the object frames on
+it sit) and true (simulation only), and the 1σ of each of its coordinates.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
 from studio.application import Application
+from studio.estimation.robot_base import UncertainRobot
 from studio.spatial import FloatArray
 
 
@@ -34,6 +38,53 @@ class TaskSnapshot:
 
 
 @dataclass(frozen=True, slots=True)
+class UncertainBodySnapshot:
+    """One uncertain body's poses and uncertainty at the snapshot's instant.
+
+    Attributes:
+        name: the object's or robot's name.
+        kind: ``object`` or ``robot`` (its base).
+        coordinates: its coordinates' names (``x``, ``y``, ``yaw``), in ``χu`` order.
+        axes: each coordinate's axis (``x``, ``y``, ``z``: world translations [m]; ``yaw``).
+        T_world_nominal: the project's base pose (never changes).
+        T_world_estimate: the base at ``χ̂u`` (what the controller uses).
+        T_world_true: the base at the simulation's truth.
+        estimate: ``χ̂u`` of its coordinates [m, rad].
+        sigma: 1σ of each coordinate, ``sqrt(P_kk)`` [m, rad].
+    """
+
+    name: str
+    kind: str
+    coordinates: tuple[str, ...]
+    axes: tuple[str, ...]
+    T_world_nominal: FloatArray
+    T_world_estimate: FloatArray
+    T_world_true: FloatArray
+    estimate: FloatArray
+    sigma: FloatArray
+
+    @property
+    def true_from_nominal(self) -> FloatArray:
+        """``T_true · T_nominal⁻¹`` (4 × 4): moves a pose computed at the nominal base (a
+        robot's link from its pinocchio model) to the true base."""
+        result: FloatArray = self.T_world_true @ np.linalg.inv(self.T_world_nominal)
+        return result
+
+    def translation_sigma(self) -> FloatArray:
+        """1σ [m] of the base's translation along the world x, y, z axes (0 along an axis
+        without a coordinate; coordinates on the same axis add in quadrature)."""
+        variance = np.zeros(3)
+        for axis, sigma in zip(self.axes, self.sigma, strict=True):
+            if axis in _AXIS_INDEX:
+                variance[_AXIS_INDEX[axis]] += float(sigma) ** 2
+        result: FloatArray = np.sqrt(variance)
+        return result
+
+
+_AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+
+
+@dataclass(frozen=True, slots=True)
 class EngineSnapshot:
     """The state of an application after its tick number ``steps``.
 
@@ -47,6 +98,8 @@ class EngineSnapshot:
         link_poses: ``T_world_link`` of every link of every robot (empty unless asked).
         desired_o1_poses: for CCs on all the feature coordinates of their VKC, in order,
             the pose ``T_world_o1`` that would make ``y = yd`` (for drawing the desired path).
+        uncertain_bodies: per uncertain object or robot (by name): its nominal, estimated
+            and true poses and 1σ (empty when the application has no estimator).
     """
 
     time: float
@@ -58,6 +111,7 @@ class EngineSnapshot:
     frame_poses: dict[str, FloatArray]
     link_poses: dict[str, dict[str, FloatArray]]
     desired_o1_poses: dict[str, FloatArray]
+    uncertain_bodies: dict[str, UncertainBodySnapshot] = field(default_factory=dict)
 
 
 class SnapshotTaker:
@@ -127,6 +181,7 @@ class SnapshotTaker:
                     (vkc.o2.T_world_frame * T_o1_o2.inverse()).homogeneous
                 )
         return EngineSnapshot(
+            uncertain_bodies=self._uncertain_bodies(),
             time=app.time,
             steps=app.steps,
             q=robots.q.copy(),
@@ -137,3 +192,27 @@ class SnapshotTaker:
             link_poses=link_poses,
             desired_o1_poses=desired,
         )
+
+    def _uncertain_bodies(self) -> dict[str, UncertainBodySnapshot]:
+        """Copies of every uncertain body's poses and 1σ (empty without an estimator: one
+        ``None`` check)."""
+        estimator = self.app.estimator
+        if estimator is None:
+            return {}
+        estimate = estimator.estimate
+        sigma = estimator.ekf.sigma()
+        bodies: dict[str, UncertainBodySnapshot] = {}
+        for body in estimator.bodies:
+            coordinates = body.coordinates
+            bodies[body.name] = UncertainBodySnapshot(
+                name=body.name,
+                kind="robot" if isinstance(body, UncertainRobot) else "object",
+                coordinates=tuple(c.name for c in coordinates),
+                axes=tuple(c.axis for c in coordinates),
+                T_world_nominal=np.array(body.T_world_nominal.homogeneous),
+                T_world_estimate=np.array(body.T_world_estimate.homogeneous),
+                T_world_true=np.array(body.T_world_true.homogeneous),
+                estimate=estimate[body.columns].copy(),
+                sigma=sigma[body.columns].copy(),
+            )
+        return bodies

@@ -45,19 +45,23 @@ function Definition({ ctx, kind, item, select }: { ctx: StudioContext; kind: Add
   const fields = useMemo(() => buildFields(kind, ctx, values), [kind, ctx, values]);
   const [errors, setErrors] = useState<Record<string, string>>({});
   const original = useRef<string>("");
+  // whether the person changed a field since the values were read from the draft: leaving
+  // the form (blur) commits only then, so a value shown rounded is not written back
+  const dirty = useRef(false);
   useEffect(() => {
     const v = formValues(buildFields(kind, ctx, formValues(buildFields(kind, ctx, {}), item)), item);
     for (const generator of ["trajectory", "motion"]) {
       const traj = item[generator] as Record<string, unknown> | undefined | null;
       if (traj) for (const [k, x] of Object.entries(traj)) v[`${generator}.${k}`] = Array.isArray(x) ? x.join(", ") : String(x);
     }
-    setValues(v); original.current = JSON.stringify(item);
+    setValues(v); original.current = JSON.stringify(item); dirty.current = false;
   }, [JSON.stringify(item)]); // eslint-disable-line react-hooks/exhaustive-deps
 
   // the latest values, for commits scheduled from an onChange (whose closure holds the old ones)
   const latest = useRef(values);
   latest.current = values;
   const commit = () => {
+    if (!dirty.current) return;
     const { value, errors: found } = parseForm(fields, latest.current);
     setErrors(found);
     if (Object.keys(found).length) return;
@@ -77,7 +81,8 @@ function Definition({ ctx, kind, item, select }: { ctx: StudioContext; kind: Add
       if (merged.chain === CUSTOM_CHAIN) { if (Object.keys((merged.parameters as object | undefined) ?? {}).length) delete merged.parameters; if (!value.tip) delete merged.tip; }
       else { delete merged.joints; delete merged.tip; }
     }
-    if (same(merged, item)) return;
+    if (same(merged, item)) { dirty.current = false; return; }
+    dirty.current = false;
     const name = item.name as string;
     ctx.edit((spec: ProjectSpec) => {
       const arr = spec[list] as Record<string, unknown>[];
@@ -114,6 +119,7 @@ function Definition({ ctx, kind, item, select }: { ctx: StudioContext; kind: Add
       <div className="section-head">Definition <span className="muted">(draft — Configure to run, Save to keep)</span></div>
       <Form fields={fields} values={values} errors={errors} idPrefix={`edit-${kind}`} onChange={(k, v) => {
         setValues((old) => (latest.current = { ...old, [k]: v }));
+        dirty.current = true;
         const field = fields.find((f) => f.key === k);
         if (field) { const r = parseForm([field], { [k]: v }); setErrors((e) => { const n = { ...e }; if (r.errors[k]) n[k] = r.errors[k]; else delete n[k]; return n; }); }
         if (typeof v !== "string" && field?.kind !== "joints") window.setTimeout(commit, 0); // the joint table: on leaving it (blur) or Enter
