@@ -11,7 +11,7 @@ import { Plot, taskPlots, type PlotSpec } from "./plots";
 import { Inspector, type Selection } from "./Inspector";
 import { AddDialog, type AddKind } from "./AddDialog";
 import type { SchemaNode } from "./forms";
-import { WORKSPACES } from "./workspaces";
+import { SAVE_SKILLS_EVENT, WORKSPACES } from "./workspaces";
 import { SkillTimeline } from "./skills/Timeline";
 import { SkillsOffBanner } from "./skills/SkillsOffBanner";
 import { GlossaryPanel, Term, openGlossary } from "./glossary";
@@ -261,13 +261,18 @@ export function App() {
       const mod = e.ctrlKey || e.metaKey;
       if (!mod) return;
       const k = e.key.toLowerCase();
-      if (k === "s") { e.preventDefault(); setSaving(unsaved); }
+      if (k === "s") {
+        e.preventDefault();
+        // in the Skills workspace Ctrl+S saves the skill files; elsewhere the project
+        if (workspace === "skills") window.dispatchEvent(new CustomEvent(SAVE_SKILLS_EVENT));
+        else setSaving(unsaved);
+      }
       else if (k === "z" && !e.shiftKey && !(e.target instanceof HTMLInputElement)) { e.preventDefault(); dispatch({ type: "undo" }); }
       else if ((k === "z" && e.shiftKey) || k === "y") { if (!(e.target instanceof HTMLInputElement)) { e.preventDefault(); dispatch({ type: "redo" }); } }
     };
     window.addEventListener("keydown", key);
     return () => window.removeEventListener("keydown", key);
-  }, [unsaved]);
+  }, [unsaved, workspace]);
 
   if (loadError) return <div className="fatal">The studio could not load the project: {loadError}</div>;
   if (!draft) return <div className="fatal">Loading the project…</div>;

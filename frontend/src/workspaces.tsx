@@ -22,6 +22,9 @@ export interface Workspace {
   component: ComponentType<WorkspaceProps>;
 }
 
+/** Raised on window by Ctrl+S while the Skills workspace is shown (the skill editor saves). */
+export const SAVE_SKILLS_EVENT = "itasc-save-skills";
+
 /** The workspaces beside "Scene & tasks", in toolbar order. */
 export const WORKSPACES: Workspace[] = [
   { id: "skills", title: "Skills", hint: "The skill FSMs (composite task and task FSMs): edit states, transitions, actions and monitors; watch the active states live and send events", component: SkillEditor },

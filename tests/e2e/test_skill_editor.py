@@ -127,9 +127,11 @@ def test_build_the_composite_task_save_and_run(
     page.get_by_test_id("skill-valid").wait_for()
     page.screenshot(path=str(artifacts / "skills-02-built.png"))
 
-    page.get_by_test_id("skill-save").click()
+    # Ctrl+S in the Skills workspace saves the skill files (not the project's save dialog)
+    page.keyboard.press("Control+s")
     page.get_by_test_id("skill-message").filter(has_text="reloaded the skills").wait_for()
     assert not page.get_by_test_id("skill-unsaved").is_visible()
+    assert not page.get_by_test_id("save-dialog").is_visible()
 
     text = (studio.project_dir / "skills" / "composite_task.yaml").read_text()
     assert text.startswith("# the composite task of the skill editor's browser test")

@@ -5,7 +5,7 @@
 // live states, event buttons, event log and state timeline.
 import { useCallback, useEffect, useMemo, useRef, useState, useSyncExternalStore } from "react";
 import { api, ApiError } from "../api";
-import type { WorkspaceProps } from "../workspaces";
+import { SAVE_SKILLS_EVENT, type WorkspaceProps } from "../workspaces";
 import { SkillGraph } from "./Graph";
 import { SkillInspector } from "./SkillInspector";
 import { SkillTimeline, historyOf } from "./Timeline";
@@ -119,6 +119,13 @@ export function SkillEditor({ ctx }: WorkspaceProps) {
 
   const undo = () => { setPast((p) => { if (!p.length) return p; setDraft(p[p.length - 1]); return p.slice(0, -1); }); };
 
+  // set below, once `save` exists (hooks come before the early returns)
+  const saveShortcut = useRef<() => void>(() => undefined);
+  useEffect(() => {
+    const onSave = () => saveShortcut.current();
+    window.addEventListener(SAVE_SKILLS_EVENT, onSave);
+    return () => window.removeEventListener(SAVE_SKILLS_EVENT, onSave);
+  }, []);
   if (loadError) return <div className="empty">The skills could not be loaded: {loadError}</div>;
   if (!draft || !catalogue) return <div className="empty">Loading the skills…</div>;
 
@@ -174,6 +181,8 @@ export function SkillEditor({ ctx }: WorkspaceProps) {
       setMessage(`not saved: ${text}`); ctx.log("error", `save skills: ${text}`);
     } finally { setSaving(false); }
   };
+  // Ctrl+S in this workspace (App raises SAVE_SKILLS_EVENT): save, as the button would
+  saveShortcut.current = () => { if (!saving && unsaved && !errors.length) void save(); };
   const send = async (event: string) => {
     try { await api("POST", "/api/events", { name: event }); ctx.log("event", `sent ${event}`); }
     catch (e) { const text = e instanceof ApiError ? e.message : String(e); setMessage(`event ${event}: ${text}`); ctx.log("error", `event ${event}: ${text}`); }
@@ -233,7 +242,7 @@ export function SkillEditor({ ctx }: WorkspaceProps) {
           {scopePath.length > 0 && <span className="skill-crumbs"><button className="small" onClick={() => setScope(null)}>top</button>{scopePath.map((s) => <button key={s} className="small" onClick={() => setScope(s)}>▸ {s}</button>)}</span>}
           {!readOnly && <button onClick={addState} data-testid="skill-add-state" title="Add a state here">+ state</button>}
           <button onClick={undo} disabled={!past.length} title="Undo the last skill edit" data-testid="skill-undo">↶ Undo</button>
-          <button className="primary" onClick={save} disabled={saving || !unsaved} data-testid="skill-save" title={errors.length ? "Fix the errors first" : "Write the skill files (comments kept) and reload the skills"}>{saving ? "Saving…" : "Save skills"}</button>
+          <button className="primary" onClick={save} disabled={saving || !unsaved} data-testid="skill-save" title={errors.length ? "Fix the errors first" : "Write the skill files (comments kept) and reload the skills (Ctrl+S)"}>{saving ? "Saving…" : "Save skills"}</button>
           <span className="muted" data-testid="skill-message">{checking ? "checking…" : message ?? ""}</span>
         </div>
         {machine ? (
