@@ -3,32 +3,20 @@ them in the skill editor (PUT /api/skills/model) turns them on."""
 
 from __future__ import annotations
 
-import json
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+from backend_helpers import TWO_STEPS_COMPOSITE, fsm_of_stream
 from fastapi.testclient import TestClient
 
 from backend.app import create_app
 from backend.session import Session
 
 #: A composite task whose transition names a state that does not exist (line 10).
-BROKEN = """\
-format: 1
-kind: composite_task
-name: two_steps
-events:
-  external: [e_next]
-initial: Tracing
-states:
-  - name: Tracing
-    transitions:
-      - {event: e_next, target: Holdin}
-  - name: Holding
-"""
+BROKEN = TWO_STEPS_COMPOSITE.replace("target: Holding", "target: Holdin")
 
 
 @pytest.fixture
@@ -43,13 +31,6 @@ def broken_client(broken: Path) -> Iterator[TestClient]:
     with TestClient(create_app(Session.open(broken))) as client:
         yield client
 
-
-def fsm_of_stream(client: TestClient) -> list[Any]:
-    with client.websocket_connect("/api/live") as ws:
-        while True:
-            message = json.loads(ws.receive_text())
-            if message["type"] == "frame":
-                return list(message["fsm"])
 
 
 def fixed_model(client: TestClient) -> dict[str, Any]:

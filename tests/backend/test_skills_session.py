@@ -2,47 +2,25 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 import pytest
+from backend_helpers import TWO_STEPS_COMPOSITE, fsm_of_stream
 from fastapi.testclient import TestClient
 
 from backend.app import create_app
 from backend.session import Session
 from studio.project.io import load_project
 
-COMPOSITE = """\
-format: 1
-kind: composite_task
-name: two_steps
-events:
-  external: [e_next]
-initial: Tracing
-states:
-  - name: Tracing
-    transitions:
-      - {event: e_next, target: Holding}
-  - name: Holding
-"""
-
 
 @pytest.fixture
 def skilled(project_dir: Path) -> Iterator[TestClient]:
     (project_dir / "skills").mkdir()
-    (project_dir / "skills" / "composite_task.yaml").write_text(COMPOSITE)
+    (project_dir / "skills" / "composite_task.yaml").write_text(TWO_STEPS_COMPOSITE)
     with TestClient(create_app(Session.open(project_dir))) as client:
         yield client
 
-
-def fsm_of_stream(client: TestClient) -> list[Any]:
-    with client.websocket_connect("/api/live") as ws:
-        while True:
-            message = json.loads(ws.receive_text())
-            if message["type"] == "frame":
-                return list(message["fsm"])
 
 
 def test_an_event_moves_the_fsm(skilled: TestClient) -> None:
