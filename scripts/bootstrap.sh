@@ -1,34 +1,51 @@
 #!/usr/bin/env bash
-# Shared set-up used by scripts/run and scripts/test: creates .venv inside the project and
-# installs the project with the requested extras. Re-running is cheap: the install is
-# skipped while pyproject.toml and the requested extras are unchanged.
+# Shared set-up used by scripts/run, scripts/test and scripts/update-deps: the Python
+# environment `.venv/` exactly as `uv.lock` pins it, and the browser studio (frontend/)
+# built with npm from its own lock. Re-running is cheap: `uv sync` and the front-end build
+# do nothing while nothing changed.
 #
-# usage: source scripts/bootstrap.sh [EXTRAS]   (EXTRAS such as "test" or "test,bench")
+# usage: source scripts/bootstrap.sh [UV SYNC ARGUMENTS]
+#   e.g. source scripts/bootstrap.sh --extra web --group test
+#
+# uv is taken from PATH, or installed once into .tools/ from PyPI (the version below) when
+# it is missing. uv never downloads a Python: it uses python3 (or $PYTHON), >= 3.11.
+# ITASC_CHECK_LOCK=1 (scripts/test) first checks that uv.lock matches pyproject.toml.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-VENV="$ROOT/.venv"
-EXTRAS="${1:-}"
-PYTHON="${PYTHON:-python3}"
+UV_VERSION="0.13.15"
 export PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1   # the browser tests use Debian's chromium
+export UV_PYTHON_DOWNLOADS=never
+export UV_PYTHON="${PYTHON:-python3}"
 
-if [ ! -x "$VENV/bin/python" ]; then
-    echo "[setup] creating virtual environment in .venv"
-    "$PYTHON" -m venv "$VENV"
-    "$VENV/bin/python" -m pip install --quiet --upgrade pip
+if command -v uv >/dev/null 2>&1; then
+    UV="$(command -v uv)"
+elif [ -x "$ROOT/.tools/bin/uv" ]; then
+    UV="$ROOT/.tools/bin/uv"
+else
+    echo "[setup] installing uv $UV_VERSION into .tools/ (from PyPI)"
+    "$UV_PYTHON" -m pip install --quiet --disable-pip-version-check \
+        --target "$ROOT/.tools" "uv==$UV_VERSION"
+    UV="$ROOT/.tools/bin/uv"
 fi
+export UV
 
-stamp="$VENV/.installed-$(cat "$ROOT/pyproject.toml" | sha256sum | cut -c1-16)-${EXTRAS//,/_}"
-if [ ! -f "$stamp" ]; then
-    echo "[setup] installing itasc-studio${EXTRAS:+[$EXTRAS]} into .venv (first run takes a few minutes)"
-    spec="$ROOT"
-    [ -n "$EXTRAS" ] && spec="$ROOT[$EXTRAS]"
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -e "$spec"
-    rm -f "$VENV"/.installed-*
-    touch "$stamp"
-fi
+# The lock must describe pyproject.toml: a dependency changed without `scripts/update-deps`
+# (or `uv lock`) is caught here, before anything is installed from a stale lock.
+check_lock() {
+    if ! (cd "$ROOT" && "$UV" lock --check --quiet); then
+        echo "[setup] uv.lock does not match pyproject.toml: run scripts/update-deps (or" \
+             "'uv lock') and commit uv.lock with the change to pyproject.toml" >&2
+        exit 1
+    fi
+}
 
-export PATH="$VENV/bin:$PATH"
+[ "${ITASC_CHECK_LOCK:-0}" = "1" ] && check_lock
+
+# `--frozen`: install exactly what uv.lock pins, never re-resolve.
+(cd "$ROOT" && "$UV" sync --frozen --quiet "$@")
+export VIRTUAL_ENV="$ROOT/.venv"
+export PATH="$ROOT/.venv/bin:$PATH"
 
 # The browser studio (frontend/): `npm ci` and `npm run build` when its sources or the lock
 # file changed since the last build (stamp in frontend/dist). Set ITASC_SKIP_FRONTEND=1 to

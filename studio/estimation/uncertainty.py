@@ -185,8 +185,8 @@ class UncertainBody:
         self.Ju_world[:3, columns] = self.directions
         if self.yaw is not None:
             self.Ju_world[3:, columns.start + self.yaw] = _E_Z
-        self._true_offsets = np.array([c.true_offset for c in coordinates])
-        self._true_velocities = np.array([c.truth_velocity for c in coordinates])
+        self._true_offsets: FloatArray = np.array([c.true_offset for c in coordinates])
+        self._true_velocities: FloatArray = np.array([c.truth_velocity for c in coordinates])
         self._refresh_yaw_column(self.Ju_world, self.T_world_estimate)
         self.set_truth_time(0.0)
 
