@@ -7,7 +7,9 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +36,40 @@ def _positive(text: str) -> float:
     return value
 
 
+#: The packages of the ``web`` extra that the back end's commands import.
+WEB_EXTRA_MODULES: tuple[str, ...] = ("fastapi", "uvicorn", "viser", "msgspec", "websockets")
+
+
+def missing_web_modules() -> list[str]:
+    """The packages of the ``web`` extra that cannot be imported here (none when installed).
+
+    Imports them (the commands that ask import them next anyway), so a package that is
+    present but broken counts as missing too.
+    """
+    missing = []
+    for name in WEB_EXTRA_MODULES:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            missing.append(name)
+    return missing
+
+
+def _web_extra_missing(command: str) -> bool:
+    """Print how to install the ``web`` extra when ``command`` cannot run without it."""
+    missing = missing_web_modules()
+    if not missing:
+        return False
+    print(f"error: `itasc-studio {command}` needs the web studio's packages, not installed "
+          f"here ({', '.join(missing)}): install the `web` extra, e.g. "
+          "`uv sync --extra web` or `pip install 'itasc-studio[web]'` (scripts/run does it)",
+          file=sys.stderr)
+    return True
+
+
 def _command_serve(args: argparse.Namespace) -> int:
+    if _web_extra_missing("serve"):
+        return 1
     import uvicorn
 
     from backend.app import create_app
@@ -77,6 +112,8 @@ def _command_serve(args: argparse.Namespace) -> int:
 
 
 def _command_bench_live(args: argparse.Namespace) -> int:
+    if _web_extra_missing("bench-live"):
+        return 1
     from backend.bench import format_live_benchmark, run_live_benchmark
 
     figures = run_live_benchmark(
