@@ -111,6 +111,8 @@ def main() -> None:
         if entry.target not in RESERVED_STATES:
             print(f"  t = {entry.time:5.3f} s  {entry.machine:<9} on {entry.trigger:<8} "
                   f"-> {entry.target}")
+    # an event is logged when it is raised: the user's events at the time of the step before
+    # the one that handles them (posted between two ticks)
     print("events (the lifecycle events left out):")
     for record in session.supervisor.events:
         if record.name in ("e_go", "e_pause", "e_trace", "e_hold", "e_onTrack"):
