@@ -44,11 +44,12 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from studio.collision.constraints import DistanceConstraints
 from studio.estimation.estimator import Estimator
 from studio.estimation.robot_base import UncertainRobot
 from studio.estimation.uncertainty import UncertainBody, UncertainObject, UncertaintyCoordinate
 from studio.scene.motion import MovingObject
-from studio.scene.objects import READY_OBJECTS, SceneObject, make_ready_object
+from studio.scene.objects import SceneObject, is_object_model, make_object
 from studio.scene.robot import Robot
 from studio.scene.scene import Scene, joint_column
 from studio.sim.robots import SimulatedRobots
@@ -203,6 +204,8 @@ class Application:
         self.last_tick_q: FloatArray = np.zeros(0)
         self.last_tick_qdot: FloatArray = np.zeros(0)
         self.last_tick_bounds: tuple[FloatArray, FloatArray] | None = None
+        #: collision pairs as distance constraints (docs/collisions.md)
+        self.collisions = DistanceConstraints()
 
     # ================================================================= configuration calls
     def _check_stage(self, stage: Stage, what: str) -> None:
@@ -249,10 +252,9 @@ class Application:
                 body = model
                 if T_world_base is not None:
                     body_pose_setter(body, T_world_base)
-            elif model in READY_OBJECTS:
-                body = make_ready_object(
-                    model, name, T_world_base=T_world_base, parameters=parameters
-                )
+            elif is_object_model(model):
+                body = make_object(model, name, T_world_base=T_world_base,
+                                   parameters=parameters, project_dir=self.project_dir)
             else:
                 body = Robot.from_model_name(
                     name, model, T_world_base=T_world_base, project_dir=self.project_dir
@@ -293,7 +295,14 @@ class Application:
         parameters: dict[str, Any] | None = None,
         motion: TrajectoryGenerator | None = None,
     ) -> SceneObject:
-        """Add an object (a ready one by name, or a :class:`SceneObject`), maybe moving."""
+        """Add an object (a ready one by name, a mesh file, an all-fixed URDF, or a
+        :class:`SceneObject`), maybe moving."""
+        if isinstance(model, str) and not is_object_model(model) and model.endswith(".urdf"):
+            try:
+                model = make_object(model, name, T_world_base=T_world_base,
+                                    project_dir=self.project_dir)
+            except ValueError as error:
+                raise ConfigurationError(str(error)) from error
         body = self.add_robot(
             name, model, T_world_base=T_world_base, parameters=parameters, motion=motion
         )
@@ -570,17 +579,29 @@ class Application:
         )
         self.joint_weights = np.ones(n)
         self.qdot_desired = np.zeros(n)
-        # priority levels: CCs of the same priority stacked in the order they were added
-        priorities = sorted({cc.priority for cc in self.ccs.values()})
+        collisions = self.collisions
+        if collisions.pairs and not self.solver.supports_distance_constraints:
+            raise ConfigurationError(
+                f"solver {type(self.solver).name!r} cannot keep collision pairs (it has no "
+                "inequality constraints): use weighted_qp or cascade_qp"
+            )
+        try:
+            collisions.configure(scene, self.project_dir)
+        except ValueError as error:
+            raise ConfigurationError(str(error)) from error
+        # priority levels: CCs of the same priority stacked in the order they were added,
+        # then the level's collision rows
+        priorities = sorted({cc.priority for cc in self.ccs.values()} | collisions.priorities())
         self.level_priorities = priorities
         self.levels = []
         self._slots = []
         self.row_labels = []
         for level_index, priority in enumerate(priorities):
             members = [cc for cc in self.ccs.values() if cc.priority == priority]
-            m = sum(cc.dimension for cc in members)
+            m_ccs = sum(cc.dimension for cc in members)
+            m = m_ccs + collisions.rows_at(priority)
             level = PriorityLevel(np.zeros((m, n)), np.zeros(m), np.zeros(m))
-            if any(cc.has_ranges for cc in members):
+            if any(cc.has_ranges for cc in members) or m > m_ccs:
                 # only levels with range outputs carry inequality rows (WDLS fast path)
                 level.inequality = np.zeros(m, dtype=bool)
                 level.ydot_min = np.full(m, -np.inf)
@@ -601,6 +622,8 @@ class Application:
                 self._slots.append(slot)
                 labels += [f"{cc.name}.{output}" for output in cc.output_names]
                 row += cc.dimension
+            if m > m_ccs:
+                labels += collisions.bind(priority, level, slice(m_ccs, m))
             self.row_labels.append(labels)
         self.joint_limits = (
             self._make_joint_limits() if self.solver.supports_bounds else None
@@ -615,6 +638,7 @@ class Application:
         ]
         for moving in self.moving_objects:
             moving.move_to(self.time)
+        collisions.set_moving_objects(self.moving_objects)
         self.estimator = self._make_estimator()
         scene.update(self.robots.q)
         for vkc in self.vkcs.values():
@@ -702,6 +726,8 @@ class Application:
         if estimator is not None:
             estimator.step(t, dt)
         feed_forward = estimator is not None and estimator.has_rates and self.feed_forward
+        # distance constraints: the rows of the collision pairs inside their d_i
+        self.collisions.update()
         # 3. tasks: VKC prediction + correction, CCs
         for vkc in self.vkcs.values():
             vkc.update(dt)

@@ -45,6 +45,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from studio.application import Application
+from studio.collision.report import CollisionStatistics
 from studio.skills.levels import EventRecord, Supervisor
 from studio.skills.project import ProjectSkills, stand_still
 from studio.solvers.reports import SlackEntry, SolveReport
@@ -180,6 +181,11 @@ def run_application(
             header += [f"{cc.name}:yd:{o}" for o in cc.output_names]
         if app.estimator is not None:
             header += app.estimator.series_header()
+    collisions = (
+        CollisionStatistics(app.collisions, ccs, app.dt) if app.collisions.active else None
+    )
+    if collisions is not None and series_every:
+        header += collisions.series_header()
     warnings: list[str] = []
     logged_events: list[EventRecord] = []
     if session is not None:
@@ -204,6 +210,8 @@ def run_application(
         ticking = session is None or session.supervisor.running
         qdot = app.tick() if ticking else stand_still(app)
         tick_ns[step] = perf_counter_ns() - started
+        if collisions is not None and ticking:
+            collisions.record()
         for cc in ccs:
             if cc.wy_global > 0.0:
                 stats = task_stats[cc.name]
@@ -239,6 +247,8 @@ def run_application(
                         *cc.yd.tolist()]
             if app.estimator is not None:
                 row += app.estimator.series_row()
+            if collisions is not None:
+                row += collisions.series_row()
             series.append(row)
         if session is not None:
             # the sub-FSM part of the iTaSC Running state, after the algorithm coordination
@@ -351,6 +361,7 @@ def run_application(
         "measurements": (
             app.estimator.measurement_report() if app.estimator is not None else {}
         ),
+        "collisions": collisions.report() if collisions is not None else {},
         "skills_us": skills_us,
         "fsm_trace": fsm["fsm_trace"],
         "events": fsm["events"],

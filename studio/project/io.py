@@ -12,6 +12,7 @@ from studio.application import (
     JointLimitOverride,
     JointLimitSettings,
 )
+from studio.collision.project import add_collision_pairs
 from studio.project.chains import custom_chain
 from studio.project.errors import ProjectError, ProjectIssue, ProjectValidationError
 from studio.project.schema import CUSTOM_CHAIN, JointLimitsSpec, ProjectSpec, UncertaintySpec
@@ -195,6 +196,7 @@ def build_application(
                     else {output: (low, high) for output, (low, high) in cc.ranges.items()}
                 ),
             )
+        add_collision_pairs(app, spec.collisions)
         app.add_solver(
             spec.solver.name,
             solver_type,

@@ -324,6 +324,32 @@ class SolverSpec(_Strict):
     joint_limits: JointLimitsSpec = Field(default_factory=JointLimitsSpec)
 
 
+class CollisionPairSpec(_Strict):
+    """A collision pair kept apart by a distance constraint (docs/collisions.md)."""
+
+    name: str = Field(min_length=1)
+    body1: str = Field(min_length=1, description="a robot")
+    link1: str | None = Field(default=None, description="one of its links; none: all")
+    body2: str = Field(min_length=1, description="an object, another robot or body1 (self)")
+    link2: str | None = Field(default=None, description="one of its links; none: all")
+    d_s: float = Field(default=0.03, ge=0, allow_inf_nan=False, description="safety distance [m]")
+    d_i: float = Field(default=0.10, gt=0, allow_inf_nan=False,
+                       description="influence distance [m] (> d_s)")
+    priority: int = Field(default=1, ge=1)
+    xi: float = Field(default=0.5, gt=0, allow_inf_nan=False,
+                      description="approach speed allowed at d_i [m/s]")
+    allow: list[tuple[str, str]] = Field(
+        default_factory=list, description="self pairs: link couples not checked"
+    )
+
+
+class CollisionsSpec(_Strict):
+    """The project's collision pairs and the rows they may take per priority level."""
+
+    pairs: list[CollisionPairSpec] = Field(default_factory=list)
+    max_rows: int = Field(default=8, ge=1, description="rows per priority level")
+
+
 class PackageTaskSpec(_Strict):
     """A task imported from a task package (``itasc-studio import-task``).
 
@@ -360,6 +386,7 @@ class ProjectSpec(_Strict):
         default_factory=list, description="tasks from task packages (docs/packages.md)"
     )
     solver: SolverSpec = Field(default_factory=SolverSpec)
+    collisions: CollisionsSpec = Field(default_factory=CollisionsSpec)
     skills: str = Field(
         default="skills",
         min_length=1,

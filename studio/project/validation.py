@@ -285,23 +285,26 @@ class _Checker:
 
     def objects(self) -> None:
         from studio.scene.motion import motion_from_spec
-        from studio.scene.objects import READY_OBJECTS, make_ready_object
+        from studio.scene.objects import READY_OBJECTS, make_object
 
         for index, obj in self.parts.objects:
             path: DataPath = ("objects", index)
             self.unique(obj.name, path)
             info: BodyInfo | None = None
-            if obj.model not in READY_OBJECTS:
+            is_file = obj.model.lower().endswith((".stl", ".obj", ".glb", ".urdf"))
+            if obj.model not in READY_OBJECTS and not is_file:
                 self.error(
                     (*path, "model"),
-                    f"unknown object model {obj.model!r} (objects: {_names(READY_OBJECTS)})",
+                    f"unknown object model {obj.model!r} (objects: {_names(READY_OBJECTS)}, "
+                    "or a mesh file .stl/.obj/.glb, or a URDF with fixed joints)",
                 )
             else:
                 try:
-                    made = make_ready_object(obj.model, obj.name, parameters=obj.parameters)
+                    made = make_object(obj.model, obj.name, parameters=obj.parameters,
+                                       project_dir=self.project_dir)
                     info = BodyInfo(tuple(made.segment_names()))
                 except (ValueError, TypeError) as error:
-                    self.error((*path, "parameters"), str(error))
+                    self.error((*path, "model" if is_file else "parameters"), str(error))
             if obj.name not in self.bodies:
                 self.bodies[obj.name] = info
             if obj.motion is not None:

@@ -1,7 +1,11 @@
 """Objects: robots without joints (a table, a barrel, a sphere), with geometry.
 
 An object has a pose in the world, named *segments* (frames fixed to it, such as a table's
-``top``) and primitive or mesh geometry used for drawing and for ray casts.
+``top``) and primitive or mesh geometry used for drawing, for ray casts and for distance
+constraints (:mod:`studio.collision`). Besides the ready objects, a project's object may be
+a mesh file in the project folder (STL, OBJ, GLB: :func:`mesh_object`) or a URDF whose
+joints are all fixed (:func:`urdf_object`: its links become segments, its collision
+geometry the shapes).
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from typing import Any, Literal
 import numpy as np
 import pinocchio as pin
 
+from studio.scene.meshes import is_mesh_path, load_mesh
 from studio.spatial import pose_from_xyz_rpy
 
 ShapeKind = Literal["box", "cylinder", "sphere", "mesh"]
@@ -51,8 +56,7 @@ class Shape:
         elif self.kind == "sphere":
             mesh = trimesh.creation.icosphere(subdivisions=3, radius=self.radius)
         else:
-            mesh = trimesh.load(self.path, force="mesh")
-            mesh.apply_scale(self.scale)  # type: ignore[no-untyped-call]
+            mesh = load_mesh(self.path, self.scale)
         mesh.apply_transform(self.T_base_shape.homogeneous)
         return mesh
 
@@ -243,13 +247,113 @@ def make_ready_object(
 def mesh_object(
     name: str, path: Path, *, scale: float = 1.0, T_world_base: pin.SE3 | None = None
 ) -> SceneObject:
-    """An object whose geometry is a mesh file (anything trimesh reads)."""
-    if not path.is_file():
-        raise ValueError(f"object {name!r}: mesh file {path} does not exist")
+    """An object whose geometry is a mesh file (STL, OBJ, GLB), its base the file's origin.
+
+    Raises:
+        ValueError: the file is missing, malformed or too large (:mod:`studio.scene.meshes`).
+    """
+    _check_positive(name, scale=scale)
+    load_mesh(path, scale)  # refuse a bad file now, with its name, not at the first cast
     return SceneObject(
         name, segments={}, shapes=[Shape("mesh", path=str(path), scale=scale)],
-        T_world_base=T_world_base,
+        T_world_base=T_world_base, kind="mesh",
     )
+
+
+def urdf_object(name: str, path: Path, *, T_world_base: pin.SE3 | None = None) -> SceneObject:
+    """An object from a URDF whose joints are all fixed: its links (and other frames) are
+    the segments, its collision geometry (boxes, cylinders, spheres, meshes) the shapes.
+
+    Raises:
+        ValueError: the URDF cannot be read, has a movable joint, or a mesh is unusable.
+    """
+    if not path.is_file():
+        raise ValueError(f"object {name!r}: URDF file {path} does not exist")
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+        geometry = pin.buildGeomFromUrdf(
+            model, str(path), pin.COLLISION, package_dirs=[str(path.parent)]
+        )
+    except (RuntimeError, ValueError) as error:
+        raise ValueError(f"object {name!r}: cannot load URDF {path}: {error}") from error
+    if model.nq != 0:
+        raise ValueError(
+            f"object {name!r}: URDF {path} has movable joints ({', '.join(model.names[1:])}); "
+            "an object's joints must all be fixed (add it as a robot instead)"
+        )
+    segments = {
+        str(frame.name): pin.SE3(frame.placement)
+        for frame in model.frames
+        if frame.name != "universe" and frame.parentJoint == 0
+    }
+    shapes = [_shape_of(name, g) for g in geometry.geometryObjects]
+    return SceneObject(
+        name, segments=segments, shapes=shapes, T_world_base=T_world_base, kind="urdf"
+    )
+
+
+def _shape_of(name: str, geometry_object: Any) -> Shape:
+    """A :class:`Shape` from a pinocchio geometry object of an all-fixed URDF."""
+    import coal
+
+    geometry = geometry_object.geometry
+    placement = pin.SE3(geometry_object.placement)
+    if isinstance(geometry, coal.Box):
+        size = tuple(float(v) for v in 2.0 * np.asarray(geometry.halfSide))
+        return Shape("box", T_base_shape=placement, size=(size[0], size[1], size[2]))
+    if isinstance(geometry, coal.Cylinder):
+        return Shape("cylinder", T_base_shape=placement, radius=float(geometry.radius),
+                     length=2.0 * float(geometry.halfLength))
+    if isinstance(geometry, coal.Sphere):
+        return Shape("sphere", T_base_shape=placement, radius=float(geometry.radius))
+    mesh_path = str(geometry_object.meshPath)
+    if not mesh_path or not is_mesh_path(mesh_path):
+        raise ValueError(
+            f"object {name!r}: geometry {geometry_object.name!r} is a "
+            f"{type(geometry).__name__}; objects support boxes, cylinders, spheres and "
+            "STL/OBJ/GLB meshes"
+        )
+    scale = np.asarray(geometry_object.meshScale, dtype=float)
+    if not np.allclose(scale, scale[0]):
+        raise ValueError(
+            f"object {name!r}: mesh {mesh_path} has a non-uniform scale {scale.tolist()}"
+        )
+    load_mesh(mesh_path, float(scale[0]))
+    return Shape("mesh", T_base_shape=placement, path=mesh_path, scale=float(scale[0]))
+
+
+def is_object_model(model: str) -> bool:
+    """Whether ``model`` makes an object: a ready object's name, a mesh file or a URDF file
+    (a URDF is an object when its joints are all fixed: :func:`make_object` decides)."""
+    return model in READY_OBJECTS or is_mesh_path(model)
+
+
+def make_object(
+    model: str,
+    name: str,
+    *,
+    T_world_base: pin.SE3 | None = None,
+    parameters: Mapping[str, Any] | None = None,
+    project_dir: Path | None = None,
+) -> SceneObject:
+    """An object from a ready object's name, a mesh file (parameter ``scale``) or an
+    all-fixed URDF; file paths are relative to ``project_dir``."""
+    if model in READY_OBJECTS:
+        return make_ready_object(model, name, T_world_base=T_world_base, parameters=parameters)
+    path = Path(model)
+    if not path.is_absolute() and project_dir is not None:
+        path = project_dir / path
+    params = dict(parameters or {})
+    if is_mesh_path(model):
+        scale = float(params.pop("scale", 1.0))
+        if params:
+            raise ValueError(f"object {name!r}: a mesh object takes only 'scale', got {params}")
+        return mesh_object(name, path, scale=scale, T_world_base=T_world_base)
+    if model.lower().endswith(".urdf"):
+        if params:
+            raise ValueError(f"object {name!r}: a URDF object takes no parameters")
+        return urdf_object(name, path, T_world_base=T_world_base)
+    return make_ready_object(model, name, T_world_base=T_world_base, parameters=parameters)
 
 
 def _check_positive(name: str, **values: float) -> None:

@@ -21,6 +21,8 @@ class PrioritySolver(ABC):
     name: str = ""
     #: Whether ``lower``/``upper`` are enforced by :meth:`solve`.
     supports_bounds: bool = False
+    #: Whether inequality rows are kept exactly (collision pairs need it: the QP solvers).
+    supports_distance_constraints: bool = False
 
     @abstractmethod
     def solve(

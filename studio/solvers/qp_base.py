@@ -77,6 +77,7 @@ class QPSolverBase(PrioritySolver, Generic[StructureT]):
     """
 
     supports_bounds = True
+    supports_distance_constraints = True
     #: Constructor options shown by ``repr``, in order.
     _repr_options: ClassVar[tuple[str, ...]] = (
         "regularization",
