@@ -641,6 +641,7 @@ class Application:
         collisions.set_moving_objects(self.moving_objects)
         self.estimator = self._make_estimator()
         scene.update(self.robots.q)
+        collisions.update()
         for vkc in self.vkcs.values():
             vkc.initialize()  # may raise LoopClosureError: then nothing counts as configured
         for cc in self.ccs.values():

@@ -156,7 +156,8 @@ class SceneGeometry:
             center, radius = bounding_sphere(coal_geometry)
             self.pieces.append(
                 GeometryPiece(
-                    f"{obj.name}/base/{index}", obj.name, "base", coal_geometry, 0, center,
+                    f"{obj.name}/{shape.segment}/{index}", obj.name, shape.segment, coal_geometry,
+                    0, center,
                     radius, T_parent_piece=shape.T_base_shape.copy(),
                 )
             )

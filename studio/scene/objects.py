@@ -11,7 +11,7 @@ geometry the shapes).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -32,6 +32,7 @@ class Shape:
         kind: ``box`` (``size`` = x, y, z extents [m]), ``cylinder`` (``radius``, ``length``
             [m], axis z, centred), ``sphere`` (``radius``) or ``mesh`` (``path``, ``scale``).
         T_base_shape: pose of the shape's centre in the object's base frame.
+        segment: the segment (link of a URDF object) the shape belongs to.
     """
 
     kind: ShapeKind
@@ -41,6 +42,7 @@ class Shape:
     length: float = 0.0
     path: str = ""
     scale: float = 1.0
+    segment: str = "base"
 
     def to_trimesh(self, sections: int = 64) -> Any:
         """The shape as a ``trimesh.Trimesh`` in the object's base frame (a cylinder with
@@ -286,7 +288,10 @@ def urdf_object(name: str, path: Path, *, T_world_base: pin.SE3 | None = None) -
         for frame in model.frames
         if frame.name != "universe" and frame.parentJoint == 0
     }
-    shapes = [_shape_of(name, g) for g in geometry.geometryObjects]
+    shapes = [
+        replace(_shape_of(name, g), segment=str(model.frames[int(g.parentFrame)].name))
+        for g in geometry.geometryObjects
+    ]
     return SceneObject(
         name, segments=segments, shapes=shapes, T_world_base=T_world_base, kind="urdf"
     )
