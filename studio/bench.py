@@ -6,7 +6,8 @@ the machine and its load: compare them within one run, not across machines.
 
 Cases are named ``<project>/<solver>`` (full ticks) and ``<project>/<solver>:solver`` (the
 solver alone on the levels of one tick, with the joint-limit bounds for the QP solvers).
-Where the ``bench`` extra (pin-pink) is installed, the cases of
+``avoid_obstacle/<solver>`` (and ``:no_pairs``, ``collisions:exact_query``) are the cases of
+:mod:`studio.collision.bench`. Where the ``bench`` extra (pin-pink) is installed, the cases of
 :func:`studio.solvers.benchmarking.qp_benchmark_cases` (our QP solvers against pink on the
 same problem) are added.
 """
@@ -107,6 +108,9 @@ def run_benchmarks(*, quick: bool = False) -> dict[str, Any]:
         cases[f"{name}:solver"] = bench_solver_alone(
             project, solves=int(5000 * scale), solver=solver
         )
+    from studio.collision.bench import collision_cases
+
+    cases.update(collision_cases(PROJECTS, ticks=int(2500 * scale)))
     cases.update(_solver_comparison_cases(quick))
     return {"cases": cases}
 

@@ -147,7 +147,10 @@ class DistanceConstraints:
         self.couple_distance = np.zeros(m)
         self.pair_distance = np.full(len(self.pairs), np.inf)
         self.pair_exact = [False] * len(self.pairs)
-        self._couple_pair = np.array([c.pair_index for c in self.couples], dtype=np.intp)
+        # the couples are made pair by pair: each pair's couples are one contiguous run
+        pair_of = [c.pair_index for c in self.couples]
+        self._pair_starts = np.array([pair_of.index(i) for i in range(len(self.pairs))],
+                                     dtype=np.intp)
         self._n = scene.n_joints
         self._scene = scene
         self._row = np.zeros(self._n)
@@ -168,6 +171,8 @@ class DistanceConstraints:
         assert level.ydot_min is not None and level.ydot_max is not None
         level.inequality[rows] = True
         level.wy[rows] = 0.0
+        level.A[rows] = 0.0
+        level.ydot_min[rows] = -np.inf
         level.ydot_max[rows] = np.inf
         count = rows.stop - rows.start
         self._blocks[priority] = _RowBlock(
@@ -226,8 +231,7 @@ class DistanceConstraints:
             exact[couple.pair_index] = True
             if d < self._d_i[index]:
                 inside.append(index)
-        self.pair_distance.fill(np.inf)
-        np.minimum.at(self.pair_distance, self._couple_pair, distance)
+        np.minimum.reduceat(distance, self._pair_starts, out=self.pair_distance)
         self.pair_exact = exact
         self.closest = []
         inside_set = set(inside)
@@ -253,12 +257,12 @@ class DistanceConstraints:
             if index not in placed:
                 holder[holder.index(-1)] = index
         for row, index in enumerate(holder):
-            if index < 0:
+            if index >= 0:
+                self._write_row(index, block, row)
+            elif block.wy[row] != 0.0:  # (a row freed now; free rows stay cleared)
                 block.wy[row] = 0.0
                 block.A[row] = 0.0
                 block.ydot_min[row] = -np.inf
-                continue
-            self._write_row(index, block, row)
 
     def _write_row(self, index: int, block: _RowBlock, row: int) -> None:
         couple = self.couples[index]
