@@ -16,6 +16,7 @@ from fastapi.staticfiles import StaticFiles
 import backend
 from backend.errors import install_error_handlers
 from backend.live import FrameEncoder, serve_live
+from backend.routes import collisions as collision_routes
 from backend.routes import elements, packages, project, run, skills, studio, teaching
 from backend.routes import viewer as viewer_routes
 from backend.security import (
@@ -132,6 +133,7 @@ def create_app(
     app.include_router(teaching.router)
     app.include_router(skills.router)
     app.include_router(viewer_routes.router)
+    app.include_router(collision_routes.router)
     encoder = FrameEncoder()
 
     @app.websocket("/api/live")

@@ -56,6 +56,7 @@ import viser
 from backend.edits import set_body_pose, set_frame_world_pose
 from backend.session import Session
 from backend.state import LiveFrame
+from backend.viewer_collisions import CollisionDrawing
 from studio.project.packages import PackageError, expand_task
 from studio.project.schema import CCSpec, Pose, ProjectSpec, VKCSpec
 from studio.scene.models import resolve_robot_model
@@ -368,6 +369,7 @@ class SceneMirror:
         self._structure: tuple[Any, ...] | None = None
         self._sent: dict[str, FloatArray] = {}
         self._handles: dict[str, Any] = {}
+        self.collisions = CollisionDrawing()  # closest points of the collision pairs
         self._traces: dict[str, collections.deque[FloatArray]] = {}
         self._desired: dict[str, collections.deque[FloatArray]] = {}
         #: the VKCs and CCs drawn (imported tasks' included) and the VKCs' chain models
@@ -491,6 +493,7 @@ class SceneMirror:
             self._update_vkc_lines(snapshot)
             self._update_chains(server, snapshot)
             self._update_traces(server, spec, frame)
+            self.collisions.update(server, snapshot.collisions)
             # leaving atomic() wakes viser's loop, which then encodes and sends the
             # messages: let that, too, fall between two ticks
             self._yield_to_control()
@@ -687,6 +690,7 @@ class SceneMirror:
     def _rebuild(self, server: viser.ViserServer, spec: ProjectSpec) -> None:
         server.scene.reset()
         self._handles.clear()
+        self.collisions.reset()
         self._drawn_links.clear()
         self._sent.clear()
         self._traces.clear()

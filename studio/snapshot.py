@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from studio.application import Application
+from studio.collision.constraints import ClosestPoints
 from studio.estimation.robot_base import UncertainRobot
 from studio.spatial import FloatArray
 
@@ -100,6 +101,7 @@ class EngineSnapshot:
             the pose ``T_world_o1`` that would make ``y = yd`` (for drawing the desired path).
         uncertain_bodies: per uncertain object or robot (by name): its nominal, estimated
             and true poses and 1σ (empty when the application has no estimator).
+        collisions: the closest points of the collision couples inside their ``d_i``.
     """
 
     time: float
@@ -112,6 +114,10 @@ class EngineSnapshot:
     link_poses: dict[str, dict[str, FloatArray]]
     desired_o1_poses: dict[str, FloatArray]
     uncertain_bodies: dict[str, UncertainBodySnapshot] = field(default_factory=dict)
+    #: the collision couples inside their influence distance (docs/collisions.md)
+    collisions: tuple[ClosestPoints, ...] = ()
+    #: per collision pair its distance this tick [m] (None: never close enough to measure)
+    collision_distances: dict[str, float | None] = field(default_factory=dict)
 
 
 class SnapshotTaker:
@@ -181,6 +187,8 @@ class SnapshotTaker:
                     (vkc.o2.T_world_frame * T_o1_o2.inverse()).homogeneous
                 )
         return EngineSnapshot(
+            collisions=tuple(app.collisions.closest_points()),
+            collision_distances=app.collisions.distances(),
             uncertain_bodies=self._uncertain_bodies(),
             time=app.time,
             steps=app.steps,

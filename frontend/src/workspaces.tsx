@@ -7,6 +7,7 @@ import type { StudioContext } from "./App";
 import { LibraryPanel } from "./library/LibraryPanel";
 import { TeachWorkspace } from "./teaching/TeachWorkspace";
 import { SkillEditor } from "./skills/SkillEditor";
+import { CollisionsPanel } from "./collisions/CollisionsPanel";
 
 export interface WorkspaceProps {
   ctx: StudioContext;
@@ -29,5 +30,6 @@ export const SAVE_SKILLS_EVENT = "itasc-save-skills";
 export const WORKSPACES: Workspace[] = [
   { id: "skills", title: "Skills", hint: "The skill FSMs (composite task and task FSMs): edit states, transitions, actions and monitors; watch the active states live and send events", component: SkillEditor },
   { id: "library", title: "Library", hint: "Task packages: export a task of the project, import a package and bind its roles to object frames", component: LibraryPanel },
+  { id: "collisions", title: "Collisions", hint: "Collision pairs: add and remove pairs of a robot link and an object, another robot or itself, with their safety and influence distances; plot their distances live", component: CollisionsPanel },
   { id: "teach", title: "Teach", hint: "Teaching mode: step one tick at a time and read what the tick computed for a task (χf, Jf, y, ẏ°d, A, Wy, each priority level's share of q̇); guided tutorials", component: TeachWorkspace },
 ];

@@ -17,6 +17,7 @@ import numpy as np
 from studio.application import Application
 from studio.project.io import build_application, load_project
 
+
 def avoid_obstacle_app(projects: Path, *, pairs: bool, solver: str | None = None) -> Application:
     """``projects/avoid_obstacle`` built with or without its collision pairs."""
     directory = projects / "avoid_obstacle"

@@ -46,6 +46,19 @@ from studio.spatial import FloatArray
 DEFAULT_MAX_ROWS = 8
 
 
+@dataclass(frozen=True)
+class ClosestPoints:
+    """A couple inside its influence distance, for drawing: its pair, the closest points in
+    the world [m], the distance [m] and the margin ``(d − d_s)/(d_i − d_s)`` (0 at the
+    safety distance, 1 at the influence distance, < 0 closer than ``d_s``)."""
+
+    pair: str
+    p1: FloatArray
+    p2: FloatArray
+    distance: float
+    margin: float
+
+
 @dataclass(eq=False)
 class PieceCouple:
     """One exact query: a couple of pieces of a declared pair, with its coal functor."""
@@ -187,6 +200,24 @@ class DistanceConstraints:
     def set_moving_objects(self, moving: list[MovingObject]) -> None:
         """The objects with a known motion (their velocity enters the bounds)."""
         self._moving = {m.obj.name: m for m in moving}
+
+    def closest_points(self) -> list[ClosestPoints]:
+        """Copies of this tick's couples inside their ``d_i`` (see :class:`ClosestPoints`)."""
+        points = []
+        for pair_index, p1, p2, d in self.closest:
+            pair = self.pairs[pair_index]
+            points.append(ClosestPoints(pair.name, p1.copy(), p2.copy(), d,
+                                        (d - pair.d_s) / (pair.d_i - pair.d_s)))
+        return points
+
+    def distances(self) -> dict[str, float | None]:
+        """Per declared pair its distance this tick [m]; None where only the culling bound
+        is known (the pair is farther than its ``d_i``) or before the first tick."""
+        return {
+            pair.name: float(self.pair_distance[i])
+            if i < len(self.pair_exact) and self.pair_exact[i] else None
+            for i, pair in enumerate(self.pairs)
+        }
 
     @property
     def active(self) -> bool:

@@ -60,8 +60,9 @@ from numpy.typing import NDArray
 
 from studio.solvers.cascade_shortcut import AchievedShortcut
 from studio.solvers.levels import FloatArray, PriorityLevel
-from studio.solvers.osqp_problem import COARSE_EPS, LevelStack, PersistentQP
+from studio.solvers.osqp_problem import COARSE_EPS, PersistentQP
 from studio.solvers.qp_base import Box, QPSolverBase, QPStructure
+from studio.solvers.qp_stack import LevelStack
 from studio.solvers.reports import SolveReport
 
 __all__ = ["CascadeQPSolver"]

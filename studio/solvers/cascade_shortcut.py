@@ -46,7 +46,7 @@ from numpy.typing import NDArray
 from scipy.linalg import lapack
 
 from studio.solvers.levels import FloatArray
-from studio.solvers.osqp_problem import LevelStack
+from studio.solvers.qp_stack import LevelStack
 
 __all__ = ["AchievedShortcut"]
 

@@ -7,7 +7,7 @@ the OSQP settings once, and keeps the per-structure buffers: a subclass builds i
 (stacked levels and persistent OSQP problems) in :meth:`QPSolverBase._build` and gets it
 back from :meth:`QPSolverBase._begin`, rebuilt only when the structure of the levels changes
 (rows per level, inequality rows, n, bounds given or not; see
-:func:`~studio.solvers.osqp_problem.structure_key`).
+:func:`~studio.solvers.qp_stack.structure_key`).
 """
 
 from __future__ import annotations
@@ -21,13 +21,12 @@ from numpy.typing import NDArray
 
 from studio.solvers.base import PrioritySolver
 from studio.solvers.levels import FloatArray, PriorityLevel
-from studio.solvers.osqp_problem import (
+from studio.solvers.osqp_problem import check_qp_options, qp_settings
+from studio.solvers.qp_stack import (
     LevelStack,
     StructureKey,
-    check_qp_options,
     joint_count,
     joint_weights,
-    qp_settings,
     structure_key,
     velocity_box,
 )

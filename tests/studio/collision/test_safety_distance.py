@@ -71,5 +71,5 @@ def test_a_link_on_its_safety_distance_never_goes_below(solver: str) -> None:
 
 def test_wdls_refuses_collision_pairs() -> None:
     app = _application("wdls", np.array([0.55, 0.0, 0.35]))
-    with pytest.raises(ConfigurationError, match="cannot keep collision pairs.*weighted_qp"):
+    with pytest.raises(ConfigurationError, match=r"cannot keep collision pairs.*weighted_qp"):
         app.configure()
