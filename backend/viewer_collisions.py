@@ -64,6 +64,16 @@ class CollisionDrawing:
             self._handle.visible = True
         self._count = len(points)
 
+    @property
+    def count(self) -> int:
+        """Segments drawn now (0: none, −1: nothing drawn yet)."""
+        return self._count
+
+    @property
+    def handle(self) -> Any:
+        """The viser handle of the segments (None before the first couple came close)."""
+        return self._handle
+
     def reset(self) -> None:
         """Forget the node (the scene was rebuilt)."""
         self._handle = None

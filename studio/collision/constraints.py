@@ -98,6 +98,7 @@ class DistanceConstraints:
             ``(pair index, p1, p2, d)`` with the closest points in the world [m].
         overflow_ticks: ticks with more couples inside ``d_i`` than rows.
         queries: exact queries made so far.
+        failed_queries: exact queries that returned NaN (the row stays off).
     """
 
     def __init__(self) -> None:
@@ -110,6 +111,8 @@ class DistanceConstraints:
         self.closest: list[tuple[int, FloatArray, FloatArray, float]] = []
         self.overflow_ticks = 0
         self.queries = 0
+        #: exact queries that returned NaN (their rows stay off that tick)
+        self.failed_queries = 0
         self._blocks: dict[int, _RowBlock] = {}
         self._moving: dict[str, MovingObject] = {}
 
@@ -258,6 +261,10 @@ class DistanceConstraints:
                     couple.request, couple.result,
                 )
             )
+            if d != d:  # NaN: a failed query (never seen) switches the row off
+                self.failed_queries += 1
+                distance[index] = np.inf
+                continue
             distance[index] = d
             exact[couple.pair_index] = True
             if d < self._d_i[index]:

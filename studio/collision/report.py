@@ -7,6 +7,7 @@ measured. The section::
     {"pairs": {name: {"min_distance", "final_distance", "d_s", "d_i", "violations",
                       "inside_s"}},
      "min_distance", "min_pair", "violations", "queries_per_tick", "overflow_ticks",
+     "failed_queries",
      "gave_way": {CC name: {"max_error", "rms_error_inside", "rms_error_outside"}}}
 
 ``violations`` counts ticks where a pair was closer than its ``d_s`` by more than
@@ -126,6 +127,7 @@ class CollisionStatistics:
             "violations": self.any_violation_ticks,
             "queries_per_tick": constraints.queries / self.ticks if self.ticks else 0.0,
             "overflow_ticks": constraints.overflow_ticks,
+            "failed_queries": constraints.failed_queries,
             "gave_way": gave_way,
         }
 
