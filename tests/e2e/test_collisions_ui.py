@@ -28,6 +28,7 @@ def test_add_and_remove_a_collision_pair(studio: Any, browser: Any, artifacts: P
     assert "Robot/panda_hand" in text and "Table" in text and "0.02" in text
     page.screenshot(path=str(artifacts / "collisions-01-pair-added.png"))
     # a second pair with the same name is refused
+    page.get_by_test_id("pair-name").fill("hand_table")
     page.get_by_test_id("pair-add").click()
     page.get_by_test_id("pair-problem").get_by_text("exists already").wait_for()
     page.get_by_test_id("pair-remove-hand_table").click()

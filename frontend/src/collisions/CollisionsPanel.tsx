@@ -8,6 +8,7 @@ import { api, type ProjectSpec } from "../api";
 import { Series } from "../live";
 import { Plot, type PlotSpec } from "../plots";
 import type { WorkspaceProps } from "../workspaces";
+import "./collisions.css";
 
 export interface PairSpec {
   name: string; body1: string; link1?: string | null; body2: string; link2?: string | null;
@@ -109,7 +110,7 @@ export function CollisionsPanel({ ctx }: WorkspaceProps) {
           </tbody>
         </table>
         <h4>Add a pair</h4>
-        <div className="form-grid">
+        <div className="collision-form">
           <label>name <input value={form.name} placeholder="(from the links)" onChange={(e) => setForm({ ...form, name: e.target.value })} data-testid="pair-name" /></label>
           <label>robot <select value={form.body1} onChange={(e) => setForm({ ...form, body1: e.target.value, link1: WHOLE })} data-testid="pair-body1">
             {robots.map((r) => <option key={r} value={r}>{r}</option>)}
