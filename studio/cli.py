@@ -14,6 +14,7 @@ from studio.application import SOLVERS
 from studio.project import commands as project_commands
 from studio.project.errors import ProjectValidationError
 from studio.project.io import ProjectError, build_application, load_project
+from studio.sweep import cli as sweep_commands
 
 DEFAULT_PROJECT = Path(__file__).resolve().parent.parent / "projects" / "trace_line"
 
@@ -170,6 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="real time of --live [s] (default 60)")
     bench.set_defaults(handler=_command_bench)
     project_commands.register(commands)  # validate, schema, export-task, import-task, import-lua
+    sweep_commands.register(commands)  # sweep (docs/sweeps.md)
     _register_extensions(commands)
     return parser
 
