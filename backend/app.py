@@ -17,7 +17,7 @@ import backend
 from backend.errors import install_error_handlers
 from backend.live import FrameEncoder, serve_live
 from backend.routes import collisions as collision_routes
-from backend.routes import elements, packages, project, run, skills, studio, teaching
+from backend.routes import elements, packages, project, run, skills, studio, sweeps, teaching
 from backend.routes import viewer as viewer_routes
 from backend.security import (
     DEFAULT_MAX_BODY_BYTES,
@@ -132,6 +132,7 @@ def create_app(
     app.include_router(packages.router)
     app.include_router(teaching.router)
     app.include_router(skills.router)
+    app.include_router(sweeps.router)
     app.include_router(viewer_routes.router)
     app.include_router(collision_routes.router)
     encoder = FrameEncoder()

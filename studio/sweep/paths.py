@@ -133,6 +133,12 @@ class ParameterIndex:
                 if all(e.path != leaf.path for e in entries):
                     entries.append(leaf)
 
+    def shortest_name(self, leaf: Leaf) -> str:
+        """The shortest spelling that addresses ``leaf`` alone."""
+        names = [s for s, found in self._by_spelling.items()
+                 if len(found) == 1 and found[0].path == leaf.path]
+        return min(names, key=lambda s: (len(s), s)) if names else leaf.name
+
     def resolve(self, name: str) -> Leaf:
         """The leaf ``name`` addresses (canonical or short form).
 
