@@ -50,7 +50,8 @@ def test_kp_sweep_rows_summary_and_best(engine: RayEngine, tmp_path: Path) -> No
     # the moving line more closely
     for row in rows:
         assert float(row["objective"]) == float(row["CC_TraceLine:rms_error"])
-    errors = [float(r["objective"]) for r in sorted(rows, key=lambda r: float(r["CC_TraceLine.kp"]))]
+    by_kp = sorted(rows, key=lambda r: float(r["CC_TraceLine.kp"]))
+    errors = [float(r["objective"]) for r in by_kp]
     assert errors == sorted(errors, reverse=True)
     assert (tmp_path / "objective.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
