@@ -1,7 +1,9 @@
 """Sweeps of the studio: one sweep at a time on Ray, beside the live session.
 
 A sweep runs in a thread of its own that drives Ray (:mod:`studio.sweep`); the runs are
-Ray worker processes, so the session's control thread keeps its deadlines. Ray starts with
+Ray worker processes, so the session's control thread keeps its deadlines (by default a
+sweep of the studio uses one worker fewer than the machine's cores, leaving one to the
+session: :func:`default_workers`). Ray starts with
 the first sweep (seconds) and stays up for the next ones; it is shut down when the server
 exits. Each sweep writes its files (results.csv, summary.json, objective.png) into a
 temporary folder whose path the status gives; its rows are also kept in memory for
@@ -12,6 +14,7 @@ from __future__ import annotations
 
 import atexit
 import itertools
+import os
 import tempfile
 import threading
 from dataclasses import dataclass, field
@@ -68,6 +71,11 @@ class SweepJob:
             }
 
 
+def default_workers() -> int:
+    """Runs at a time when the studio does not say: one core is left to the live session."""
+    return max(1, (os.cpu_count() or 1) - 1)
+
+
 class SweepService:
     """Runs the studio's sweeps, one at a time, on one Ray kept for the server's life."""
 
@@ -105,7 +113,7 @@ class SweepService:
             self._engine.close()  # another number of workers: a new local Ray
             self._engine = None
         if self._engine is None:
-            self._engine = RayEngine(self._address, workers)
+            self._engine = RayEngine(self._address, workers or default_workers())
         return self._engine
 
     def _run(self, job: SweepJob) -> None:

@@ -8,6 +8,7 @@ import { LibraryPanel } from "./library/LibraryPanel";
 import { TeachWorkspace } from "./teaching/TeachWorkspace";
 import { SkillEditor } from "./skills/SkillEditor";
 import { CollisionsPanel } from "./collisions/CollisionsPanel";
+import { SweepWorkspace } from "./sweep/SweepWorkspace";
 
 export interface WorkspaceProps {
   ctx: StudioContext;
@@ -32,4 +33,5 @@ export const WORKSPACES: Workspace[] = [
   { id: "library", title: "Library", hint: "Task packages: export a task of the project, import a package and bind its roles to object frames", component: LibraryPanel },
   { id: "collisions", title: "Collisions", hint: "Collision pairs: add and remove pairs of a robot link and an object, another robot or itself, with their safety and influence distances; plot their distances live", component: CollisionsPanel },
   { id: "teach", title: "Teach", hint: "Teaching mode: step one tick at a time and read what the tick computed for a task (χf, Jf, y, ẏ°d, A, Wy, each priority level's share of q̇); guided tutorials", component: TeachWorkspace },
+  { id: "sweep", title: "Sweep", hint: "Sweeps on Ray: vary gains, weights or uncertain poses over many headless runs of the draft, compare the runs, load the best into the draft", component: SweepWorkspace },
 ];
