@@ -25,6 +25,8 @@ from studio.sweep.worker import ProjectFiles, RunOutcome, execute_run, warm_up
 
 __all__ = ["RayEngine", "RunTask"]
 
+#: Starts of a local Ray tried before giving up (a raylet waits a fixed 15 s for its agents).
+START_ATTEMPTS = 3
 #: Object store of a local Ray [bytes]: a run's inputs and outcome are a few kB.
 OBJECT_STORE_BYTES = 96 * 1024 * 1024
 
@@ -80,16 +82,28 @@ class RayEngine:
         # Ray's agents are Python processes; where bytecode is not written
         # (PYTHONDONTWRITEBYTECODE) each start re-compiles ray and can exceed the raylet's
         # fixed wait for its agents on a loaded machine: let Ray's processes write it.
+        # On a machine so loaded that an agent still misses that wait, the start is tried
+        # again (the agents' bytecode is then written, and the load may have eased).
         saved = os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
         try:
-            self._ray.init(
-                num_cpus=num_cpus,
-                include_dashboard=False,
-                object_store_memory=OBJECT_STORE_BYTES,
-                log_to_driver=False,
-                logging_level=logging.WARNING,
-                _temp_dir=self._temp_dir,
-            )
+            for attempt in range(1, START_ATTEMPTS + 1):
+                try:
+                    self._ray.init(
+                        num_cpus=num_cpus,
+                        include_dashboard=False,
+                        object_store_memory=OBJECT_STORE_BYTES,
+                        log_to_driver=False,
+                        logging_level=logging.WARNING,
+                        _temp_dir=self._temp_dir,
+                    )
+                    return
+                except Exception as error:  # Ray raises a bare Exception on a failed start
+                    self._ray.shutdown()
+                    if attempt == START_ATTEMPTS:
+                        raise RuntimeError(
+                            f"the local Ray did not start ({attempt} attempts: {error}); "
+                            f"its logs: {self._temp_dir}"
+                        ) from error
         finally:
             if saved is not None:
                 os.environ["PYTHONDONTWRITEBYTECODE"] = saved
@@ -135,7 +149,8 @@ class RayEngine:
                 ray.cancel(ref)
 
     def close(self) -> None:
-        """Shut Ray down if this engine started or joined it; remove a local temp folder."""
+        """Shut Ray down if this engine started or joined it; remove a local temp folder
+        (kept when the start failed, for its logs)."""
         if self._owned:
             self._ray.shutdown()
             self._owned = False

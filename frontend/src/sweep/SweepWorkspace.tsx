@@ -62,6 +62,12 @@ function cell(row: SweepRow, column: string): Json {
   return column in row.params ? row.params[column] : row.cells[column] ?? "";
 }
 
+/** A cell as shown: numbers (also those of results.csv's text) to 5 significant digits. */
+function shown(value: Json): string {
+  const x = typeof value === "number" ? value : typeof value === "string" && value.trim() !== "" ? Number(value) : NaN;
+  return Number.isFinite(x) ? String(Number(x.toPrecision(5))) : String(value ?? "");
+}
+
 function compare(a: Json, b: Json): number {
   if (a === null || a === "") return 1;
   if (b === null || b === "") return -1;
@@ -83,7 +89,7 @@ function ResultsTable({ status, onLoad }: { status: SweepStatus; onLoad: (row: S
         </th>))}</tr></thead>
       <tbody>{rows.map((row) => (
         <tr key={row.run} onClick={() => onLoad(row)} className={row.run === status.best?.run ? "best" : row.error ? "failed" : ""} title="Load these values into the draft" data-testid={`sweep-row-${row.run}`}>
-          {columns.map((c) => { const v = cell(row, c); return <td key={c}>{typeof v === "number" ? Number(v.toPrecision(5)) : String(v ?? "")}</td>; })}
+          {columns.map((c) => <td key={c}>{shown(cell(row, c))}</td>)}
         </tr>))}</tbody>
     </table>
   );
@@ -155,7 +161,7 @@ export function SweepWorkspace({ ctx }: WorkspaceProps) {
           <button onClick={cancel} disabled={!running} data-testid="sweep-cancel">■ Cancel</button>
         </div>
         {problem && <div className="banner error" data-testid="sweep-problem">{problem}</div>}
-        {notice && <div className="banner" data-testid="sweep-notice">{notice}</div>}
+        {notice && <div className="notice" data-testid="sweep-notice">{notice}</div>}
       </section>
       {status && (
         <section className="sweep-results">
