@@ -230,8 +230,9 @@ def _summary(
         "run_s_mean": statistics.fmean(run_seconds) if run_seconds else 0.0,
         "interrupted": interrupted,
     }
-    if ran:
+    if ran and not interrupted:
         # the sweep's cost per run beyond the run itself, with `workers` runs at a time
+        # (not for an interrupted sweep: its wall time holds the cancelled runs)
         busy = wall_s * min(engine.workers, ran) / ran
         summary["overhead_ms"] = 1000.0 * (busy - summary["run_s_mean"])
     if threshold is not None:
