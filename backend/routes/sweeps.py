@@ -1,7 +1,7 @@
 """Sweeps over the API (the Sweep workspace): many headless runs of the draft on Ray.
 
 * ``POST /api/sweeps/parameters`` ``{"project"}``: what a sweep can vary in that project
-  (or the session's, without a body), with units and bounds
+  (``GET``, or without a body: the session's), with units and bounds
   (:func:`studio.sweep.catalog.sweep_parameters`).
 * ``POST /api/sweeps`` ``{"project", "params": ["NAME=VALUES", ...], "samples", "seed",
   "duration", "objective", "workers"}``: checks everything (422 with the message of
@@ -63,6 +63,13 @@ class SweepRequest(ProjectBody):
     duration: float = Field(default=10.0, gt=0, le=3600, description="[s] per run")
     objective: str | None = Field(default=None, max_length=500)
     workers: int | None = Field(default=None, ge=1, le=256)
+
+
+@router.get("/parameters")
+async def session_parameters(session: SessionDep) -> dict[str, Any]:
+    """What a sweep can vary in the session's project, with units and bounds."""
+    spec = session.spec.model_dump(mode="json")
+    return {"parameters": await run_in_threadpool(sweep_parameters, spec)}
 
 
 @router.post("/parameters")
