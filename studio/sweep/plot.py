@@ -7,6 +7,7 @@ log axis, a non-numeric one (``solver.type``) its values as categories.
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 from studio.sweep.plan import SweepPlan
@@ -26,7 +27,7 @@ def plot_objective(plan: SweepPlan, rows: list[ResultRow], path: Path, title: st
     from matplotlib import pyplot as plt
 
     count = len(plan.parameters)
-    figure, axes = plt.subplots(1, count, figsize=(4.2 * count, 3.6), squeeze=False)
+    figure, axes = plt.subplots(1, count, figsize=(max(5.0, 4.2 * count), 3.9), squeeze=False)
     objective = [row.objective for row in good]
     for axis, parameter in zip(axes[0], plan.parameters, strict=True):
         values = [row.params[parameter.name] for row in good]
@@ -49,7 +50,7 @@ def plot_objective(plan: SweepPlan, rows: list[ResultRow], path: Path, title: st
         if low > 0 and high / low > 1e3 and math.isfinite(high):
             axis.set_yscale("log")
         axis.grid(alpha=0.3)
-    figure.suptitle(title, fontsize=9)
+    figure.suptitle("\n".join(textwrap.wrap(title, 30 + 40 * count)), fontsize=8)
     figure.tight_layout()
     figure.savefig(path, dpi=100)
     plt.close(figure)
