@@ -1,7 +1,8 @@
 """Ray as the sweep's engine: a local Ray started on demand, or a cluster by address.
 
 :class:`RayEngine` starts (or joins) Ray once; :meth:`RayEngine.map` submits one Ray task
-per run (``num_cpus=1``), keeps at most ``workers`` of them in flight, and yields each
+per run (``num_cpus=1``), keeps at most ``workers`` of them in flight (twice that
+queued on a local Ray of its own, whose CPU count caps the runs at once), and yields each
 outcome as it finishes (:func:`ray.wait`), so rows stream back in completion order.
 Leaving the loop early (Ctrl-C, a stop request) cancels the queued tasks.
 
@@ -131,7 +132,9 @@ class RayEngine:
         project_ref = ray.put(project)
         queue = list(reversed(tasks))
         in_flight: list[Any] = []
-        limit = self.workers
+        # a local Ray of this engine runs `workers` tasks at a time by its CPU count: one
+        # more queued per worker hides the round trip between a result and the next task
+        limit = 2 * self.workers if self._temp_dir is not None else self.workers
         try:
             while queue or in_flight:
                 while queue and len(in_flight) < limit:
