@@ -12,8 +12,10 @@ application (:func:`studio.project.io.build_application`), load the project's sk
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import math
+import shutil
 import tempfile
 import time
 import traceback
@@ -76,7 +78,9 @@ _FOLDERS: dict[str, Path] = {}
 def _folder(project: ProjectFiles) -> Path:
     folder = _FOLDERS.get(project.digest)
     if folder is None or not folder.is_dir():
-        folder = Path(tempfile.mkdtemp(prefix=f"itasc-sweep-{project.digest}-")) / project.name
+        parent = Path(tempfile.mkdtemp(prefix=f"itasc-sweep-{project.digest}-"))
+        atexit.register(shutil.rmtree, parent, True)  # removed when the worker exits
+        folder = parent / project.name
         for relative, data in project.files.items():
             target = folder / relative
             target.parent.mkdir(parents=True, exist_ok=True)
