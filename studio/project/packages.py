@@ -20,11 +20,13 @@ from __future__ import annotations
 
 import copy
 import io
-import json
+import lzma
 import re
 import shutil
 import stat
+import struct
 import zipfile
+import zlib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
@@ -35,6 +37,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from studio.project.errors import DataPath, ProjectError
 from studio.project.files import atomic_write_bytes
+from studio.project.limits import DataLimitError, load_json_data, load_yaml_data
 from studio.project.schema import CCSpec, PackageTaskSpec, VKCSpec
 
 MANIFEST = "task.yaml"
@@ -127,51 +130,92 @@ def _is_link(info: zipfile.ZipInfo) -> bool:
     return stat.S_ISLNK(mode)
 
 
-def read_zip(path: Path) -> dict[str, bytes]:
+#: Everything the zip reader raises on a damaged or hostile archive (bad CRC, corrupt
+#: deflate data, an unknown compression method, an encrypted entry, a lying size, a bad
+#: local header, an undecodable name): all become "not a readable task package".
+ZIP_ERRORS: tuple[type[BaseException], ...] = (
+    zipfile.BadZipFile, zlib.error, lzma.LZMAError, EOFError, OSError, RuntimeError,
+    NotImplementedError, ValueError, struct.error, UnicodeDecodeError, OverflowError,
+)
+_CHUNK = 64 * 1024
+
+
+def _unreadable(where: object, error: BaseException) -> PackageError:
+    reason = " ".join(str(error).split())[:200] or type(error).__name__
+    return PackageError(f"{where}: not a readable task package: {reason}")
+
+
+def _read_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, budget: int) -> bytes:
+    """One member's bytes, read in chunks and stopped once more than ``budget`` bytes came
+    out (the declared size may lie; this counts what the decompressor really produces)."""
+    chunks: list[bytes] = []
+    produced = 0
+    with archive.open(info) as stream:
+        while True:
+            chunk = stream.read(_CHUNK)
+            if not chunk:
+                break
+            produced += len(chunk)
+            if produced > budget:
+                raise PackageError(f"more than {MAX_UNPACKED_BYTES // (1024 * 1024)} MB unpacked")
+            chunks.append(chunk)
+    return b"".join(chunks)
+
+
+def read_zip(path: Path | io.BytesIO, where: str | None = None) -> dict[str, bytes]:
     """The files of a package zip, after every safety check (nothing is written).
 
+    Members are read one by one, in chunks, counting the bytes actually unpacked against
+    :data:`MAX_UNPACKED_BYTES` (the sizes a zip declares are checked first, but may lie).
+
     Raises:
-        PackageError: not a zip, or a rule is broken (the message says which and where).
+        PackageError: not a zip, a damaged one ("not a readable task package: …"), or a
+            rule is broken (the message says which and where).
     """
+    shown = where or str(path)
     try:
         archive = zipfile.ZipFile(path)
-    except (OSError, zipfile.BadZipFile) as error:
-        raise PackageError(f"{path}: not a readable zip file: {error}") from None
-    with archive:
-        infos = archive.infolist()
-        if len(infos) > MAX_ENTRIES:
-            raise PackageError(
-                f"{path}: {len(infos)} entries; a package may hold at most {MAX_ENTRIES}"
-            )
-        seen: set[str] = set()
-        declared = 0
-        for info in infos:
-            name = _check_entry_name(info.filename)
-            if _is_link(info):
-                raise PackageError(f"entry {info.filename!r}: links are not allowed")
-            if name in seen or (name + "/") in seen:
-                raise PackageError(f"entry {info.filename!r}: duplicate entry")
-            seen.add(name + "/" if info.is_dir() else name)
-            declared += info.file_size
-            if declared > MAX_UNPACKED_BYTES:
-                raise PackageError(
-                    f"{path}: more than {MAX_UNPACKED_BYTES // (1024 * 1024)} MB unpacked"
-                )
-        files: dict[str, bytes] = {}
-        total = 0
-        for info in infos:
-            if info.is_dir():
-                continue
-            name = _check_entry_name(info.filename)
-            _check_layout(name)
-            with archive.open(info) as stream:
-                data = stream.read(MAX_UNPACKED_BYTES - total + 1)
-            total += len(data)
-            if total > MAX_UNPACKED_BYTES:
-                raise PackageError(
-                    f"{path}: more than {MAX_UNPACKED_BYTES // (1024 * 1024)} MB unpacked"
-                )
-            files[name] = data
+    except ZIP_ERRORS as error:
+        raise PackageError(f"{shown}: not a readable zip file: {error}") from None
+    try:
+        with archive:
+            return _read_checked(archive, shown)
+    except PackageError as error:
+        message = str(error)
+        shown_message = message if message.startswith(shown) else f"{shown}: {message}"
+        raise PackageError(shown_message) from None
+    except ZIP_ERRORS as error:
+        raise _unreadable(shown, error) from None
+
+
+def _read_checked(archive: zipfile.ZipFile, where: str) -> dict[str, bytes]:
+    infos = archive.infolist()
+    if len(infos) > MAX_ENTRIES:
+        raise PackageError(f"{len(infos)} entries; a package may hold at most {MAX_ENTRIES}")
+    seen: set[str] = set()
+    declared = 0
+    for info in infos:
+        name = _check_entry_name(info.filename)
+        if _is_link(info):
+            raise PackageError(f"entry {info.filename!r}: links are not allowed")
+        if name in seen or (name + "/") in seen:
+            raise PackageError(f"entry {info.filename!r}: duplicate entry")
+        seen.add(name + "/" if info.is_dir() else name)
+        declared += info.file_size
+        if declared > MAX_UNPACKED_BYTES:
+            raise PackageError(f"more than {MAX_UNPACKED_BYTES // (1024 * 1024)} MB unpacked")
+        if info.flag_bits & 0x1:
+            raise PackageError(f"entry {info.filename!r}: encrypted entries are not allowed")
+    files: dict[str, bytes] = {}
+    total = 0
+    for info in infos:
+        if info.is_dir():
+            continue
+        name = _check_entry_name(info.filename)
+        _check_layout(name)
+        data = _read_member(archive, info, MAX_UNPACKED_BYTES - total)
+        total += len(data)
+        files[name] = data
     return files
 
 
@@ -203,9 +247,9 @@ def parse_package(files: Mapping[str, bytes], where: str) -> Package:
 
     def load_yaml(name: str) -> Any:
         try:
-            return yaml.safe_load(files[name].decode("utf-8"))
-        except (yaml.YAMLError, UnicodeDecodeError) as error:
-            raise PackageError(f"{where}/{name}: not valid YAML: {error}") from None
+            return load_yaml_data(files[name], f"{where}/{name}")
+        except DataLimitError as error:
+            raise PackageError(str(error)) from None
 
     raw = load_yaml(MANIFEST)
     try:
@@ -226,9 +270,9 @@ def parse_package(files: Mapping[str, bytes], where: str) -> Package:
     schema: dict[str, Any] = {"type": "object", "properties": {}}
     if PARAMS_SCHEMA in files:
         try:
-            schema = json.loads(files[PARAMS_SCHEMA].decode("utf-8"))
-        except (ValueError, UnicodeDecodeError) as error:
-            raise PackageError(f"{where}/{PARAMS_SCHEMA}: not valid JSON: {error}") from None
+            schema = load_json_data(files[PARAMS_SCHEMA], f"{where}/{PARAMS_SCHEMA}")
+        except DataLimitError as error:
+            raise PackageError(str(error)) from None
         if not isinstance(schema, dict) or not isinstance(schema.get("properties", {}), dict):
             raise PackageError(f"{where}/{PARAMS_SCHEMA}: must be an object schema")
     package = Package(manifest, defaults, schema, dict(files))

@@ -15,10 +15,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from studio.project.errors import ProjectIssue, ProjectValidationError
 from studio.project.files import atomic_write_bytes
+from studio.project.limits import DataLimitError, load_yaml_data
 from studio.project.packages import (
     DEFAULTS,
     MANIFEST,
@@ -208,8 +207,8 @@ def _task_fsm(
     names = {cc.name for cc in ccs}
     for path in sorted(folder.glob("*.y*ml")):
         try:
-            data = yaml.safe_load(path.read_text(encoding="utf-8"))
-        except yaml.YAMLError:
+            data = load_yaml_data(path.read_bytes(), str(path))
+        except (OSError, DataLimitError):
             continue
         if isinstance(data, dict) and data.get("task") in names:
             text = path.read_text(encoding="utf-8")
@@ -399,8 +398,8 @@ def parse_assignments(items: Sequence[str], what: str) -> dict[str, Any]:
             raise PackageError(f"--{what} {item!r}: expected NAME=VALUE")
         if what == "set":
             try:
-                result[key.strip()] = yaml.safe_load(value)
-            except yaml.YAMLError:
+                result[key.strip()] = load_yaml_data(value, "--set")
+            except DataLimitError:
                 raise PackageError(
                     f"--set {item!r}: the value is not a number, list or word"
                 ) from None
@@ -552,8 +551,8 @@ def _plan_fsm(
             if other == target:
                 continue
             try:
-                data = yaml.safe_load(other.read_text(encoding="utf-8"))
-            except (OSError, UnicodeDecodeError, yaml.YAMLError):
+                data = load_yaml_data(other.read_bytes(), str(other))
+            except (OSError, DataLimitError):
                 continue
             driven = data.get("task") if isinstance(data, dict) else None
             if isinstance(driven, str) and driven in ccs:

@@ -22,6 +22,12 @@ from ruamel.yaml.error import MarkedYAMLError
 
 from studio.project.errors import DataPath, ProjectError, ProjectIssue, ProjectValidationError
 from studio.project.files import atomic_write_text
+from studio.project.limits import (
+    MAX_TEXT_BYTES,
+    RUAMEL_LOAD_ERRORS,
+    guard_ruamel,
+    reader_problem,
+)
 from studio.project.migrations import MigrationError, migrate
 from studio.project.schema import ProjectSpec
 from studio.project.text_edit import append_block, append_item, splice_value
@@ -39,8 +45,9 @@ INDENTATIONS: tuple[tuple[int, int, int], ...] = (
 
 
 def make_yaml(indentation: tuple[int, int, int] = INDENTATIONS[0]) -> YAML:
-    """A round-trip YAML instance that rewraps nothing."""
-    yaml = YAML(typ="rt")
+    """A round-trip YAML instance that rewraps nothing, reading within the budgets of
+    :mod:`studio.project.limits` (aliases, expanded size, depth, long numbers)."""
+    yaml = guard_ruamel(YAML(typ="rt"))
     yaml.preserve_quotes = True
     yaml.width = 4096
     mapping, sequence, offset = indentation
@@ -72,12 +79,21 @@ def load_yaml_text(text: str, file: str) -> tuple[Any, tuple[int, int, int]]:
     """Parse ``text`` round-trip; returns the data and the indentation that reproduces it.
 
     Raises:
-        ProjectValidationError: a syntax error or a duplicate key (with its position).
+        ProjectValidationError: a syntax error, a duplicate key or a budget exceeded (with
+            its position), a character YAML does not allow (a NUL byte), a text above
+            :data:`~studio.project.limits.MAX_TEXT_BYTES`.
     """
+    if len(text) > MAX_TEXT_BYTES:
+        message = f"more than {MAX_TEXT_BYTES >> 20} MB of text"
+        raise ProjectValidationError([ProjectIssue(file, message, (), 1, 1)])
     try:
         data = make_yaml().load(text)
     except MarkedYAMLError as error:
         raise ProjectValidationError([syntax_issue(file, error)]) from None
+    except RUAMEL_LOAD_ERRORS as error:
+        line, column, message = reader_problem(text, error)
+        issue = ProjectIssue(file, f"not valid YAML: {message}", (), line, column)
+        raise ProjectValidationError([issue]) from None
     for indentation in INDENTATIONS:
         try:
             if dump_yaml(data, indentation) == text:
