@@ -16,11 +16,24 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from studio.project.bounds import (
+    MAX_ITEMS,
+    MAX_MAGNITUDE,
+    MAX_RATE_HZ,
+    MAX_TEXT_CHARS,
+    MAX_VALUES,
+    Data,
+    Name,
+    Real,
+    check_gain,
+)
+
 FORMAT_VERSION = 1
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    # bounds of every value: studio.project.bounds (numbers finite unless a field says so)
+    model_config = ConfigDict(extra="forbid", str_max_length=MAX_TEXT_CHARS, allow_inf_nan=False)
 
 
 class Pose(_Strict):
@@ -32,18 +45,20 @@ class Pose(_Strict):
     @field_validator("xyz", "rpy")
     @classmethod
     def _finite(cls, value: list[float]) -> list[float]:
-        if not all(math.isfinite(v) for v in value):
-            raise ValueError("must be finite numbers")
+        if not all(math.isfinite(v) and abs(v) <= MAX_MAGNITUDE for v in value):
+            raise ValueError(f"must be finite numbers within ±{MAX_MAGNITUDE:g}")
         return value
 
 
 class RobotSpec(_Strict):
     """A robot: a model by short name (``panda``, ``ur5``) or URDF path, and its base pose."""
 
-    name: str = Field(min_length=1)
+    name: Name
     model: str = Field(min_length=1, description="short name (panda, ur5, ...) or URDF path")
     base: Pose = Field(default_factory=Pose)
-    q: list[float] | None = Field(default=None, description="initial joint positions [rad, m]")
+    q: list[Real] | None = Field(
+        default=None, max_length=MAX_VALUES, description="initial joint positions [rad, m]"
+    )
     uncertainty: UncertaintySpec | None = Field(
         default=None,
         description="uncertain base pose: coordinates χu estimated by an EKF from simulated "
@@ -56,7 +71,7 @@ class UncertaintyCoordinateSpec(_Strict):
     """One uncertainty coordinate: a translation of the body's base along a world axis, or
     its yaw about the world z axis through the base origin."""
 
-    name: str = Field(min_length=1, description="the coordinate's name on the body (x)")
+    name: Name = Field(description="the coordinate's name on the body (x)")
     axis: Literal["x", "y", "z", "yaw"] = Field(
         description="world axis of the translation, or yaw: a rotation about the world z "
         "axis through the base origin"
@@ -79,9 +94,9 @@ class UncertaintyCoordinateSpec(_Strict):
 class LaserSensorSpec(_Strict):
     """A simulated laser distance sensor on an object frame (beam along the frame's +z)."""
 
-    name: str = Field(min_length=1)
+    name: Name
     type: Literal["laser_distance"] = "laser_distance"
-    frame: str = Field(min_length=1, description="the laser's object frame")
+    frame: Name = Field(description="the laser's object frame")
     sigma: float = Field(default=0.001, ge=0, allow_inf_nan=False, description="noise σ [m]")
     rate_hz: float = Field(default=100.0, gt=0, allow_inf_nan=False)
     dropout: float = Field(default=0.0, ge=0, lt=1, description="probability of a lost reading")
@@ -93,7 +108,7 @@ class UncertaintySpec(_Strict):
     """Uncertain pose of an object or robot base: coordinates χu, the simulation's truth,
     the sensors."""
 
-    coordinates: list[UncertaintyCoordinateSpec] = Field(min_length=1)
+    coordinates: list[UncertaintyCoordinateSpec] = Field(min_length=1, max_length=MAX_ITEMS)
     truth: dict[str, float] = Field(
         default_factory=dict,
         description="simulation only: the true value [m] of each coordinate (default: its "
@@ -110,13 +125,13 @@ class UncertaintySpec(_Strict):
 class ObjectSpec(_Strict):
     """An object: a ready one (``table``, ``barrel``, ``sphere``, ``box``) and its pose."""
 
-    name: str = Field(min_length=1)
+    name: Name
     model: str = Field(min_length=1, description="table, barrel, sphere or box")
     base: Pose = Field(default_factory=Pose)
-    parameters: dict[str, Any] = Field(
+    parameters: Data = Field(
         default_factory=dict, description="size/height/radius of the ready object [m]"
     )
-    motion: dict[str, Any] | None = Field(
+    motion: Data | None = Field(
         default=None,
         description="known motion of the base position: a trajectory (3 values) added to "
         "base.xyz over time, e.g. {type: circle, center: [0, 0, 0], ...}",
@@ -131,9 +146,9 @@ class ObjectSpec(_Strict):
 class ObjectFrameSpec(_Strict):
     """An object frame on a segment (link or frame) of a robot or object."""
 
-    name: str = Field(min_length=1)
-    body: str = Field(min_length=1, description="robot or object carrying the frame")
-    segment: str = Field(min_length=1, description="link or segment of that body")
+    name: Name
+    body: Name = Field(description="robot or object carrying the frame")
+    segment: Name = Field(description="link or segment of that body")
     offset: Pose = Field(default_factory=Pose)
 
 
@@ -148,7 +163,7 @@ class VirtualJointSpec(_Strict):
     joint then translates along, or rotates about, ``axis`` of that frame.
     """
 
-    name: str = Field(min_length=1, description="the feature coordinate's name (x, theta, d)")
+    name: Name = Field(description="the feature coordinate's name (x, theta, d)")
     kind: Literal["translation", "rotation"] = Field(
         description="translation: the value is a length [m]; rotation: an angle [rad]"
     )
@@ -170,15 +185,15 @@ class VKCSpec(_Strict):
     ``tip`` offset, with ``chain: custom`` (``chain`` omitted means custom too).
     """
 
-    name: str = Field(min_length=1)
-    o1: str
-    o2: str
+    name: Name
+    o1: Name
+    o2: Name
     chain: str = Field(
         default="cartesian",
         description="a ready chain of studio.tasks.library, or custom (with joints); "
         "default: cartesian, or custom when joints are given",
     )
-    parameters: dict[str, float] = Field(
+    parameters: dict[Name, Real] = Field(
         default_factory=dict, description="parameters of the ready chain (radius [m])"
     )
     joints: list[VirtualJointSpec] | None = Field(
@@ -191,8 +206,9 @@ class VKCSpec(_Strict):
         description="custom chain: fixed offset from the last joint's frame to o2: xyz [m], "
         "rpy [rad]",
     )
-    initial: list[float] | None = Field(
-        default=None, description="initial guess of the feature coordinates χf [m, rad]"
+    initial: list[Real] | None = Field(
+        default=None, max_length=MAX_VALUES,
+        description="initial guess of the feature coordinates χf [m, rad]",
     )
 
     @model_validator(mode="before")
@@ -207,17 +223,20 @@ class VKCSpec(_Strict):
 class CCSpec(_Strict):
     """A constraint-controller on a VKC's feature coordinates and/or joints."""
 
-    name: str = Field(min_length=1)
-    vkc: str | None = None
-    o1: str | None = None
-    o2: str | None = None
-    priority: int = Field(default=1, ge=1)
-    outputs: list[str] | None = None
+    # NaN and infinities reach the validators below, which say what is wrong with them
+    model_config = ConfigDict(extra="forbid", str_max_length=MAX_TEXT_CHARS, allow_inf_nan=True)
+
+    name: Name
+    vkc: Name | None = None
+    o1: Name | None = None
+    o2: Name | None = None
+    priority: int = Field(default=1, ge=1, le=MAX_ITEMS)
+    outputs: list[str] | None = Field(default=None, max_length=MAX_ITEMS)
     kp: float | list[float] = 1.0
     weights: float | list[float] = 1.0
     max_error: float | list[float] | None = None
     active: bool = Field(default=False, description="Wy_global = 1 from the start")
-    trajectory: dict[str, Any] | None = Field(
+    trajectory: Data | None = Field(
         default=None, description="trajectory generator: {type: line, start: [...], ...}"
     )
     ranges: dict[str, list[float | None]] | None = Field(
@@ -234,13 +253,10 @@ class CCSpec(_Strict):
         values = value if isinstance(value, list) else [value]
         if not values:
             raise ValueError("must be a number or a non-empty list of numbers")
+        if len(values) > MAX_ITEMS:
+            raise ValueError(f"more than {MAX_ITEMS} values")
         for v in values:
-            if math.isnan(v):
-                raise ValueError("must be a number, not NaN")
-            if math.isinf(v):
-                raise ValueError("must be finite, not infinite")
-            if v < 0:
-                raise ValueError(f"must not be negative, got {v}")
+            check_gain(v)
         return value
 
     @field_validator("ranges")
@@ -256,7 +272,7 @@ class CCSpec(_Strict):
             low, high = bounds
             if low is None and high is None:
                 raise ValueError(f"range of {output!r} is open on both sides ([null, null])")
-            if any(v is not None and math.isnan(v) for v in bounds):
+            if any(v is not None and not math.isfinite(v) for v in bounds):
                 raise ValueError(f"range of {output!r} must hold numbers or null, got {bounds}")
             if low is not None and high is not None and low > high:
                 raise ValueError(f"range of {output!r}: ymin {low} > ymax {high}")
@@ -290,7 +306,8 @@ class JointLimitOverride(_Strict):
     lower: float | None = Field(default=None, description="position limit instead of the URDF's")
     upper: float | None = Field(default=None, description="position limit instead of the URDF's")
     velocity: float | None = Field(
-        default=None, gt=0, description="velocity limit instead of the URDF's [rad/s or m/s]; "
+        default=None, gt=0, allow_inf_nan=True,
+        description="velocity limit instead of the URDF's [rad/s or m/s]; "
         ".inf: none",
     )
 
@@ -320,7 +337,7 @@ class SolverSpec(_Strict):
 
     name: str = "Solver"
     type: SolverType = "wdls"
-    options: dict[str, Any] = Field(default_factory=dict)
+    options: Data = Field(default_factory=dict)
     joint_limits: JointLimitsSpec = Field(default_factory=JointLimitsSpec)
 
 
@@ -357,15 +374,15 @@ class PackageTaskSpec(_Strict):
     (named after ``name``, see docs/packages.md), its roles bound to object frames.
     """
 
-    name: str = Field(min_length=1, description="the task's name in this project (--as)")
+    name: Name = Field(description="the task's name in this project (--as)")
     package: str = Field(
         min_length=1, description="folder of the unpacked package, relative to the project"
     )
     version: str = Field(min_length=1, description="the package version that was imported")
-    bind: dict[str, str] = Field(
+    bind: dict[Name, Name] = Field(
         default_factory=dict, description="role (o1, o2) -> object frame of this project"
     )
-    set: dict[str, Any] = Field(
+    set: Data = Field(
         default_factory=dict, description="parameter -> value, instead of the package default"
     )
 
@@ -374,16 +391,17 @@ class ProjectSpec(_Strict):
     """A whole project file."""
 
     format: int = Field(default=FORMAT_VERSION, description="version of the project format")
-    name: str = Field(min_length=1)
+    name: Name
     description: str = ""
-    rate_hz: float = Field(default=500.0, gt=0, allow_inf_nan=False)
-    robots: list[RobotSpec] = Field(default_factory=list)
-    objects: list[ObjectSpec] = Field(default_factory=list)
-    object_frames: list[ObjectFrameSpec] = Field(default_factory=list)
-    virtual_kinematic_chains: list[VKCSpec] = Field(default_factory=list)
-    constraint_controllers: list[CCSpec] = Field(default_factory=list)
+    rate_hz: float = Field(default=500.0, gt=0, le=MAX_RATE_HZ, allow_inf_nan=False)
+    robots: list[RobotSpec] = Field(default_factory=list, max_length=MAX_ITEMS)
+    objects: list[ObjectSpec] = Field(default_factory=list, max_length=MAX_ITEMS)
+    object_frames: list[ObjectFrameSpec] = Field(default_factory=list, max_length=MAX_ITEMS)
+    virtual_kinematic_chains: list[VKCSpec] = Field(default_factory=list, max_length=MAX_ITEMS)
+    constraint_controllers: list[CCSpec] = Field(default_factory=list, max_length=MAX_ITEMS)
     tasks: list[PackageTaskSpec] = Field(
-        default_factory=list, description="tasks from task packages (docs/packages.md)"
+        default_factory=list, max_length=MAX_ITEMS,
+        description="tasks from task packages (docs/packages.md)",
     )
     solver: SolverSpec = Field(default_factory=SolverSpec)
     collisions: CollisionsSpec = Field(default_factory=CollisionsSpec)
