@@ -32,6 +32,7 @@ from studio.application import Application
 from studio.project.errors import ProjectValidationError
 from studio.project.files import atomic_write_text
 from studio.project.io import PROJECT_FILE, ProjectError, build_application, load_project
+from studio.project.paths import PathOutsideProjectError, inside_project
 from studio.project.schema import ProjectSpec
 from studio.project.sync import apply_spec
 from studio.project.validation import spec_of_document
@@ -58,13 +59,11 @@ def confined_path(root: Path, relative: str) -> Path:
     Raises:
         CommandError: the path is absolute or resolves outside ``root``.
     """
-    candidate = Path(relative)
-    if not relative or candidate.is_absolute() or "\\" in relative or "\x00" in relative:
-        raise CommandError(f"{relative!r}: give a path relative to the project folder",
-                           code="forbidden", path="path")
-    resolved_root = root.resolve()
-    resolved = (resolved_root / candidate).resolve()
-    if not resolved.is_relative_to(resolved_root) or resolved == resolved_root:
+    try:  # the one rule for paths clients name: studio.project.paths
+        resolved = inside_project(root, relative)
+    except PathOutsideProjectError as error:
+        raise CommandError(str(error), code="forbidden", path="path") from None
+    if resolved == root.resolve():
         raise CommandError(f"{relative!r} leaves the project folder", code="forbidden",
                            path="path")
     return resolved

@@ -38,6 +38,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from studio.project.errors import DataPath, ProjectError
 from studio.project.files import atomic_write_bytes
 from studio.project.limits import DataLimitError, load_json_data, load_yaml_data
+from studio.project.paths import PathOutsideProjectError, inside_project
 from studio.project.schema import CCSpec, PackageTaskSpec, VKCSpec
 
 MANIFEST = "task.yaml"
@@ -450,13 +451,10 @@ def task_fsm_text(package: Package, name: str) -> str | None:
 
 def package_folder(task: PackageTaskSpec, project_dir: Path | None) -> Path:
     """The folder of a task's package, which must lie inside the project."""
-    base = (project_dir or Path.cwd()).resolve()
-    folder = (base / task.package).resolve()
-    if not folder.is_relative_to(base):
-        raise PackageError(
-            f"package {task.package!r} lies outside the project folder", ("package",)
-        )
-    return folder
+    try:
+        return inside_project(project_dir or Path.cwd(), task.package, "package")
+    except PathOutsideProjectError as error:
+        raise PackageError(str(error), ("package",)) from None
 
 
 def expand_task(

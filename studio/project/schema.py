@@ -27,6 +27,7 @@ from studio.project.bounds import (
     Real,
     check_gain,
 )
+from studio.project.paths import ProjectPath, is_path_like, path_problem
 
 FORMAT_VERSION = 1
 
@@ -56,6 +57,15 @@ class RobotSpec(_Strict):
     name: Name
     model: str = Field(min_length=1, description="short name (panda, ur5, ...) or URDF path")
     base: Pose = Field(default_factory=Pose)
+
+    @field_validator("model")
+    @classmethod
+    def _model_inside(cls, value: str) -> str:
+        problem = path_problem(value) if is_path_like(value) else None
+        if problem is not None:
+            raise ValueError(problem)
+        return value
+
     q: list[Real] | None = Field(
         default=None, max_length=MAX_VALUES, description="initial joint positions [rad, m]"
     )
@@ -375,7 +385,7 @@ class PackageTaskSpec(_Strict):
     """
 
     name: Name = Field(description="the task's name in this project (--as)")
-    package: str = Field(
+    package: ProjectPath = Field(
         min_length=1, description="folder of the unpacked package, relative to the project"
     )
     version: str = Field(min_length=1, description="the package version that was imported")
@@ -405,7 +415,7 @@ class ProjectSpec(_Strict):
     )
     solver: SolverSpec = Field(default_factory=SolverSpec)
     collisions: CollisionsSpec = Field(default_factory=CollisionsSpec)
-    skills: str = Field(
+    skills: ProjectPath = Field(
         default="skills",
         min_length=1,
         description="folder of the skill files (skills/composite_task.yaml, "
