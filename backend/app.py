@@ -83,6 +83,7 @@ def create_app(
     viewer_port: Callable[[], int | None] | None = None,
     services: Sequence[Service] = (),
     frontend_dir: Path | None = FRONTEND_DIST,
+    allow_hosts: Sequence[str] = (),
 ) -> FastAPI:
     """Build the ASGI app serving ``session``.
 
@@ -100,6 +101,8 @@ def create_app(
         frontend_dir: the built browser studio, served at ``/`` (its ``assets/`` at
             ``/assets``); without a built ``index.html`` there, ``/`` is a page saying how
             to build it.
+        allow_hosts: host names answered to besides 127.0.0.1, localhost and [::1] when
+            there is no token (the guard refuses others: DNS rebinding).
     """
 
     @asynccontextmanager
@@ -159,5 +162,6 @@ def create_app(
             response.set_cookie(TOKEN_COOKIE, token, httponly=True, samesite="strict")
         return response
 
-    app.add_middleware(GuardMiddleware, token=token, max_body_bytes=max_body_bytes)
+    app.add_middleware(GuardMiddleware, token=token, max_body_bytes=max_body_bytes,
+                       allow_hosts=tuple(allow_hosts))
     return app

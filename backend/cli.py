@@ -87,7 +87,8 @@ def _command_serve(args: argparse.Namespace) -> int:
     app = create_app(
         session,
         token=token,
-        viewer_url=mirror.url if mirror is not None else None,
+        viewer_url=None,  # viser answers only the app's relay (backend.viser_guard)
+        allow_hosts=args.allow_host,
         viewer_port=(lambda: mirror.port if mirror.server is not None else None)
         if mirror is not None
         else None,
@@ -97,7 +98,7 @@ def _command_serve(args: argparse.Namespace) -> int:
     print(f"  studio and API:  http://{shown_host}:{args.port}/   (API docs at /docs)")
     if mirror is not None:
         print(f"  3D view:         http://{shown_host}:{args.port}/viewer/   "
-              f"(viser itself: {mirror.url}, bound to 127.0.0.1 only)")
+              f"(viser on {mirror.url} answers only this server's relay)")
     if token is not None:
         origin = "generated" if generated else "given"
         print(f"  token ({origin}): {token}")
@@ -152,6 +153,9 @@ def register(commands: argparse._SubParsersAction[Any]) -> None:
                        help="port of the 3D view (default 8080)")
     serve.add_argument("--token", default=None,
                        help="require this token (generated and printed for non-loopback hosts)")
+    serve.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                       help="also answer to this host name (repeatable; without a token only "
+                       "127.0.0.1, localhost and [::1] are answered, against DNS rebinding)")
     serve.add_argument("--no-viewer", action="store_true", help="do not start the 3D view")
     serve.add_argument("--realtime", action="store_true",
                        help="ask the OS for real-time scheduling of the control thread "

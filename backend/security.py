@@ -1,9 +1,16 @@
 """Access control: loopback by default, a token otherwise, closed CORS, bounded bodies.
 
 :class:`GuardMiddleware` (pure ASGI, so it also sees WebSocket handshakes) enforces, in
-order: a same-origin check (a browser page from another origin may neither call the API
-nor open the live stream: CORS stays closed), the token (when one is set) on every REST call
-and WebSocket, and the request body limit.
+order, on every REST call, WebSocket and the 3D view's relay:
+
+1. without a token, a **Host allow-list** (``127.0.0.1``, ``localhost``, ``[::1]`` and the
+   names given with ``--allow-host``): a page on ``evil.example`` whose name was rebound to
+   127.0.0.1 sends ``Host: evil.example:PORT`` and is refused (DNS rebinding);
+2. a same-origin check (a browser page from another origin may neither call the API nor
+   open the live stream: CORS stays closed);
+3. the token (when one is set);
+4. the request body limit, and for JSON bodies a nesting limit
+   (:data:`studio.project.limits.MAX_DEPTH`; 400 beyond it).
 """
 
 from __future__ import annotations
@@ -13,9 +20,11 @@ import ipaddress
 import json
 import secrets
 import socket
-from collections.abc import Awaitable, Callable, MutableMapping
+from collections.abc import Awaitable, Callable, Iterable, MutableMapping
 from typing import Any
 from urllib.parse import parse_qs, urlsplit
+
+from studio.project.limits import MAX_DEPTH, json_depth
 
 Scope = MutableMapping[str, Any]
 Message = MutableMapping[str, Any]
@@ -34,8 +43,30 @@ LARGE_BODY_PATHS: dict[str, int] = {
 #: Paths open without the token: the landing page and the API's documentation.
 PUBLIC_PATHS = frozenset({"/", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json"})
 TOKEN_HEADER = "x-itasc-token"
+#: Media type whose bodies are checked for their JSON nesting.
+JSON_TYPE = "application/json"
 #: Cookie set by the 3D view's page so that its WebSocket carries the token.
 TOKEN_COOKIE = "itasc_token"
+
+
+#: Host names a server without a token answers to (more with ``--allow-host``).
+LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
+
+
+def host_name(host_header: str) -> str:
+    """The name of a ``Host`` header without its port, lower case (``[::1]`` kept bracketed)."""
+    host = host_header.strip().lower()
+    if host.startswith("["):
+        return host[: host.find("]") + 1] if "]" in host else host
+    return host.rsplit(":", 1)[0] if host.count(":") == 1 else host
+
+
+def normal_host(name: str) -> str:
+    """A name of the allow-list as :func:`host_name` gives it (``::1`` → ``[::1]``)."""
+    name = name.strip().lower()
+    if ":" in name and not name.startswith("["):
+        return f"[{name}]"
+    return name
 
 
 def is_loopback(host: str) -> bool:
@@ -112,16 +143,32 @@ class GuardMiddleware:
 
     def __init__(
         self, app: ASGIApp, *, token: str | None = None,
-        max_body_bytes: int = DEFAULT_MAX_BODY_BYTES,
+        max_body_bytes: int = DEFAULT_MAX_BODY_BYTES, allow_hosts: Iterable[str] = (),
     ) -> None:
         self.app = app
         self.token = token
         self.max_body_bytes = max_body_bytes
+        self.allowed_hosts = frozenset(normal_host(h) for h in (*LOOPBACK_NAMES, *allow_hosts))
+
+    def host_refused(self, scope: Scope) -> str | None:
+        """Why the request's ``Host`` is refused (None: allowed, or a token guards)."""
+        if self.token is not None:
+            return None
+        host = _header(scope, b"host")
+        name = host_name(host) if host is not None else ""
+        if name in self.allowed_hosts:
+            return None
+        return (f"host {name[:100]!r} is not allowed (a DNS rebinding attack?); start the "
+                "server with --allow-host NAME to answer to that name")
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         kind = scope["type"]
         if kind not in {"http", "websocket"}:
             await self.app(scope, receive, send)
+            return
+        refused = self.host_refused(scope)
+        if refused is not None:
+            await self._refuse(scope, send, 403, "forbidden", refused)
             return
         if not same_origin(scope):
             await self._refuse(scope, send, 403, "forbidden", "cross-origin requests are refused")
@@ -146,7 +193,42 @@ class GuardMiddleware:
                     return
             else:
                 receive = self._limited(receive, limit)
+            media = (_header(scope, b"content-type") or "").split(";")[0].strip().lower()
+            if media == JSON_TYPE:
+                body, receive = await self._buffered(receive)
+                if body is not None and json_depth(body) > MAX_DEPTH:
+                    await self._refuse(scope, send, 400, "bad_request",
+                                       f"JSON nested deeper than {MAX_DEPTH} levels")
+                    return
         await self.app(scope, receive, send)
+
+    @staticmethod
+    async def _buffered(receive: Receive) -> tuple[bytes | None, Receive]:
+        """The whole (size-limited) body, and a ``receive`` that replays it (None: the
+        client went away first)."""
+        parts: list[bytes] = []
+        while True:
+            message = await receive()
+            if message["type"] != "http.request":
+                first: Message | None = message
+                break
+            parts.append(bytes(message.get("body", b"")))
+            if not message.get("more_body", False):
+                first = None
+                break
+        body = b"".join(parts)
+        replayed = False
+
+        async def replay() -> Message:
+            nonlocal replayed
+            if not replayed:
+                replayed = True
+                if first is not None:
+                    return first
+                return {"type": "http.request", "body": body, "more_body": False}
+            return await receive()
+
+        return (None if first is not None else body), replay
 
     @staticmethod
     def _limited(receive: Receive, limit: int) -> Receive:

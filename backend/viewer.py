@@ -57,6 +57,7 @@ from backend.edits import set_body_pose, set_frame_world_pose
 from backend.session import Session
 from backend.state import LiveFrame
 from backend.viewer_collisions import CollisionDrawing
+from backend.viser_guard import guard_viser
 from studio.project.packages import PackageError, expand_task
 from studio.project.schema import CCSpec, Pose, ProjectSpec, VKCSpec
 from studio.scene.models import resolve_robot_model
@@ -410,6 +411,7 @@ class SceneMirror:
         """Start viser and the mirror thread."""
         if self._thread is not None:
             return
+        guard_viser()  # viser answers only the app's relay (backend.viser_guard)
         self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False)
         self.port = self.server.get_port()
         # the studio shows the view in a panel: viser's own controls start collapsed, and the

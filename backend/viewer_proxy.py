@@ -1,8 +1,10 @@
 """The 3D view through the app: viser's client at ``/viewer/``, its WebSocket proxied.
 
-viser binds 127.0.0.1 and has no authentication; serving its client page from the FastAPI
-app and relaying its WebSocket (``/viewer``, the address viser's client derives from the
-page's) gives the browser one origin and one token check. A page opened with
+viser binds 127.0.0.1 and has no authentication of its own; it answers only connections
+carrying the relay's secret (:mod:`backend.viser_guard`), which only this relay sends.
+Serving its client page from the FastAPI app and relaying its WebSocket (``/viewer``, the
+address viser's client derives from the page's) gives the browser one origin and one guard
+(token, Host allow-list, same origin: :mod:`backend.security`). A page opened with
 ``?token=T`` stores the token in a same-site, HTTP-only cookie, which the browser then
 sends with the client's WebSocket (browsers cannot set headers on WebSockets).
 """
@@ -20,6 +22,7 @@ from fastapi import FastAPI, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 
 from backend.security import TOKEN_COOKIE, presented_token
+from backend.viser_guard import relay_headers
 
 VISER_INDEX = Path(viser.__file__).resolve().parent / "client" / "build" / "index.html"
 
@@ -52,7 +55,7 @@ def install_viewer_proxy(app: FastAPI, viser_port: Callable[[], int | None]) -> 
         try:
             upstream = await websockets.connect(
                 f"ws://127.0.0.1:{port}", subprotocols=protocols or None, max_size=None,
-                open_timeout=10,
+                open_timeout=10, additional_headers=relay_headers(),
             )
         except (OSError, websockets.InvalidHandshake, TimeoutError):
             await websocket.close(code=1011, reason="the 3D view does not answer")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
@@ -14,6 +15,30 @@ from backend.session import Session
 
 PROJECTS = Path(__file__).resolve().parents[2] / "projects"
 TRACE_LINE = PROJECTS / "trace_line"
+
+
+#: Test clients talk to the app as a browser on this machine does: the guard's Host
+#: allow-list (against DNS rebinding) refuses TestClient's default name "testserver".
+LOOPBACK_BASE_URL = "http://127.0.0.1"
+
+
+@pytest.fixture(autouse=True)
+def _loopback_test_clients(monkeypatch: pytest.MonkeyPatch) -> None:
+    original = TestClient.__init__
+
+    def init(self: TestClient, app: Any, base_url: str = LOOPBACK_BASE_URL, **kw: Any) -> None:
+        original(self, app, base_url=base_url, **kw)
+
+    monkeypatch.setattr(TestClient, "__init__", init)
+    connect = TestClient.websocket_connect
+
+    def websocket_connect(self: TestClient, url: str, *args: Any, **kw: Any) -> Any:
+        # starlette opens relative WebSocket URLs at ws://testserver whatever the base URL
+        if url.startswith("/"):
+            url = LOOPBACK_BASE_URL.replace("http", "ws", 1) + url
+        return connect(self, url, *args, **kw)
+
+    monkeypatch.setattr(TestClient, "websocket_connect", websocket_connect)
 
 
 @pytest.fixture

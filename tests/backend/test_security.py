@@ -90,7 +90,7 @@ def test_cross_origin_requests_are_refused(client: TestClient) -> None:
     evil = {"Origin": "http://evil.example"}
     assert client.post("/api/run/start", headers=evil).status_code == 403
     assert "access-control-allow-origin" not in client.get("/api/health").headers
-    same = {"Origin": "http://testserver"}
+    same = {"Origin": "http://127.0.0.1"}
     assert client.get("/api/health", headers=same).is_success
     with pytest.raises(WebSocketDisconnect), client.websocket_connect("/api/live", headers=evil):
         pass
