@@ -78,7 +78,10 @@ def _command_serve(args: argparse.Namespace) -> int:
     from backend.session import Session
     from backend.viewer import SceneMirror
 
+    from studio.project.sandbox import start_workers
+
     token, generated = resolve_token(args.host, args.token)
+    start_workers()  # the worker processes that read uploads (studio.project.sandbox)
     favour_control_thread()
     session = Session.open(Path(args.project), realtime=args.realtime)
     mirror = None if args.no_viewer else SceneMirror(session, port=args.viser_port)

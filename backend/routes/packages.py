@@ -53,6 +53,7 @@ from studio.project.packages import (
     expand_task,
     package_folder,
     read_package_dir,
+    read_package_isolated,
     read_package_zip,
     valid_task_name,
     write_zip,
@@ -422,8 +423,8 @@ def _import(
         upload = Path(folder) / "package.zip"
         upload.write_bytes(data)
         shown = ((str(upload), upload_name),)
-        try:
-            package = read_package_zip(upload)  # every safety rule; nothing written yet
+        try:  # every safety rule, in a worker process; nothing written yet
+            package = read_package_isolated(data, upload_name)
         except PackageError as error:
             raise CommandError(_relative(str(error), project_dir, *shown),
                                path="body.file") from None
@@ -802,14 +803,10 @@ async def _read_upload(file: UploadFile) -> bytes:
 def _parse_upload(data: bytes, upload_name: str, project_dir: Path) -> Package:
     """The uploaded package, after every safety rule (nothing is written but a temporary
     file outside the project)."""
-    with tempfile.TemporaryDirectory(prefix="itasc-upload-") as folder:
-        upload = Path(folder) / "package.zip"
-        upload.write_bytes(data)
-        try:
-            return read_package_zip(upload)
-        except PackageError as error:
-            raise CommandError(_relative(str(error), project_dir, (str(upload), upload_name)),
-                               path="body.file") from None
+    try:  # in a worker process with a time and memory limit (studio.project.sandbox)
+        return read_package_isolated(data, upload_name)
+    except PackageError as error:
+        raise CommandError(_relative(str(error), project_dir), path="body.file") from None
 
 
 @router.post("/packages/inspect", tags=["packages"],

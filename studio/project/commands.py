@@ -136,14 +136,23 @@ def command_import_task(args: argparse.Namespace) -> int:
 
 def command_import_lua(args: argparse.Namespace) -> int:
     """``itasc-studio import-lua FILE --robots Robot=panda,Table=table -o DIR``."""
-    from studio.project.lua_config import import_lua, parse_mapping
+    from studio.project.lua_config import ImportChoices, import_lua_project, parse_mapping
 
     robots = parse_mapping(args.robots, "--robots")
     segments: dict[str, str] = {}
     for item in args.segment:
         segments.update(parse_mapping(item, "--segment"))
-    path = import_lua(Path(args.file), robots, Path(args.out), segments=segments, force=args.force)
-    print(f"project written to {path}")
+    chains: dict[str, str] = {}
+    for item in args.vkc:
+        chains.update(parse_mapping(item, "--vkc"))
+    choices = ImportChoices(chains=chains, kp=args.kp, active=False if args.inactive else None)
+    result = import_lua_project(Path(args.file), robots, Path(args.out), segments=segments,
+                                choices=choices, force=args.force)
+    print(f"project written to {result.path}")
+    if result.assumptions:
+        print("assumed (the file does not say; written as comments at the top of the project):")
+        for assumption in result.assumptions:
+            print(f"  {assumption}")
     return 0
 
 
@@ -232,6 +241,12 @@ def register(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         metavar="BODY.SEG=SEGMENT",
         help="map a segment name of the file to one of the model, e.g. Robot.ee=panda_hand",
     )
+    lua.add_argument("--vkc", action="append", default=[], metavar="NAME=CHAIN",
+                     help="the chain of a VKC (default cartesian), e.g. VKC_Line=cartesian")
+    lua.add_argument("--kp", type=float, default=None, metavar="GAIN",
+                     help="feedback gain of every CC [1/s] (default 10)")
+    lua.add_argument("--inactive", action="store_true",
+                     help="CCs start inactive (default: active from the start)")
     lua.add_argument("-o", "--out", required=True, metavar="DIR", help="project folder to write")
     lua.add_argument("--force", action="store_true", help="overwrite an existing project.yaml")
     lua.set_defaults(handler=command_import_lua)

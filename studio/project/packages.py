@@ -39,6 +39,7 @@ from studio.project.errors import DataPath, ProjectError
 from studio.project.files import atomic_write_bytes
 from studio.project.limits import DataLimitError, load_json_data, load_yaml_data
 from studio.project.paths import PathOutsideProjectError, inside_project
+from studio.project.sandbox import SandboxError, WorkerError, run_limited
 from studio.project.schema import CCSpec, PackageTaskSpec, VKCSpec
 
 MANIFEST = "task.yaml"
@@ -288,6 +289,33 @@ def parse_package(files: Mapping[str, bytes], where: str) -> Package:
 def read_package_zip(path: Path) -> Package:
     """Read, check and parse a package zip (nothing is written)."""
     return parse_package(read_zip(path), str(path))
+
+
+def read_package_bytes(data: bytes, where: str) -> Package:
+    """Read, check and parse a package zip held in memory (nothing is written)."""
+    return parse_package(read_zip(io.BytesIO(data), where), where)
+
+
+#: Limits of reading one package in a worker process (:func:`read_package_isolated`).
+READ_TIMEOUT_S = 10.0
+READ_MEMORY_BYTES = 256 << 20
+
+
+def read_package_isolated(data: bytes, where: str) -> Package:
+    """:func:`read_package_bytes` in a worker process with a time and memory limit
+    (:mod:`studio.project.sandbox`): for packages from outside, read by a server.
+
+    Raises:
+        PackageError: every refusal, one line ("not a readable task package: …" when the
+            worker ran out of time or memory).
+    """
+    try:
+        return run_limited(read_package_bytes, data, where, timeout_s=READ_TIMEOUT_S,
+                           memory_bytes=READ_MEMORY_BYTES)
+    except WorkerError as error:
+        raise PackageError(str(error)) from None
+    except SandboxError as error:
+        raise PackageError(f"{where}: not a readable task package: reading it {error}") from None
 
 
 def read_package_dir(folder: Path) -> Package:
