@@ -1,13 +1,62 @@
-"""Atomic file writes that keep the previous version as a backup."""
+"""Atomic file writes that keep the previous version as a backup, and no debris.
+
+A write goes to a temporary file ``.NAME.PID.RANDOM.tmp`` in the same folder, synced, then
+renamed over the target. A crash (kill -9) between the two leaves that temporary file;
+:func:`remove_stale_temporaries`, called when a project is opened, removes those whose
+writing process (the PID in the name) no longer runs.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import tempfile
+import time
 from pathlib import Path
 
 BACKUP_SUFFIX = ".bak"
+#: ``.project.yaml.1234.abcd_x.tmp`` (and ``.project.yaml.bak.…``): a temporary file of a
+#: write by process 1234. Older names without the PID are recognised too.
+_TEMPORARY = re.compile(r"^\.(?P<name>.+?)\.(?:(?P<pid>\d+)\.)?[A-Za-z0-9_]{6,}\.tmp$")
+#: Age after which a temporary file without a PID in its name is debris [s].
+STALE_AFTER_S = 60.0
+
+
+def _running(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale_temporaries(directory: Path) -> list[Path]:
+    """Remove the temporary files that interrupted writes left in ``directory``; returns
+    them. A file whose process still runs (a write in progress) is kept."""
+    removed: list[Path] = []
+    try:
+        entries = list(directory.iterdir())
+    except OSError:
+        return removed
+    now = time.time()
+    for entry in entries:
+        match = _TEMPORARY.match(entry.name)
+        if match is None or not entry.is_file() or entry.is_symlink():
+            continue
+        pid = match.group("pid")
+        try:
+            stale = (not _running(int(pid))) if pid else now - entry.stat().st_mtime > STALE_AFTER_S
+            if stale:
+                entry.unlink()
+                removed.append(entry)
+        except OSError:
+            continue
+    return removed
 
 
 def backup_path(path: Path) -> Path:
@@ -17,7 +66,9 @@ def backup_path(path: Path) -> Path:
 
 def _write_temporary(directory: Path, name: str, data: bytes, mode: int | None) -> Path:
     """Write ``data`` to a new temporary file in ``directory`` and sync it to disk."""
-    handle, temporary = tempfile.mkstemp(dir=directory, prefix=f".{name}.", suffix=".tmp")
+    handle, temporary = tempfile.mkstemp(
+        dir=directory, prefix=f".{name}.{os.getpid()}.", suffix=".tmp"
+    )
     try:
         with os.fdopen(handle, "wb") as stream:
             stream.write(data)

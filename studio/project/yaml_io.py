@@ -21,7 +21,7 @@ from ruamel.yaml.comments import CommentedMap, CommentedSeq
 from ruamel.yaml.error import MarkedYAMLError
 
 from studio.project.errors import DataPath, ProjectError, ProjectIssue, ProjectValidationError
-from studio.project.files import atomic_write_text
+from studio.project.files import atomic_write_text, remove_stale_temporaries
 from studio.project.limits import (
     MAX_TEXT_BYTES,
     RUAMEL_LOAD_ERRORS,
@@ -216,6 +216,7 @@ class ProjectDocument:
             ProjectValidationError: not YAML, not a mapping, or a format that cannot be upgraded.
         """
         path = project_file(Path(project_dir))
+        remove_stale_temporaries(path.parent)  # debris of a save interrupted by a crash
         if not path.is_file():
             raise ProjectError(f"{path}: no project file (expected {PROJECT_FILE} in the folder)")
         try:
