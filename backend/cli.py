@@ -77,7 +77,6 @@ def _command_serve(args: argparse.Namespace) -> int:
     from backend.security import resolve_token
     from backend.session import Session
     from backend.viewer import SceneMirror
-
     from studio.project.sandbox import start_workers
 
     token, generated = resolve_token(args.host, args.token)

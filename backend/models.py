@@ -10,6 +10,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from studio.project.bounds import Gain
 from studio.project.schema import (
     CCSpec,
     ObjectFrameSpec,
@@ -171,8 +172,8 @@ class TaskPatch(_Strict):
     merged into the CC's trajectory spec (a different ``type`` replaces it) and restarts.
     """
 
-    kp: float | list[float] | None = Field(default=None, examples=[20.0])
-    weights: float | list[float] | None = Field(default=None, examples=[1.0])
+    kp: Gain | list[Gain] | None = Field(default=None, examples=[20.0])
+    weights: Gain | list[Gain] | None = Field(default=None, examples=[1.0])
     active: bool | None = Field(default=None, examples=[True])
     global_weight: float | None = Field(default=None, ge=0, examples=[1.0])
     setpoint: list[float] | None = Field(default=None, max_length=1000)

@@ -179,13 +179,27 @@ def check_text_size(text: str | bytes, where: str) -> None:
         raise DataLimitError(f"{where}: more than {MAX_TEXT_BYTES >> 20} MB of text")
 
 
+def check_yaml_text(text: str | bytes, where: str) -> None:
+    """Refuse a YAML text above :data:`MAX_TEXT_BYTES`, or one whose flow brackets nest
+    deeper than :data:`MAX_DEPTH` (PyYAML's and ruamel's scanners take time quadratic in
+    the nesting of flow collections, 1.5 s for 5,000 levels, before the composer could
+    refuse it; brackets in quoted strings and comments are not counted)."""
+    check_text_size(text, where)
+    raw = text.encode("utf-8", "replace") if isinstance(text, str) else text
+    if raw.count(b"[") + raw.count(b"{") > MAX_DEPTH:
+        depth = json_depth(_YAML_COMMENT.sub(b"", _YAML_QUOTED.sub(b'""', raw)), strings=False)
+        if depth > MAX_DEPTH:
+            raise DataLimitError(f"{where}: not valid YAML: nested deeper than {MAX_DEPTH} "
+                                 f"levels ({depth} brackets deep)")
+
+
 def load_yaml_data(text: str | bytes, where: str) -> Any:
     """Plain data of a YAML text (safe tags only), within the budgets.
 
     Raises:
         DataLimitError: not UTF-8, not YAML, or beyond a budget (``where:line:col: …``).
     """
-    check_text_size(text, where)
+    check_yaml_text(text, where)
     if isinstance(text, bytes):
         try:
             text = text.decode("utf-8")
@@ -243,18 +257,20 @@ RUAMEL_LOAD_ERRORS = (RuamelYAMLError, ValueError, RecursionError, MemoryError)
 
 # ------------------------------------------------------------------------------ JSON
 _JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"', re.DOTALL)
+_YAML_QUOTED = re.compile(rb'"(?:[^"\\\n]|\\.)*"|\'(?:[^\'\n]|\'\')*\'')
+_YAML_COMMENT = re.compile(rb"(?m)(?:^|(?<=\s))#.*$")
 _OPEN = np.frombuffer(b"[{", dtype=np.uint8)
 _CLOSE = np.frombuffer(b"]}", dtype=np.uint8)
 
 
-def json_depth(body: bytes) -> int:
+def json_depth(body: bytes, *, strings: bool = True) -> int:
     """The deepest nesting of ``[`` and ``{`` in a JSON text (strings skipped).
 
     Vectorised (a regular expression removes the strings, numpy sums the brackets), so a
     1 MB body costs about a millisecond; for text that is not JSON the figure is only an
     upper bound of what a parser would reach.
     """
-    bare = _JSON_STRING.sub(b'""', body)
+    bare = _JSON_STRING.sub(b'""', body) if strings else body
     codes = np.frombuffer(bare, dtype=np.uint8)
     if codes.size == 0:
         return 0
@@ -292,6 +308,7 @@ __all__ = [
     "BudgetLoader",
     "DataLimitError",
     "check_text_size",
+    "check_yaml_text",
     "guard_ruamel",
     "json_depth",
     "load_json_data",

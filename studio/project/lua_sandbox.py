@@ -195,8 +195,11 @@ setmetatable(env, {
 return function(source)
   local chunk, problem = load(source, "=" .. chunk_name, "t", env)
   if chunk == nil then return false, problem end
-  sethook(function() error("the configuration runs too long (instruction limit)", 2) end,
-          "", max_instructions)
+  local exhausted = nil  -- the line where the limit struck (pcall cannot undo it)
+  sethook(function()
+    exhausted = exhausted or getinfo(2, "l").currentline
+    error("the configuration runs too long (instruction limit)", 2)
+  end, "", max_instructions)
   local ok, result = pcall(chunk)
   if ok then
     local s = state
@@ -209,6 +212,10 @@ return function(source)
     end
   end
   sethook()
+  if exhausted and ok then
+    ok, result = false, chunk_name .. ":" .. tostring(exhausted) ..
+      ": the configuration runs too long (instruction limit)"
+  end
   if ok then return true, nil end
   return false, tostring(result)
 end

@@ -23,8 +23,9 @@ from ruamel.yaml.error import MarkedYAMLError
 from studio.project.errors import DataPath, ProjectError, ProjectIssue, ProjectValidationError
 from studio.project.files import atomic_write_text, remove_stale_temporaries
 from studio.project.limits import (
-    MAX_TEXT_BYTES,
     RUAMEL_LOAD_ERRORS,
+    DataLimitError,
+    check_yaml_text,
     guard_ruamel,
     reader_problem,
 )
@@ -83,9 +84,11 @@ def load_yaml_text(text: str, file: str) -> tuple[Any, tuple[int, int, int]]:
             its position), a character YAML does not allow (a NUL byte), a text above
             :data:`~studio.project.limits.MAX_TEXT_BYTES`.
     """
-    if len(text) > MAX_TEXT_BYTES:
-        message = f"more than {MAX_TEXT_BYTES >> 20} MB of text"
-        raise ProjectValidationError([ProjectIssue(file, message, (), 1, 1)])
+    try:
+        check_yaml_text(text, file)
+    except DataLimitError as error:
+        message = str(error).removeprefix(f"{file}: ")
+        raise ProjectValidationError([ProjectIssue(file, message, (), 1, 1)]) from None
     try:
         data = make_yaml().load(text)
     except MarkedYAMLError as error:

@@ -19,7 +19,10 @@ from backend.session import Session
 _PROJECT = Path(tempfile.mkdtemp(prefix="itasc-schemathesis-")) / "trace_line"
 shutil.copytree(Path(__file__).resolve().parents[2] / "projects" / "trace_line", _PROJECT)
 SESSION = Session.open(_PROJECT)
-schema = schemathesis.openapi.from_asgi("/openapi.json", create_app(SESSION))
+# the ASGI client calls itself "testserver": a name the Host allow-list must be told of
+schema = schemathesis.openapi.from_asgi(
+    "/openapi.json", create_app(SESSION, allow_hosts=["testserver"])
+)
 
 
 @pytest.fixture(scope="module", autouse=True)
