@@ -1,0 +1,97 @@
+"""A bounded property-based fuzzer (hypothesis) over project.yaml, task.yaml and the Lua
+import: whatever the text, the reader ends with a result or its one error type — no other
+exception (a traceback), no hang, bounded memory."""
+
+from __future__ import annotations
+
+import resource
+from pathlib import Path
+
+import pytest
+from hostile import MANIFEST, lua_file, package_zip
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from studio.project.errors import ProjectError
+from studio.project.lua_config import LuaImportError, run_configuration
+from studio.project.packages import PackageError, read_package_bytes
+from studio.project.validation import validate_document
+from studio.project.yaml_io import ProjectDocument
+
+#: Pieces YAML is made of, the format's keys among them, and the hostile ones.
+YAML_PIECES = [
+    "name: ", "rate_hz: ", "robots:", "- ", "  ", "\n", "{", "}", "[", "]", ", ", ": ",
+    "&a ", "*a", "&b ", "*b", "<<: ", "!!python/object:os.system ", "!!str ", "'", '"',
+    "#", "1e300", "-0", ".nan", ".inf", "9" * 80, "null", "true", "x", "panda", "\x00",
+    "\t", "|\n  ", "? ", "---\n", "...\n", "%YAML 1.1\n", "kp: ", "priority: ", "skills: ",
+    "../", "/etc/", "constraint_controllers:", "virtual_kinematic_chains:", "o1: ", "\u2028",
+]
+LUA_PIECES = [
+    "addRobot(", "addObjectFrame(", "addSolver(", "addVirtualKinematicChain(",
+    "addConstraintController(", "'Robot'", "'ee'", "'S'", "1", "0/0", "math.huge", "-1",
+    ", ", ")", "(", "\n", " ", "local f = rtt.Variable('KDL.Frame') ", "f", ":fromtab({})",
+    "{", "}", "pcall(", "function() ", " end", "error(", "setmetatable({}, {})", "'\\0'",
+    "string.rep('x', 10)", "for i = 1, 3 do ", "if true then ", "return ", "..", "#",
+    "coroutine.wrap(", "os", "_G", "('').dump", "nil", "{M={X_x='a'}}", "end ",
+]
+
+
+def pieces(alphabet: list[str], most: int) -> st.SearchStrategy[str]:
+    return st.lists(st.sampled_from(alphabet) | st.text(max_size=4), max_size=most).map("".join)
+
+
+def _max_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+#: The process's peak memory when this module was imported [MB].
+MEMORY_BEFORE_MB = _max_rss_mb()
+
+
+@settings(max_examples=150, deadline=None, derandomize=True,
+          suppress_health_check=list(HealthCheck))
+@given(text=pieces(YAML_PIECES, 60))
+def test_project_yaml_never_raises_anything_but_its_errors(
+    tmp_path_factory: pytest.TempPathFactory, text: str
+) -> None:
+    try:
+        document = ProjectDocument(Path("project.yaml"), text)
+        issues = validate_document(document)
+    except ProjectError as error:
+        assert str(error)
+        return
+    assert all(str(issue) for issue in issues)
+
+
+@settings(max_examples=120, deadline=None, derandomize=True,
+          suppress_health_check=list(HealthCheck))
+@given(extra=pieces(YAML_PIECES, 40), replace=st.booleans())
+def test_task_yaml_never_raises_anything_but_package_errors(extra: str, replace: bool) -> None:
+    text = extra if replace else MANIFEST + extra
+    try:
+        read_package_bytes(package_zip({"task.yaml": text}), "fuzz.zip")
+    except PackageError as error:
+        assert str(error).startswith("fuzz.zip")
+
+
+@settings(max_examples=25, deadline=None, derandomize=True,
+          suppress_health_check=list(HealthCheck))
+@given(body=pieces(LUA_PIECES, 25))
+def test_lua_import_never_raises_anything_but_lua_errors(
+    tmp_path_factory: pytest.TempPathFactory, body: str
+) -> None:
+    path = tmp_path_factory.mktemp("lua") / "config.lua"
+    path.write_text(lua_file(body), encoding="utf-8")
+    try:
+        config = run_configuration(path)
+    except LuaImportError as error:
+        message = str(error)
+        assert message.startswith(str(path))
+        return
+    for call in config.calls:
+        assert all(isinstance(a, str | float) for a in call.args)
+
+
+def test_the_fuzzers_memory_stayed_bounded() -> None:
+    """Runs after the fuzzers of this module (file order): the process grew < 300 MB."""
+    assert _max_rss_mb() - MEMORY_BEFORE_MB < 300
