@@ -12,7 +12,8 @@ package's ``task.yaml`` and parameter files, JSON bodies) is read through this m
   - the *expanded* size: each node counts 1 plus the expanded sizes of its children, an
     alias counting the whole node it points to, so a "billion laughs" document (anchors
     nested 9 deep, 2 KB of text, 10⁹ nodes expanded) is refused at
-    :data:`MAX_NODES` nodes after composing a few hundred;
+    :data:`MAX_NODES` nodes after composing a few hundred, and a list of a million
+    numbers once it reaches that many;
   - the nesting depth: at most :data:`MAX_DEPTH` (composing is recursive; 5,000 levels
     would overflow Python's stack);
   - number scalars of more than :data:`MAX_NUMBER_CHARS` characters (a 5,000-digit
@@ -46,8 +47,9 @@ from studio.project.errors import ProjectError
 
 #: Aliases (``*name``) one document may use.
 MAX_ALIASES = 64
-#: Nodes of one document, aliases expanded (a 10,000-point path is about 30,000).
-MAX_NODES = 100_000
+#: Nodes of one document, aliases expanded (the largest example project has about 400; a
+#: 5,000-point path about 20,000).
+MAX_NODES = 50_000
 #: Nesting depth of mappings and lists (project files nest about 8 deep).
 MAX_DEPTH = 64
 #: Characters of a number scalar (a float64 needs 25).
@@ -100,7 +102,8 @@ class _Budget:
             if problem is not None:
                 return problem
         if self.open:
-            self.open[-1] += size
+            self.open[-1] += size  # refused while the parent is still open: a list of a
+            size = max(size, self.open[-1])  # million numbers stops at the budget
         if size > MAX_NODES:
             return f"more than {MAX_NODES} values once aliases are expanded"
         return None
@@ -186,6 +189,12 @@ def check_yaml_text(text: str | bytes, where: str) -> None:
     refuse it; brackets in quoted strings and comments are not counted)."""
     check_text_size(text, where)
     raw = text.encode("utf-8", "replace") if isinstance(text, str) else text
+    # every value costs a separator: a comma, a line or a key; ruamel composes about 10,000
+    # values a second, so a list of a million numbers is refused before it is parsed
+    separators = raw.count(b",") + raw.count(b"\n") + raw.count(b": ")
+    if separators > 2 * MAX_NODES:
+        raise DataLimitError(f"{where}: not valid YAML: more than {MAX_NODES} values "
+                             f"(about {separators // 2} values in the text)")
     if raw.count(b"[") + raw.count(b"{") > MAX_DEPTH:
         depth = json_depth(_YAML_COMMENT.sub(b"", _YAML_QUOTED.sub(b'""', raw)), strings=False)
         if depth > MAX_DEPTH:
