@@ -83,7 +83,7 @@ def guard_viser() -> None:
             **{k: getattr(websockets, k) for k in ("exceptions", "datastructures")},
             asyncio=asyncio_module,
         )
-        _infra.websockets = shim  # type: ignore[attr-defined]
+        _infra.websockets = shim  # type: ignore[attr-defined,assignment]
         _installed = True
 
 

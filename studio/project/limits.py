@@ -132,7 +132,7 @@ class BudgetLoader(yaml.SafeLoader):
 
     def compose_node(self, parent: Any, index: Any) -> Any:
         is_alias = self.check_event(yaml.AliasEvent)
-        mark = self.peek_event().start_mark
+        mark = self.peek_event().start_mark  # type: ignore[no-untyped-call]
         problem = self.budget.problem_before(is_alias)
         if problem is not None:
             raise yaml.composer.ComposerError(None, None, problem, mark)
