@@ -39,6 +39,7 @@ DEFAULT_MEMORY_BYTES = 256 << 20
 PRELOAD = ["studio.project.packages", "studio.project.limits", "studio.project.lua_sandbox"]
 
 _context_lock = threading.Lock()
+_start_lock = threading.Lock()
 _context: Any = None
 
 
@@ -97,6 +98,30 @@ def _child(connection: multiprocessing.connection.Connection, memory_bytes: int,
         connection.close()
 
 
+def _start_without_main(process: Any) -> None:
+    """Start ``process`` without re-importing the caller's ``__main__`` in the child.
+
+    multiprocessing runs the main script (or module) again in every child so that its
+    functions can be unpickled; ours live in importable modules, and the main script of a
+    server or a benchmark imports the whole web stack (seconds under load). The child's
+    preparation data is given without it.
+    """
+    from multiprocessing import spawn
+
+    with _start_lock:
+        original = spawn.get_preparation_data
+
+        def without_main(name: str) -> dict[str, Any]:
+            data: dict[str, Any] = original(name)
+            return {k: v for k, v in data.items() if not k.startswith("init_main")}
+
+        spawn.get_preparation_data = without_main
+        try:
+            process.start()
+        finally:
+            spawn.get_preparation_data = original
+
+
 def run_limited(
     function: Callable[..., T],
     *args: Any,
@@ -115,7 +140,7 @@ def run_limited(
     receiver, sender = context.Pipe(duplex=False)
     process = context.Process(target=_child, args=(sender, memory_bytes, function, args),
                               daemon=True)
-    process.start()
+    _start_without_main(process)
     sender.close()
     deadline = time.monotonic() + timeout_s
     try:

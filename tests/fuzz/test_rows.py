@@ -148,12 +148,12 @@ def test_row6_json_bodies_100k_deep(client: TestClient) -> None:
 
 # ------------------------------------------------------------------------------- row 7
 PROJECT_ROWS = {
-    "NUL byte": "name: a\x00b\n",
-    "merge key": "base: &b {name: x}\n<<: *b\n",
-    "5000-digit integer": "name: x\nrate_hz: " + "9" * 5000 + "\n",
-    "deep nesting": "name: x\n" + deep_yaml(),
-    "rate_hz 1e300": "name: x\nrate_hz: 1e300\n",
-    "1M-entry array": "name: x\nrobots: [" + "0," * 1_000_000 + "0]\n",
+    "NUL byte": "format: 1\nname: a\x00b\n",
+    "merge key": "format: 1\nbase: &b {name: x}\n<<: *b\n",
+    "5000-digit integer": "format: 1\nname: x\nrate_hz: " + "9" * 5000 + "\n",
+    "deep nesting": "format: 1\nname: x\n" + deep_yaml(),
+    "rate_hz 1e300": "format: 1\nname: x\nrate_hz: 1e300\n",
+    "1M-entry array": "format: 1\nname: x\nrobots: [" + "0," * 1_000_000 + "0]\n",
 }
 
 
