@@ -34,7 +34,9 @@ from studio.project.bounds import MAX_NAME_CHARS
 from studio.project.errors import ProjectError
 from studio.project.sandbox import SandboxError, WorkerError, run_limited
 
-MAX_INSTRUCTIONS = 50_000_000
+#: Lua instructions a run may take (the manual's file takes about 20,000; a tight loop
+#: reaches the limit in well under a second, before the wall-clock limit)
+MAX_INSTRUCTIONS = 10_000_000
 MAX_MEMORY = 64 * 1024 * 1024
 #: Wall-clock limit of running a configuration [s], and its memory [bytes].
 TIMEOUT_S = 5.0

@@ -3,30 +3,17 @@ talks as a browser on this machine does, and short limits for the runaway cases.
 
 from __future__ import annotations
 
-import hashlib
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
+from fuzz_helpers import LOOPBACK, TRACE_LINE
 
 from backend.app import create_app
 from backend.session import Session
 from studio.project import lua_sandbox
-
-TRACE_LINE = Path(__file__).resolve().parents[2] / "projects" / "trace_line"
-LOOPBACK = "http://127.0.0.1"
-
-
-def digest(folder: Path) -> str:
-    """A hash of every file under ``folder`` (names and bytes): "the project unchanged"."""
-    hashed = hashlib.sha256()
-    for path in sorted(folder.rglob("*")):
-        if path.is_file():
-            hashed.update(path.relative_to(folder).as_posix().encode() + b"\0")
-            hashed.update(path.read_bytes())
-    return hashed.hexdigest()
 
 
 @pytest.fixture

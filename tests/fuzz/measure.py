@@ -24,7 +24,7 @@ from pathlib import Path
 import httpx
 import websockets.exceptions
 import websockets.sync.client
-from conftest import TRACE_LINE, digest
+from fuzz_helpers import TRACE_LINE, digest
 from hostile import (
     BAD_LUA_VALUES,
     DAMAGED_ZIPS,

@@ -11,8 +11,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import digest
 from fastapi.testclient import TestClient
+from fuzz_helpers import digest
 from hostile import (
     BAD_LUA_VALUES,
     DAMAGED_ZIPS,
