@@ -3,7 +3,7 @@ says so.
 
 Every path that comes from a project file or an API call — the skills folder (``skills:``),
 a task's package folder (``tasks[].package``), a robot's URDF (``robots[].model`` when it is
-a path), a save target — is checked here, twice:
+a path), an object's mesh or URDF (``objects[].model``), a save target — is checked here, twice:
 
 * :func:`path_problem` / :data:`ProjectPath` (the schema): the text itself must be a relative
   path without ``..``, backslashes, NUL bytes or a drive letter;
@@ -69,8 +69,12 @@ def inside_project(project_dir: Path, relative: str, what: str = "path") -> Path
 
 
 def is_path_like(model: str) -> bool:
-    """Whether a robot's ``model`` is a file path (not a short name such as ``panda``)."""
-    return "/" in model or "\\" in model or model.lower().endswith(".urdf")
+    """Whether a robot's or object's ``model`` is a file path (a URDF or a mesh), not a short
+    name such as ``panda`` or ``table``."""
+    return "/" in model or "\\" in model or model.lower().endswith(_FILE_SUFFIXES)
+
+
+_FILE_SUFFIXES = (".urdf", ".stl", ".obj", ".ply", ".dae", ".glb", ".gltf", ".off")
 
 
 __all__ = [

@@ -137,6 +137,15 @@ class ObjectSpec(_Strict):
 
     name: Name
     model: str = Field(min_length=1, description="table, barrel, sphere or box")
+
+    @field_validator("model")
+    @classmethod
+    def _model_inside(cls, value: str) -> str:  # a mesh or URDF file stays in the project
+        problem = path_problem(value) if is_path_like(value) else None
+        if problem is not None:
+            raise ValueError(problem)
+        return value
+
     base: Pose = Field(default_factory=Pose)
     parameters: Data = Field(
         default_factory=dict, description="size/height/radius of the ready object [m]"
