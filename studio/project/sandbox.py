@@ -140,7 +140,12 @@ def run_limited(
     receiver, sender = context.Pipe(duplex=False)
     process = context.Process(target=_child, args=(sender, memory_bytes, function, args),
                               daemon=True)
-    _start_without_main(process)
+    try:
+        _start_without_main(process)
+    except OSError as error:  # no fork server, no file descriptors, ...
+        sender.close()
+        receiver.close()
+        raise SandboxError(f"could not start a worker process: {error}") from None
     sender.close()
     deadline = time.monotonic() + timeout_s
     try:

@@ -2,6 +2,7 @@
 project's digest before and after and /api/health polled every 50 ms throughout.
 
     .venv/bin/python tests/fuzz/measure.py            # prints one line per case
+    .venv/bin/python tests/fuzz/measure.py --api-only # without the CLI cases
 
 Not a test (tests assert behaviour, not times): a real uvicorn on loopback serving a copy of
 trace_line with the viser mirror, the CLI cases as subprocesses (their peak RSS from
@@ -40,7 +41,7 @@ from backend.server import ServerThread
 from backend.session import Session
 from backend.viewer import SceneMirror
 
-CLI = [sys.executable, "-m", "studio.cli"]
+CLI = [str(Path(sys.executable).absolute()), "-m", "studio.cli"]
 
 
 def rss_mb(pid: int | str = "self") -> float:
@@ -84,6 +85,8 @@ def line(row: str, case: str, answer: str, seconds: float, extra_mb: float, heal
 
 
 def cli(row: str, case: str, args: list[str], project: Path) -> None:
+    if "--api-only" in sys.argv:  # the CLI cases cost a Python start each (seconds)
+        return
     before = digest(project)
     start = time.perf_counter()
     done = subprocess.run(CLI + args, capture_output=True, text=True, timeout=120)
