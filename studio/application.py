@@ -56,6 +56,7 @@ from studio.sim.robots import SimulatedRobots
 from studio.sim.sensors import LaserDistanceSensor
 from studio.solvers.base import PrioritySolver
 from studio.solvers.cascade_qp import CascadeQPSolver
+from studio.solvers.joint_weights import JointWeights
 from studio.solvers.levels import PriorityLevel
 from studio.solvers.limits import JointLimits
 from studio.solvers.wdls import WDLSPrioritySolver
@@ -154,7 +155,8 @@ class Application:
         solver: the priority solver (after :meth:`add_solver`).
         robots: the simulated robots (after :meth:`configure`).
         time: simulated time [s] of the next tick.
-        joint_weights: diagonal of ``Wq`` (cost weights; larger = joint used less).
+        joint_weights: diagonal of ``Wq`` as the solver gets it (cost weights; larger =
+            joint used less; see :meth:`set_joint_weights` and :attr:`joint_weight_settings`).
     """
 
     def __init__(self, rate_hz: float = 500.0, project_dir: Path | None = None) -> None:
@@ -171,7 +173,9 @@ class Application:
         self.robots: SimulatedRobots | None = None
         self.time = 0.0
         self.steps = 0
-        self.joint_weights: FloatArray = np.zeros(0)
+        #: ``Wq`` per joint and the locked joints (:mod:`studio.solvers.joint_weights`)
+        self.joint_weight_settings = JointWeights({})
+        self._pending_joint_weights: list[tuple[str, Any, Any]] = []
         self.levels: list[PriorityLevel] = []
         self.level_priorities: list[int] = []
         self._slots: list[_LevelSlot] = []
@@ -577,7 +581,11 @@ class Application:
         self.robots = SimulatedRobots(
             q0, scene.stacked("lower"), scene.stacked("upper"), scene.stacked("velocity_limit")
         )
-        self.joint_weights = np.ones(n)
+        self.joint_weight_settings = JointWeights(
+            {name: robot.joint_names for name, robot in scene.robots.items()}
+        )
+        for robot_name, weights, locked in self._pending_joint_weights:
+            self.joint_weight_settings.set_robot(robot_name, weights, locked)
         self.qdot_desired = np.zeros(n)
         collisions = self.collisions
         if collisions.pairs and not self.solver.supports_distance_constraints:
@@ -701,6 +709,46 @@ class Application:
             return self.row_labels[level][row]
         return f"level {level} row {row}"
 
+    def set_joint_weights(
+        self,
+        robot: str,
+        weights: float | Sequence[float] | Mapping[str, float] | None = None,
+        locked: Sequence[str] | None = None,
+    ) -> None:
+        """Set a robot's joint weights ``Wq`` and locked joints, before or after configure
+        (live: the next tick uses them); see :meth:`JointWeights.set_robot`.
+
+        Raises:
+            ConfigurationError: unknown robot or joint, or a weight not finite and > 0.
+        """
+        try:
+            if self.configured:
+                self.joint_weight_settings.set_robot(robot, weights, locked)
+                return
+            body = self.scene.robots.get(robot)
+            if body is None:
+                raise ValueError(
+                    f"unknown robot {robot!r} (robots: {', '.join(self.scene.robots) or 'none'})"
+                )
+            JointWeights({robot: body.joint_names}).set_robot(robot, weights, locked)
+        except ValueError as error:
+            raise ConfigurationError(f"joint weights: {error}") from error
+        self._pending_joint_weights.append((robot, weights, locked))
+
+    @property
+    def joint_weights(self) -> FloatArray:
+        """The diagonal of ``Wq`` the solver gets: the weights, with ``inf`` at locked
+        joints for a solver without bounds (for one with bounds the lock is a bound)."""
+        solver = self.solver
+        return self.joint_weight_settings.for_solver(
+            solver is not None and solver.supports_bounds
+        )
+
+    def _free_bounds(self) -> tuple[FloatArray, FloatArray]:
+        """Unbounded joint velocities (±inf), to carry only the locks of locked joints."""
+        n = self.scene.n_joints
+        return np.full(n, -np.inf), np.full(n, np.inf)
+
     @property
     def configured(self) -> bool:
         """Whether :meth:`configure` has run."""
@@ -755,8 +803,12 @@ class Application:
         # 5. solver (with the joint limits as velocity bounds, if it takes bounds), robots,
         # and the twist for the next prediction
         limits = self.joint_limits
-        if limits is not None:
-            lower, upper = limits.velocity_bounds(q)
+        weights = self.joint_weight_settings
+        if limits is not None or (weights.any_locked and solver.supports_bounds):
+            lower, upper = (
+                limits.velocity_bounds(q) if limits is not None else self._free_bounds()
+            )
+            weights.lock_bounds(lower, upper)
             qdot_desired = solver.solve(
                 self.levels, wq=self.joint_weights, lower=lower, upper=upper
             )

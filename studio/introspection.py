@@ -345,7 +345,8 @@ def inspect_tick(app: Application, task: str) -> TickIntrospection:
     count = len(contributions)
     effect = np.zeros((count, count))
     wq_inner = np.zeros((count, count))
-    wq = app.joint_weights
+    # a locked joint (wq = inf for WDLS) has δq̇ = 0 in every level: any finite weight will do
+    wq = app.joint_weight_settings.for_solver(True)
     for k, contribution in enumerate(contributions):
         for h, other in enumerate(contributions):
             # equality rows only: an inequality row asks nothing inside its bounds

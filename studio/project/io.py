@@ -124,6 +124,8 @@ def build_application(
                 T_world_base=pose_from_xyz_rpy(robot.base.xyz, robot.base.rpy),
                 q=robot.q,
             )
+            if robot.joint_weights is not None or robot.locked_joints:
+                app.set_joint_weights(robot.name, robot.joint_weights, robot.locked_joints)
             if robot.uncertainty is not None:
                 _add_uncertainty(app, robot.name, robot.uncertainty)
         for obj in spec.objects:

@@ -40,10 +40,40 @@ class Pose(_Strict):
 class RobotSpec(_Strict):
     """A robot: a model by short name (``panda``, ``ur5``) or URDF path, and its base pose."""
 
+    @field_validator("joint_weights")
+    @classmethod
+    def _positive_weights(
+        cls, value: float | list[float] | dict[str, float] | None
+    ) -> float | list[float] | dict[str, float] | None:
+        if value is None:
+            return value
+        values = list(value.values()) if isinstance(value, dict) else (
+            value if isinstance(value, list) else [value]
+        )
+        if not values:
+            raise ValueError("must be a number, a non-empty list or a {joint: weight} map")
+        for v in values:
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(
+                    f"joint weights must be finite and > 0 (lock a joint with "
+                    f"locked_joints instead), got {v}"
+                )
+        return value
+
     name: str = Field(min_length=1)
     model: str = Field(min_length=1, description="short name (panda, ur5, ...) or URDF path")
     base: Pose = Field(default_factory=Pose)
     q: list[float] | None = Field(default=None, description="initial joint positions [rad, m]")
+    joint_weights: float | list[float] | dict[str, float] | None = Field(
+        default=None,
+        description="joint weights Wq (cost: larger = the joint moves less; finite, > 0): "
+        "one for all joints, one per joint in order, or {joint: weight}; default 1",
+    )
+    locked_joints: list[str] = Field(
+        default_factory=list,
+        description="joints that do not move (the limit Wq → ∞: WDLS drops them exactly, "
+        "the QP solvers bound their velocity to 0)",
+    )
     uncertainty: UncertaintySpec | None = Field(
         default=None,
         description="uncertain base pose: coordinates χu estimated by an EKF from simulated "

@@ -24,6 +24,11 @@ it needs no division by σ. The step of level ``i`` is
 (``Ã_i N = (Ly_i A_i) M``, ``Ã_i z = (Ly_i A_i) q̇``, the step ``N w`` is ``M w``), which
 saves the rescaling of every level matrix and of the result.
 
+Locked joints: a weight ``wq_j = +inf`` gives ``(Lq⁻¹)_jj = 1/√inf = 0``, so column ``j`` of
+every scaled level matrix ``Ly A Lq⁻¹`` is zero and ``q̇_j = (Lq⁻¹ z)_j = 0`` exactly: the
+joint is locked, and the other joints solve the levels as if it were not there (the limit
+``wq_j → ∞`` of the weighted problem).
+
 Performance: :meth:`WDLSPrioritySolver.solve` runs in every control tick on small matrices
 (typically n = 7), where the fixed cost of each Python statement and NumPy call is as large
 as the arithmetic. So it validates with shape tuples and one pass over ``wy`` as Python
@@ -74,7 +79,6 @@ DEFAULT_BOUND_MAX = 5.75
 _dgesvd = lapack.dgesvd
 _dot = np.dot
 _sqrt = np.sqrt
-_INF = math.inf
 _NAN = math.nan
 #: Range of ``b·b`` in which the closed-form SVD of a single column ``b`` is used (no under-
 #: or overflow of the squares; outside it LAPACK's scaled computation is used).
@@ -213,7 +217,7 @@ class WDLSPrioritySolver(PrioritySolver):
         Args:
             levels: Priority levels, ``levels[0]`` highest; all with the same n columns.
             wq: (n,) diagonal of the joint cost weights ``Wq`` (> 0, larger = joint used
-                less); default all ones.
+                less; ``inf`` locks the joint: its ``q̇`` is exactly 0); default all ones.
             lower: Ignored (this solver cannot enforce bounds; a warning is emitted once).
             upper: Ignored, as ``lower``.
 
@@ -222,8 +226,8 @@ class WDLSPrioritySolver(PrioritySolver):
 
         Raises:
             ValueError: If the levels disagree on n, a level's ``ydot``/``wy`` does not match
-                its ``A``, some ``wy < 0``, ``wq`` has the wrong shape or is not finite and
-                positive, or there are no levels and no ``wq`` to tell n.
+                its ``A``, some ``wy < 0``, ``wq`` has the wrong shape or is not positive
+                (NaN, ≤ 0), or there are no levels and no ``wq`` to tell n.
         """
         # Hot path (see the module docstring). The levels are validated inside the solving
         # loop with shape-tuple comparisons and one pass over wy as Python floats; only when
@@ -491,6 +495,9 @@ def _wq_error(wq: FloatArray, n: int) -> str | None:
     if n:
         wq_list = wq.tolist()
         total = sum(wq_list)  # NaN iff some wq is NaN (given min(wq) > 0)
-        if not (min(wq_list) > 0.0 and max(wq_list) < _INF and total == total):
-            return f"WDLSPrioritySolver.solve: wq must be finite and > 0, got {wq}"
+        if not (min(wq_list) > 0.0 and total == total):
+            return (
+                "WDLSPrioritySolver.solve: wq must be finite and > 0, or inf to lock a "
+                f"joint, got {wq}"
+            )
     return None

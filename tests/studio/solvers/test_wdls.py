@@ -478,7 +478,7 @@ def test_validation_of_level_shapes() -> None:
         (np.ones((4, 1)), r"wq must have shape \(4,\)"),
         (np.array([1.0, 0.0, 1.0, 1.0]), "wq must be finite and > 0"),
         (np.array([1.0, -2.0, 1.0, 1.0]), "wq must be finite and > 0"),
-        (np.array([1.0, np.inf, 1.0, 1.0]), "wq must be finite and > 0"),
+        (np.array([1.0, -np.inf, 1.0, 1.0]), "wq must be finite and > 0"),
         (np.array([1.0, np.nan, 1.0, 1.0]), "wq must be finite and > 0"),
     ],
 )
@@ -486,6 +486,13 @@ def test_validation_of_wq(wq: FloatArray, match: str) -> None:
     level = PriorityLevel(A=np.ones((2, 4)), ydot=np.ones(2), wy=np.ones(2))
     with pytest.raises(ValueError, match=match):
         WDLSPrioritySolver().solve([level], wq=wq)
+
+
+def test_infinite_wq_locks_the_joint() -> None:
+    """wq = inf is the locked joint (tests/studio/solvers/test_joint_weights.py has more)."""
+    level = PriorityLevel(A=np.ones((2, 4)), ydot=np.ones(2), wy=np.ones(2))
+    qdot = WDLSPrioritySolver().solve([level], wq=np.array([1.0, np.inf, 1.0, 1.0]))
+    assert qdot[1] == 0.0 and np.all(np.isfinite(qdot))
 
 
 def test_no_levels() -> None:
