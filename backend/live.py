@@ -12,8 +12,8 @@ Python work runs while the runner sleeps.
 Messages (JSON text):
 
 * ``{"type": "hello", "rate_hz", "joints": [...], "tasks": {CC: [outputs]},
-  "vkcs": {VKC: [features]}, "scene_version"}`` first, and again whenever the scene's
-  structure changed;
+  "units": {CC: [unit per output: m or rad]}, "vkcs": {VKC: [features]},
+  "scene_version"}`` first, and again whenever the scene's structure changed;
 * ``{"type": "frame", "seq", "wall", "state", "error", "t", "steps", "q", "qdot",
   "tasks": {CC: {"y", "yd", "e", "w", "kp", "active"}}, "features": {VKC: [...]},
   "fsm": [...], "events": [{"seq", "name", "t", "tick", "source"}], "stats": {...}}``.
@@ -97,6 +97,7 @@ def hello_message(session: Session, frame: LiveFrame) -> dict[str, Any]:
         "rate_hz": frame.rate_hz,
         "joints": list(app.scene.joint_names()),
         "tasks": {task.name: list(task.outputs) for task in frame.snapshot.tasks},
+        "units": {name: cc.output_units for name, cc in app.ccs.items()},
         "vkcs": {name: list(vkc.feature_names) for name, vkc in app.vkcs.items()},
         "scene_version": frame.scene_version,
     }

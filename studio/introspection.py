@@ -165,7 +165,7 @@ class TickIntrospection:
         qdot: (n,) the solver's ``q̇d`` in the tick.
         qdot_sum: (n,) ``Σ_k Δq̇_k`` (the separate solver's result for all levels).
         sum_error: ``‖Σ_k Δq̇_k − q̇d‖`` (≈ 1e-15 for WDLS; QP solvers: their tolerance).
-        wq: (n,) the joint weights ``Wq``.
+        wq: (n,) the joint weights ``Wq`` (inf: a locked joint, whatever the solver).
         bounds: (lower, upper) joint-velocity bounds the tick gave the solver, or None.
         task: the selected task.
         levels: per priority level, highest first.
@@ -282,7 +282,7 @@ def _task(app: Application, cc: ConstraintController) -> TaskIntrospection:
         Jf=vkc.Jf.copy() if vkc is not None else np.zeros((6, 0)),
         closure=closure,
         outputs=list(cc.output_names),
-        output_units=_units(cc.angular),
+        output_units=cc.output_units,
         output_kinds=list(cc.kinds),
         y=np.array(cc.y, dtype=float),
         yd=np.array(cc.yd, dtype=float),
@@ -371,7 +371,7 @@ def inspect_tick(app: Application, task: str) -> TickIntrospection:
         qdot=qdot_tick,
         qdot_sum=qdot_sum,
         sum_error=float(np.linalg.norm(qdot_sum - qdot_tick)),
-        wq=wq.copy(),
+        wq=app.joint_weight_settings.for_solver(False).copy(),  # inf: a locked joint
         bounds=None if bounds is None else (bounds[0].copy(), bounds[1].copy()),
         task=_task(app, app.ccs[task]),
         levels=contributions,

@@ -16,7 +16,7 @@ export interface Frame {
 }
 export interface Hello {
   type: "hello"; project: string; rate_hz: number; joints: string[];
-  tasks: Record<string, string[]>; vkcs: Record<string, string[]>; scene_version: number;
+  tasks: Record<string, string[]>; /** SI unit per output (m or rad): one plot axis per unit */ units?: Record<string, string[]>; vkcs: Record<string, string[]>; scene_version: number;
 }
 
 export const HISTORY = 1800; // samples kept per signal (60 s at 30 Hz)

@@ -319,6 +319,11 @@ class ConstraintController:
             out[:] = self.Cq
 
     @property
+    def output_units(self) -> list[str]:
+        """The SI unit of each output: ``rad`` (an angle) or ``m`` (a length)."""
+        return ["rad" if flag > 0 else "m" for flag in self.angular]
+
+    @property
     def weights(self) -> FloatArray:
         """Effective output weights ``Wy = Wy_global · Wy_local`` (m,)."""
         return self.wy_global * self.wy_local

@@ -48,14 +48,21 @@ def test_run_writes_the_report_and_series(
     assert set(report["tick_us"]) == {"median", "p99", "max"}
     assert 0 < report["tick_us"]["median"] <= report["tick_us"]["p99"] <= report["tick_us"]["max"]
     task = report["tasks"]["CC_TraceLine"]
-    assert set(task) == {"priority", "rms_error", "max_error", "final_error", "active_s"}
+    # a pose task has metres and radians: errors per output and per unit, never summed
+    assert set(task) == {"priority", "active_s", "outputs", "by_unit"}
     assert task["priority"] == 1
     assert math.isclose(task["active_s"], 1.0)
-    assert 0 <= task["rms_error"] <= task["max_error"] < 1e-3
+    assert set(task["by_unit"]) == {"m", "rad"}
+    for errors in task["by_unit"].values():
+        assert 0 <= errors["rms_error"] <= errors["max_error"] < 1e-3
+    assert {o: e["unit"] for o, e in task["outputs"].items()} == {
+        "x": "m", "y": "m", "z": "m", "rx": "rad", "ry": "rad", "rz": "rad"}
     assert report["loop_closure_residual_max"] < 1e-10
     assert report["fsm_trace"] == [] and report["events"] == []
     lines = series.read_text().splitlines()
     assert lines[0].startswith("t,q:Robot.panda_joint1")
+    assert "CC_TraceLine:error:m" in lines[0] and "CC_TraceLine:error:rad" in lines[0]
+    assert "CC_TraceLine:error," not in lines[0]  # no norm over metres and radians
     assert len(lines) == 1 + 50  # 50 Hz for 1 s
     assert "CC_TraceLine" in capsys.readouterr().out
 
@@ -118,7 +125,7 @@ def test_run_with_another_solver(
     assert report["solver"] == solver
     assert report["joint_limits"] is True
     assert report["slacks"] == {}
-    assert report["tasks"]["CC_TraceLine"]["max_error"] < 1e-3
+    assert max(e["max_error"] for e in report["tasks"]["CC_TraceLine"]["by_unit"].values()) < 1e-3
     assert f"solver {solver}" in capsys.readouterr().out
 
 

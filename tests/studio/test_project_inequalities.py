@@ -198,6 +198,7 @@ def test_trace_line_with_the_qp_solvers(solver: str) -> None:
     assert report["finite"] and report["steps"] == 5000
     assert report["solver"] == solver
     task = report["tasks"]["CC_TraceLine"]
-    assert task["rms_error"] <= 1e-3
-    assert task["max_error"] <= 2e-3
+    for errors in task["by_unit"].values():  # m and rad
+        assert errors["rms_error"] <= 1e-3
+        assert errors["max_error"] <= 2e-3
     assert report["limit_saturations"]["total"] == 0

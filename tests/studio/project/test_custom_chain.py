@@ -288,9 +288,12 @@ def test_a_trace_line_variant_with_a_custom_chain_runs_like_the_ready_one(
         assert code == 0, capsys.readouterr().err
         reports[name] = json.loads(out.read_text())
     ready, custom = (reports[n]["tasks"]["CC_TraceLine"] for n in ("ready", "custom"))
-    assert custom["rms_error"] == pytest.approx(ready["rms_error"], rel=1e-6)
-    assert custom["max_error"] == pytest.approx(ready["max_error"], rel=1e-6)
-    assert reports["custom"]["finite"] and custom["rms_error"] < 1e-4
+    assert set(custom["by_unit"]) == set(ready["by_unit"]) == {"m", "rad"}
+    for unit, errors in custom["by_unit"].items():
+        assert errors["rms_error"] == pytest.approx(ready["by_unit"][unit]["rms_error"], rel=1e-6)
+        assert errors["max_error"] == pytest.approx(ready["by_unit"][unit]["max_error"], rel=1e-6)
+        assert errors["rms_error"] < 1e-4
+    assert reports["custom"]["finite"]
 
 
 def test_a_task_package_carries_the_custom_chain(tmp_path: Path) -> None:

@@ -72,7 +72,8 @@ def test_the_manuals_configuration_imports_validates_and_runs(
     assert main(["validate", str(out)]) == 0
     report = run_application(open_project(out), 1.0).report
     assert report["finite"]
-    assert report["tasks"]["CC_TraceLine"]["max_error"] < 1e-6  # it holds its start pose
+    worst = max(e["max_error"] for e in report["tasks"]["CC_TraceLine"]["by_unit"].values())
+    assert worst < 1e-6  # it holds its start pose (m and rad)
     assert report["loop_closure_residual_max"] < 1e-9 and math.isfinite(report["tick_us"]["max"])
 
 

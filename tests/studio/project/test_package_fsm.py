@@ -118,7 +118,7 @@ def test_import_installs_the_task_fsm_which_validates_and_runs(
     assert any("Waiting" in e["entered"] for e in trace)
     assert [round(e["time"], 6) for e in trace if e["target"] == "Tracing"] == [0.2]
     assert any(e["name"] == "e_onTrack" for e in report["events"])
-    assert report["tasks"]["CC_Line"]["max_error"] < 1e-2
+    assert max(e["max_error"] for e in report["tasks"]["CC_Line"]["by_unit"].values()) < 1e-2
     # the FSM switches the task on (the package's default is off): Wy_global 0 → 1 from 0.2 s
     column = result.series_header.index("CC_Line:wy_global")
     weight = {round(row[0], 6): row[column] for row in result.series}

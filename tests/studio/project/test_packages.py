@@ -99,7 +99,7 @@ def test_export_import_into_a_fresh_project_and_run(
     assert app.vkcs["VKC_Line"].o1.name == "tool"
     report = run_application(app, 2.0).report
     assert report["finite"]
-    assert report["tasks"]["CC_Line"]["max_error"] < 1e-3
+    assert max(e["max_error"] for e in report["tasks"]["CC_Line"]["by_unit"].values()) < 1e-3
     assert main(["validate", str(fresh)]) == 0
     assert "1 package task" in capsys.readouterr().out
 
