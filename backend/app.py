@@ -18,6 +18,7 @@ from backend.errors import install_error_handlers
 from backend.live import FrameEncoder, serve_live
 from backend.routes import collisions as collision_routes
 from backend.routes import elements, packages, project, run, skills, studio, sweeps, teaching
+from backend.routes import joint_weights as joint_weight_routes
 from backend.routes import viewer as viewer_routes
 from backend.security import (
     DEFAULT_MAX_BODY_BYTES,
@@ -128,6 +129,7 @@ def create_app(
     app.include_router(run.router)
     app.include_router(project.router)
     app.include_router(elements.router)
+    app.include_router(joint_weight_routes.router)
     app.include_router(studio.router)
     app.include_router(packages.router)
     app.include_router(teaching.router)

@@ -60,7 +60,7 @@ export function buildFields(kind: AddKind, ctx: StudioContext, values: FormValue
   const bodyNames = [...draft.robots.map((r) => r.name), ...draft.objects.map((o) => o.name)];
   const frames = draft.object_frames.map((f) => f.name);
   switch (kind) {
-    case "robot": return fieldsFromSchema(schema, DEFS.robot, { model: { kind: "select", options: catalog?.robot_models.map((m) => m.name) ?? [], help: "example-robot-data model (or a URDF path in the project: type it in the YAML)" }, q: { kind: "numlist", unit: "rad" } });
+    case "robot": return fieldsFromSchema(schema, DEFS.robot, { model: { kind: "select", options: catalog?.robot_models.map((m) => m.name) ?? [], help: "example-robot-data model (or a URDF path in the project: type it in the YAML)" }, q: { kind: "numlist", unit: "rad" } }, ["joint_weights", "locked_joints"]); // Wq: the inspector's joint table (JointWeights.tsx)
     case "object": {
       const fields = fieldsFromSchema(schema, DEFS.object, { model: { kind: "select", options: catalog?.object_models ?? [], help: "primitive shape; empty parameters: its default size" } }, ["motion", "uncertainty"]);
       const model = values.model as string;

@@ -6,6 +6,7 @@ import { buildFields, CUSTOM_CHAIN, featuresOf, type AddKind } from "./AddDialog
 import { same } from "./draft";
 import { fieldPath, Form, formValues, parseForm, type FormValues } from "./forms";
 import { Term } from "./glossary";
+import { JointWeights } from "./JointWeights";
 import type { StudioContext } from "./App";
 
 export interface Selection { kind: AddKind | "solver"; name: string }
@@ -34,6 +35,7 @@ export function Inspector({ ctx, selection, select }: { ctx: StudioContext; sele
       {selection.kind === "cc" && <LiveTuning ctx={ctx} cc={item as CcSpec} />}
       {selection.kind === "vkc" && <FeatureValues ctx={ctx} vkc={selection.name} />}
       {selection.kind === "frame" && <LiveOffset ctx={ctx} name={selection.name} />}
+      {selection.kind === "robot" && <JointWeights ctx={ctx} robot={selection.name} />}
       <Definition key={`${selection.kind}:${selection.name}`} ctx={ctx} kind={selection.kind} item={item as Record<string, unknown>} select={select} />
     </div>
   );

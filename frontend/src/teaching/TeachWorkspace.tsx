@@ -166,7 +166,7 @@ function TickView({ data }: { data: TeachingTick }) {
       </Card>
       <Card title={<>What each priority level contributed to q̇: <Term term="contribution">Δq̇_k</Term> [rad/s]</>} testid="teach-contrib-card">
         <table className="teach-matrix teach-contrib" data-testid="teach-contrib">
-          <thead><tr><th className="corner">joint</th>{data.levels.map((l) => <th key={l.index} className={l.index === t.level ? "current" : ""}>level {l.index + 1}<div className="muted">{l.rows.length} row(s), priority {l.priority}</div></th>)}<th>Σ Δq̇_k</th><th>q̇ of the tick</th><th>unit</th></tr></thead>
+          <thead><tr><th className="corner">joint</th>{data.levels.map((l) => <th key={l.index} className={l.index === t.level ? "current" : ""}>level {l.index + 1}<div className="muted">{l.rows.length} row(s), priority {l.priority}</div></th>)}<th>Σ Δq̇_k</th><th>q̇ of the tick</th><th>unit</th><th><Term term="wq">Wq</Term></th></tr></thead>
           <tbody>
             {data.joints.map((_, j) => (
               <tr key={j}>
@@ -175,6 +175,7 @@ function TickView({ data }: { data: TeachingTick }) {
                 <td data-cell={`${j},sum`}><Bar v={data.qdot_sum[j]} scale={scale} /><span>{fmt(data.qdot_sum[j])}</span></td>
                 <td data-cell={`${j},tick`}>{fmt(data.qdot[j])}</td>
                 <td className="unit">{data.joint_units[j]}/s</td>
+                <td data-cell={`${j},wq`} data-testid={`teach-wq-${j}`}>{data.wq[j] === null ? "locked" : fmt(data.wq[j])}</td>
               </tr>
             ))}
           </tbody>
