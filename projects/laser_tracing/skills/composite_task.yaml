@@ -21,6 +21,10 @@ states:
   - name: TraceFigureOnTable
     entry:
       - send: e_traceCircleOnTable
+      # the posture is the scene's, not a task's: the composite task (which coordinates the
+      # tasks) fades it to a small weight while the laser task fades in, so that each task
+      # FSM touches only its own task and each task exports as a package
+      - activate: {task: CC_PostureLeft, weight: 0.001, ramp: 0.5}
     transitions:
       - {after: 6.0, target: TraceFigureOnTableAndBarrel}
       - {event: e_next, target: TraceFigureOnTableAndBarrel}
@@ -28,6 +32,7 @@ states:
     entry:
       - send: e_traceCircleOnTable
       - send: e_traceSquareOnBarrel
+      - activate: {task: CC_PostureRight, weight: 0.001, ramp: 0.5}
     transitions:
       - {after: 10.0, target: HoldStill}
       - {event: e_next, target: HoldStill}

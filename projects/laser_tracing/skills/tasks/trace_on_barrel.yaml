@@ -21,9 +21,8 @@ states:
             vertices: [[-0.26666667, -0.04], [0.26666667, -0.04], [0.26666667, 0.04],
                        [-0.26666667, 0.04]]
             speed: 0.125
-      # cross-fade from the posture task to the laser task in 0.5 s
+      # the laser task fades in over 0.5 s (the composite task fades the posture out)
       - activate: {ramp: 0.5}
-      - activate: {task: CC_PostureRight, weight: 0.001, ramp: 0.5}
     transitions:
       - {event: e_holdStill, target: HoldStill}
   - name: HoldStill

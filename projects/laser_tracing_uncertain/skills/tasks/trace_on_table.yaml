@@ -19,7 +19,6 @@ states:
       # hand the arm over from its posture task to the laser task in 0.5 s: both weights
       # ramp (a cross-fade), so the joint velocities do not jump
       - activate: {ramp: 0.5}
-      - activate: {task: CC_PostureLeft, weight: 0.001, ramp: 0.5}
     transitions:
       # a second e_traceCircleOnTable (from TraceFigureOnTableAndBarrel) changes nothing
       - {event: e_holdStill, target: HoldStill}
