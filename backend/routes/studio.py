@@ -37,6 +37,7 @@ from backend.models import NAME_PATTERN
 from backend.routes import SessionDep
 from backend.runner import Runner
 from backend.session import confined_path, save_spec, updated_document
+from studio.application import SOLVERS
 from studio.project.io import PROJECT_FILE, ProjectError, load_project
 from studio.project.schema import ProjectSpec
 from studio.project.yaml_io import ProjectDocument, dump_yaml
@@ -75,6 +76,9 @@ class Catalog(BaseModel):
     object_models: list[str]
     chains: list[str]
     trajectories: dict[str, dict[str, str]]
+    solvers: dict[str, str] = Field(
+        default_factory=dict, description="solver type → its priorities: strict or weighted"
+    )
 
 
 class BodyInfo(BaseModel):
@@ -167,6 +171,7 @@ async def catalog() -> Catalog:
         object_models=list(READY_OBJECTS),
         chains=list(CHAINS),
         trajectories=TRAJECTORIES,
+        solvers={name: solver.priorities for name, solver in SOLVERS.items()},
     )
 
 

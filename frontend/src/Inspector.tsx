@@ -255,6 +255,8 @@ function SolverInspector({ ctx }: { ctx: StudioContext }) {
           {["wdls", "weighted_qp", "cascade_qp"].map((t) => <option key={t}>{t}</option>)}</select>
           <div className="help">wdls: the manual's weighted damped least squares; the QP solvers honour joint limits and ranges</div></div>
       </div>
+      {ctx.catalog?.solvers?.[type] && <div className="field" data-testid="solver-priorities"><label>priorities</label>
+        <div className="control"><b>{ctx.catalog.solvers[type]}</b><div className="help">{ctx.catalog.solvers[type] === "strict" ? "a lower priority level never disturbs a higher one (it works in their null space)" : "below level 1 the levels trade off by their weights: a lower level can disturb a higher one"}</div></div></div>}
     </div>
   );
 }

@@ -32,6 +32,8 @@ export interface Catalog {
   robot_models: { name: string; description: string }[];
   object_models: string[]; chains: string[];
   trajectories: Record<string, Record<string, string>>;
+  /** solver type → "strict" or "weighted" priorities */
+  solvers?: Record<string, string>;
 }
 
 export interface ProjectEntry { name: string; open: boolean; description: string }

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
+from typing import Literal
 
 from studio.solvers.levels import FloatArray, PriorityLevel
 
@@ -23,6 +24,10 @@ class PrioritySolver(ABC):
     supports_bounds: bool = False
     #: Whether inequality rows are kept exactly (collision pairs need it: the QP solvers).
     supports_distance_constraints: bool = False
+    #: How priority levels relate: ``strict`` (a lower level never disturbs a higher one:
+    #: it works in the higher levels' null space) or ``weighted`` (the levels below the
+    #: first trade off against each other by their weights).
+    priorities: Literal["strict", "weighted"] = "strict"
 
     @abstractmethod
     def solve(

@@ -130,6 +130,7 @@ class WeightedQPSolver(QPSolverBase[_WeightedStructure]):
     """
 
     name = "weighted_qp"
+    priorities = "weighted"  # levels 2.. are soft with their weights, not strict
     _repr_options = ("hard_first_level", *QPSolverBase._repr_options)
 
     def __init__(
