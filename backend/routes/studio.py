@@ -59,6 +59,7 @@ TRAJECTORIES: dict[str, dict[str, str]] = {
     "square": {"center": "vector", "side": "number", "u": "vector", "v": "vector",
                "speed": "number"},
     "sine": {"offset": "vector", "amplitude": "vector", "frequency": "number"},
+    "minimum_jerk": {"start": "vector", "goal": "vector", "duration": "number"},
 }
 
 

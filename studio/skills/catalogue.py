@@ -24,7 +24,7 @@ from studio.skills.files import _ACTION_FIELDS, _REQUIRED_FIELDS
 from studio.skills.fsm import DONE, EMERGENCY, StateMachine, Transition
 from studio.skills.levels import application_fsm, itasc_fsm, lifecycle_events
 from studio.skills.skill_model import ActionModel, MachineModel, SkillModel, StateModel
-from studio.tasks.trajectories import _SPEC_FORMATS
+from studio.tasks.trajectories.spec import trajectory_keys
 
 __all__ = [
     "action_catalogue",
@@ -81,10 +81,7 @@ def action_catalogue() -> list[dict[str, Any]]:
 
 def trajectory_catalogue() -> dict[str, dict[str, list[str]]]:
     """Trajectory types (``start_generator``'s ``trajectory.type``) and their keys."""
-    return {
-        kind: {"required": list(spec.required), "optional": list(spec.optional)}
-        for kind, spec in _SPEC_FORMATS.items()
-    }
+    return trajectory_keys()
 
 
 def _transition(transition: Transition) -> dict[str, Any]:

@@ -11,8 +11,10 @@ import pytest
 from studio.tasks.trajectories import (
     TRAJECTORY_KINDS,
     Circle,
+    CubicSpline,
     FloatArray,
     Line,
+    MinimumJerk,
     Polygon,
     Setpoint,
     Sine,
@@ -158,6 +160,11 @@ CASES: dict[str, Callable[[], tuple[TrajectoryGenerator, FloatArray]]] = {
     "square": _square_case,
     "sine": _sine_case,
     "sine_vector_phase": _sine_vector_phase_case,
+    "spline": lambda: (
+        CubicSpline([[0, 0, 0], [0.1, 0.05, 0.0], [0.2, -0.02, 0.1], [0.1, 0.1, 0.1]], 0.1),
+        grid(6.0),
+    ),
+    "minimum_jerk": lambda: (MinimumJerk([0, 1, -0.5], [0.3, 0.5, -0.5], 2.0), grid(2.5)),
 }
 
 
@@ -674,6 +681,16 @@ SPECS: dict[str, tuple[dict[str, object], int, TrajectoryGenerator]] = {
         2,
         Sine([0, 1], [0.1, 0.2], 2.0, phase=1.0),
     ),
+    "spline": (
+        {"type": "spline", "waypoints": [[0, 0], [0.1, 0.05], [0.2, 0]], "speed": 0.1},
+        2,
+        CubicSpline([[0, 0], [0.1, 0.05], [0.2, 0]], 0.1),
+    ),
+    "minimum_jerk": (
+        {"type": "minimum_jerk", "start": [0, 1], "goal": [0.3, 0.5], "max_velocity": 0.2},
+        2,
+        MinimumJerk([0, 1], [0.3, 0.5], max_velocity=0.2),
+    ),
 }
 
 
@@ -779,3 +796,64 @@ def test_trajectory_from_spec_rejects_wrong_dimension_and_bad_arguments() -> Non
         trajectory_from_spec(spec, 0)
     with pytest.raises(ValueError, match="trajectory spec must be a mapping"):
         trajectory_from_spec([("type", "setpoint")], 2)  # type: ignore[arg-type]
+
+
+WAYPOINTS = [[0.0, 0.0, 0.0], [0.1, 0.05, 0.0], [0.2, -0.02, 0.1], [0.1, 0.1, 0.1]]
+
+
+def test_spline_passes_every_waypoint_at_its_knot_and_starts_and_ends_at_rest() -> None:
+    spline = CubicSpline(WAYPOINTS, 0.1)
+    for t, point in zip(spline.knot_times, WAYPOINTS, strict=True):
+        np.testing.assert_allclose(spline.sample(float(t))[0], point, atol=1e-12)
+    np.testing.assert_allclose(spline.sample(0.0)[1], 0.0, atol=1e-15)
+    np.testing.assert_allclose(spline.sample(spline.duration - 1e-12)[1], 0.0, atol=1e-9)
+    held = spline.sample(spline.duration + 5.0)
+    np.testing.assert_array_equal(held[0], WAYPOINTS[-1])
+    np.testing.assert_array_equal(held[1], np.zeros(3))
+
+
+@pytest.mark.parametrize("speed", [0.05, 0.1, 0.4])
+def test_spline_peak_speed_is_the_speed_limit(speed: float) -> None:
+    spline = CubicSpline(WAYPOINTS, speed)
+    times = np.linspace(0.0, spline.duration, 20001)
+    speeds = np.array([np.linalg.norm(spline.sample(float(t))[1]) for t in times])
+    assert speeds.max() <= speed * (1 + 1e-12)
+    assert speeds.max() >= speed * (1 - 1e-6)  # reached, not just respected
+    # halving the speed limit doubles the duration (time scaling)
+    assert CubicSpline(WAYPOINTS, speed / 2).duration == pytest.approx(2 * spline.duration)
+
+
+def test_minimum_jerk_profile() -> None:
+    start, goal, T = np.array([0.0, 1.0]), np.array([0.3, 0.5]), 2.0
+    motion = MinimumJerk(start, goal, T)
+    np.testing.assert_array_equal(motion.sample(0.0)[0], start)
+    np.testing.assert_allclose(motion.sample(T / 2)[0], (start + goal) / 2, atol=1e-15)
+    np.testing.assert_allclose(motion.sample(T / 2)[1], 15 / 8 * (goal - start) / T)
+    np.testing.assert_array_equal(motion.sample(T)[0], goal)
+    h = 1e-5  # zero acceleration at both ends: the velocity is flat there
+    for t in (h, T - h):
+        np.testing.assert_allclose(motion.sample(t)[1], 0.0, atol=1e-8)
+    # τ = 0.25: s = 10/64 − 15/256 + 6/1024
+    s = 10 / 64 - 15 / 256 + 6 / 1024
+    np.testing.assert_allclose(motion.sample(T / 4)[0], start + s * (goal - start))
+    fast = MinimumJerk(start, goal, max_velocity=0.25)
+    assert fast.duration == pytest.approx(15 / 8 * 0.5 / 0.25)
+    peak = np.abs(fast.sample(fast.duration / 2)[1]).max()
+    assert peak == pytest.approx(0.25)
+
+
+@pytest.mark.parametrize(
+    ("build", "match"),
+    [
+        (lambda: CubicSpline([[0, 0]], 0.1), "at least 2 points"),
+        (lambda: CubicSpline([[0, 0], [0, 0]], 0.1), "consecutive waypoints must differ"),
+        (lambda: CubicSpline([[0, 0], [1, 0]], 0.0), "speed must be > 0"),
+        (lambda: MinimumJerk([0], [1]), "either duration or max_velocity"),
+        (lambda: MinimumJerk([0], [1], 1.0, max_velocity=1.0), "either duration"),
+        (lambda: MinimumJerk([0], [1, 2], 1.0), "goal must have 1 entries"),
+        (lambda: MinimumJerk([0], [1], -1.0), "duration must be > 0"),
+    ],
+)
+def test_smooth_generators_reject_bad_input(build: Callable[[], object], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        build()

@@ -1,107 +1,25 @@
-"""Trajectory generators: desired outputs ``yd(t)`` and their velocities ``ẏd(t)``.
-
-A generator is a pure function of the time ``t`` [s] since it was started; the
-constraint-controller owns the clock (start, stop, hold). Outputs are in the SI units of the
-constraint-controller's outputs (m for distances and positions, rad for angles).
-
-All generators validate their inputs in the constructor (raising :class:`ValueError` with a
-message naming the offending argument) and precompute everything :meth:`sample` needs, because
-:meth:`sample` runs in the 500 Hz control tick. Every array :meth:`sample` returns is a new
-float64 array the caller may keep or modify. :meth:`sample` raises :class:`ValueError` for a
-negative or non-finite ``t``.
-
-:func:`trajectory_from_spec` builds a generator from a plain mapping as read from a project
-file; :data:`TRAJECTORY_KINDS` lists the ``type`` names it accepts.
-"""
+"""The classic trajectory generators: setpoint, trapezoidal point-to-point, line, circle,
+polygon (square) and sine (the contract: :mod:`studio.tasks.trajectories.base`)."""
 
 from __future__ import annotations
 
 import math
-import numbers
-from abc import ABC, abstractmethod
 from bisect import bisect_right
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-FloatArray = NDArray[np.float64]
+from studio.tasks.trajectories.base import (
+    FloatArray,
+    TrajectoryGenerator,
+    as_positive,
+    as_scalar,
+    as_vector,
+    check_time,
+)
 
-__all__ = [
-    "TRAJECTORY_KINDS",
-    "Circle",
-    "FloatArray",
-    "Line",
-    "Polygon",
-    "Setpoint",
-    "Sine",
-    "TrajectoryGenerator",
-    "TrapezoidalPointToPoint",
-    "square",
-    "trajectory_from_spec",
-]
-
-
-class TrajectoryGenerator(ABC):
-    """Produces ``(yd, ẏd)`` of a fixed dimension as a function of time."""
-
-    #: Name used in project files (``setpoint``, ``line``, ...).
-    kind: str = ""
-
-    @property
-    @abstractmethod
-    def dimension(self) -> int:
-        """Number of outputs m the generator produces."""
-
-    @abstractmethod
-    def sample(self, t: float) -> tuple[FloatArray, FloatArray]:
-        """Return ``(yd, ẏd)``, each of shape (m,), at time ``t`` [s] since start (t ≥ 0)."""
-
-
-# --------------------------------------------------------------------------------------------
-# Validation helpers
-# --------------------------------------------------------------------------------------------
-
-
-def _check_time(t: float) -> None:
-    """Raise unless ``0 ≤ t < ∞`` (also rejects NaN)."""
-    if not 0.0 <= t < math.inf:
-        raise ValueError(f"sample time t must be finite and >= 0 s, got {t!r}")
-
-
-def _vector(name: str, value: ArrayLike, dimension: int | None = None) -> FloatArray:
-    """Return ``value`` as a new, finite, non-empty 1-D float64 array."""
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a vector of numbers, got {value!r}") from exc
-    if arr.ndim != 1 or arr.size == 0:
-        raise ValueError(f"{name} must be a non-empty 1-D vector, got shape {arr.shape}")
-    if dimension is not None and arr.size != dimension:
-        raise ValueError(f"{name} must have {dimension} entries, got {arr.size}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must contain only finite numbers, got {arr.tolist()}")
-    return arr
-
-
-def _scalar(name: str, value: float) -> float:
-    """Return ``value`` as a finite float."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a number, got {value!r}") from exc
-    if not math.isfinite(x):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    return x
-
-
-def _positive(name: str, value: float) -> float:
-    """Return ``value`` as a finite float > 0."""
-    x = _scalar(name, value)
-    if x <= 0.0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
-    return x
+__all__ = ["Circle", "Line", "Polygon", "Setpoint", "Sine", "TrapezoidalPointToPoint", "square"]
 
 
 def _plane_basis(u: ArrayLike, v: ArrayLike, dimension: int) -> tuple[FloatArray, FloatArray]:
@@ -110,8 +28,8 @@ def _plane_basis(u: ArrayLike, v: ArrayLike, dimension: int) -> tuple[FloatArray
     The rule: ``û = u/‖u‖`` and ``v̂ = w/‖w‖`` with ``w = v − (v·û) û``. ``u`` must be non-zero
     and ``v`` must not be (nearly) parallel to it: ``‖w‖ > 1e-9 ‖v‖``.
     """
-    u_arr = _vector("u", u, dimension)
-    v_arr = _vector("v", v, dimension)
+    u_arr = as_vector("u", u, dimension)
+    v_arr = as_vector("v", v, dimension)
     nu = float(np.linalg.norm(u_arr))
     if nu == 0.0:
         raise ValueError("u must be a non-zero vector")
@@ -179,7 +97,7 @@ class Setpoint(TrajectoryGenerator):
     kind = "setpoint"
 
     def __init__(self, value: ArrayLike) -> None:
-        self._value = _vector("value", value)
+        self._value = as_vector("value", value)
 
     @property
     def dimension(self) -> int:
@@ -191,7 +109,7 @@ class Setpoint(TrajectoryGenerator):
         return self._value.copy()
 
     def sample(self, t: float) -> tuple[FloatArray, FloatArray]:
-        _check_time(t)
+        check_time(t)
         return self._value.copy(), np.zeros_like(self._value)
 
 
@@ -225,10 +143,10 @@ class TrapezoidalPointToPoint(TrajectoryGenerator):
         max_velocity: float,
         max_acceleration: float,
     ) -> None:
-        self._start = _vector("start", start)
-        self._goal = _vector("goal", goal, self._start.size)
-        self.max_velocity = _positive("max_velocity", max_velocity)
-        self.max_acceleration = _positive("max_acceleration", max_acceleration)
+        self._start = as_vector("start", start)
+        self._goal = as_vector("goal", goal, self._start.size)
+        self.max_velocity = as_positive("max_velocity", max_velocity)
+        self.max_acceleration = as_positive("max_acceleration", max_acceleration)
         delta = self._goal - self._start
         length = float(np.linalg.norm(delta))
         self._direction = delta / length if length > 0.0 else np.zeros_like(delta)
@@ -249,7 +167,7 @@ class TrapezoidalPointToPoint(TrajectoryGenerator):
         return self._profile.peak_speed
 
     def sample(self, t: float) -> tuple[FloatArray, FloatArray]:
-        _check_time(t)
+        check_time(t)
         if t >= self._profile.duration:
             return self._goal.copy(), np.zeros_like(self._goal)
         s, sd = self._profile.evaluate(t)
@@ -293,9 +211,9 @@ class Line(TrajectoryGenerator):
         acceleration: float | None = None,
         repeat: str = "once",
     ) -> None:
-        self._start = _vector("start", start)
-        self._end = _vector("end", end, self._start.size)
-        self.speed = _positive("speed", speed)
+        self._start = as_vector("start", start)
+        self._end = as_vector("end", end, self._start.size)
+        self.speed = as_positive("speed", speed)
         if repeat not in self.REPEAT_MODES:
             raise ValueError(f"repeat must be one of {self.REPEAT_MODES}, got {repeat!r}")
         self.repeat = repeat
@@ -307,7 +225,7 @@ class Line(TrajectoryGenerator):
         if acceleration is None:
             self.acceleration = 5.0 * self.speed**2 / length
         else:
-            self.acceleration = _positive("acceleration", acceleration)
+            self.acceleration = as_positive("acceleration", acceleration)
         self._direction = delta / length
         self._profile = _TrapezoidProfile.create(length, self.speed, self.acceleration)
         self._back_and_forth = repeat == "back_and_forth"
@@ -327,7 +245,7 @@ class Line(TrajectoryGenerator):
         return 2.0 * self._profile.duration if self._back_and_forth else None
 
     def sample(self, t: float) -> tuple[FloatArray, FloatArray]:
-        _check_time(t)
+        check_time(t)
         leg = self._profile.duration
         if not self._back_and_forth:
             if t >= leg:
@@ -383,12 +301,12 @@ class Circle(TrajectoryGenerator):
         phase: float = 0.0,
         ramp_time: float = 0.0,
     ) -> None:
-        self._center = _vector("center", center)
+        self._center = as_vector("center", center)
         self._u, self._v = _plane_basis(u, v, self._center.size)
-        self.radius = _positive("radius", radius)
-        self.speed = _positive("speed", speed)
-        self.phase = _scalar("phase", phase)
-        self.ramp_time = _scalar("ramp_time", ramp_time)
+        self.radius = as_positive("radius", radius)
+        self.speed = as_positive("speed", speed)
+        self.phase = as_scalar("phase", phase)
+        self.ramp_time = as_scalar("ramp_time", ramp_time)
         if self.ramp_time < 0.0:
             raise ValueError(f"ramp_time must be >= 0 s, got {ramp_time!r}")
         self._omega = self.speed / self.radius
@@ -413,7 +331,7 @@ class Circle(TrajectoryGenerator):
         return 2.0 * math.pi / self._omega
 
     def sample(self, t: float) -> tuple[FloatArray, FloatArray]:
-        _check_time(t)
+        check_time(t)
         w = self._omega
         ramp = self.ramp_time
         if t < ramp:
@@ -466,7 +384,7 @@ class Polygon(TrajectoryGenerator):
             raise ValueError(f"vertices: a polygon needs at least 3 vertices, got {k}")
         if not np.all(np.isfinite(pts)):
             raise ValueError("vertices must contain only finite numbers")
-        self.speed = _positive("speed", speed)
+        self.speed = as_positive("speed", speed)
         edges = np.roll(pts, -1, axis=0) - pts
         lengths = np.linalg.norm(edges, axis=1)
         degenerate = np.flatnonzero(lengths == 0.0)
@@ -495,7 +413,7 @@ class Polygon(TrajectoryGenerator):
         return np.array(self._edge_start_times, dtype=np.float64)
 
     def sample(self, t: float) -> tuple[FloatArray, FloatArray]:
-        _check_time(t)
+        check_time(t)
         tau = t % self.period
         i = bisect_right(self._edge_start_times, tau) - 1
         vel = self._velocities[i]
@@ -526,9 +444,9 @@ def square(
     Raises:
         ValueError: For invalid vectors, parallel ``u``/``v`` or non-positive side/speed.
     """
-    c = _vector("center", center)
+    c = as_vector("center", center)
     u_hat, v_hat = _plane_basis(u, v, c.size)
-    h = 0.5 * _positive("side", side)
+    h = 0.5 * as_positive("side", side)
     corners = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
     vertices = c + h * (corners[:, :1] * u_hat + corners[:, 1:] * v_hat)
     return Polygon(vertices, speed)
@@ -558,14 +476,14 @@ class Sine(TrajectoryGenerator):
         frequency: float,
         phase: ArrayLike = 0.0,
     ) -> None:
-        self._offset = _vector("offset", offset)
+        self._offset = as_vector("offset", offset)
         m = self._offset.size
-        self._amplitude = _vector("amplitude", amplitude, m)
-        self.frequency = _positive("frequency", frequency)
+        self._amplitude = as_vector("amplitude", amplitude, m)
+        self.frequency = as_positive("frequency", frequency)
         if np.ndim(phase) == 0:
-            self._phase = np.full(m, _scalar("phase", np.asarray(phase, dtype=np.float64).item()))
+            self._phase = np.full(m, as_scalar("phase", np.asarray(phase, dtype=np.float64).item()))
         else:
-            self._phase = _vector("phase", phase, m)
+            self._phase = as_vector("phase", phase, m)
         self._omega = 2.0 * math.pi * self.frequency
         self._amplitude_omega = self._amplitude * self._omega
 
@@ -574,7 +492,7 @@ class Sine(TrajectoryGenerator):
         return int(self._offset.size)
 
     def sample(self, t: float) -> tuple[FloatArray, FloatArray]:
-        _check_time(t)
+        check_time(t)
         arg = self._omega * t + self._phase
         return (
             self._offset + self._amplitude * np.sin(arg),
@@ -585,209 +503,3 @@ class Sine(TrajectoryGenerator):
 # --------------------------------------------------------------------------------------------
 # Project-file specs
 # --------------------------------------------------------------------------------------------
-
-
-class _SpecError(ValueError):
-    """A spec error whose message already names the trajectory type."""
-
-
-class _SpecReader:
-    """Reads and checks the values of one trajectory spec."""
-
-    def __init__(self, kind: str, spec: Mapping[str, object], dimension: int) -> None:
-        self.kind = kind
-        self.spec = spec
-        self.dimension = dimension
-
-    def error(self, message: str) -> _SpecError:
-        return _SpecError(f"trajectory {self.kind!r}: {message}")
-
-    def _array(self, key: str) -> FloatArray:
-        value = self.spec[key]
-        if isinstance(value, str | bytes) or value is None:
-            raise self.error(f"{key!r} must be a list of numbers, got {value!r}")
-        try:
-            return np.array(value, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise self.error(f"{key!r} must be a list of numbers, got {value!r}") from exc
-
-    def vector(self, key: str) -> FloatArray:
-        arr = self._array(key)
-        if arr.ndim != 1 or arr.size != self.dimension:
-            raise self.error(
-                f"{key!r} must be a list of {self.dimension} numbers (one per output of the "
-                f"constraint-controller), got shape {arr.shape}"
-            )
-        return arr
-
-    def vector_or_scalar(self, key: str, default: float) -> FloatArray | float:
-        if key not in self.spec or self.spec[key] is None:
-            return default
-        if isinstance(self.spec[key], numbers.Real):
-            return self.scalar(key)
-        return self.vector(key)
-
-    def points(self, key: str) -> FloatArray:
-        arr = self._array(key)
-        if arr.ndim != 2 or arr.shape[1] != self.dimension:
-            raise self.error(
-                f"{key!r} must be a list of points with {self.dimension} numbers each (one per "
-                f"output of the constraint-controller), got shape {arr.shape}"
-            )
-        return arr
-
-    def scalar(self, key: str) -> float:
-        value = self.spec[key]
-        if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise self.error(f"{key!r} must be a number, got {value!r}")
-        return float(value)
-
-    def optional_scalar(self, key: str, default: float) -> float:
-        if key not in self.spec or self.spec[key] is None:
-            return default
-        return self.scalar(key)
-
-    def nullable_scalar(self, key: str) -> float | None:
-        if key not in self.spec or self.spec[key] is None:
-            return None
-        return self.scalar(key)
-
-    def string(self, key: str, default: str) -> str:
-        if key not in self.spec:
-            return default
-        value = self.spec[key]
-        if not isinstance(value, str):
-            raise self.error(f"{key!r} must be a string, got {value!r}")
-        return value
-
-
-@dataclass(frozen=True)
-class _SpecFormat:
-    required: tuple[str, ...]
-    optional: tuple[str, ...]
-    build: Callable[[_SpecReader], TrajectoryGenerator]
-
-
-def _build_circle(r: _SpecReader) -> TrajectoryGenerator:
-    return Circle(
-        r.vector("center"),
-        r.vector("u"),
-        r.vector("v"),
-        r.scalar("radius"),
-        r.scalar("speed"),
-        phase=r.optional_scalar("phase", 0.0),
-        ramp_time=r.optional_scalar("ramp_time", 0.0),
-    )
-
-
-_SPEC_FORMATS: dict[str, _SpecFormat] = {
-    "setpoint": _SpecFormat(("value",), (), lambda r: Setpoint(r.vector("value"))),
-    "trapezoidal": _SpecFormat(
-        ("start", "goal", "max_velocity", "max_acceleration"),
-        (),
-        lambda r: TrapezoidalPointToPoint(
-            r.vector("start"),
-            r.vector("goal"),
-            r.scalar("max_velocity"),
-            r.scalar("max_acceleration"),
-        ),
-    ),
-    "line": _SpecFormat(
-        ("start", "end", "speed"),
-        ("acceleration", "repeat"),
-        lambda r: Line(
-            r.vector("start"),
-            r.vector("end"),
-            r.scalar("speed"),
-            acceleration=r.nullable_scalar("acceleration"),
-            repeat=r.string("repeat", "once"),
-        ),
-    ),
-    "circle": _SpecFormat(
-        ("center", "u", "v", "radius", "speed"), ("phase", "ramp_time"), _build_circle
-    ),
-    "square": _SpecFormat(
-        ("center", "side", "u", "v", "speed"),
-        (),
-        lambda r: square(
-            r.vector("center"), r.scalar("side"), r.vector("u"), r.vector("v"), r.scalar("speed")
-        ),
-    ),
-    "polygon": _SpecFormat(
-        ("vertices", "speed"),
-        (),
-        lambda r: Polygon(r.points("vertices"), r.scalar("speed")),
-    ),
-    "sine": _SpecFormat(
-        ("offset", "amplitude", "frequency"),
-        ("phase",),
-        lambda r: Sine(
-            r.vector("offset"),
-            r.vector("amplitude"),
-            r.scalar("frequency"),
-            phase=r.vector_or_scalar("phase", 0.0),
-        ),
-    ),
-}
-
-#: The ``type`` names accepted by :func:`trajectory_from_spec`.
-TRAJECTORY_KINDS: tuple[str, ...] = tuple(_SPEC_FORMATS)
-
-
-def trajectory_from_spec(spec: Mapping[str, object], dimension: int) -> TrajectoryGenerator:
-    """Build a trajectory generator from a project-file mapping.
-
-    ``spec["type"]`` is one of :data:`TRAJECTORY_KINDS`; the other keys are the constructor
-    arguments of that generator, spelt exactly as in Python (``max_velocity``, ``ramp_time``,
-    ...). Vectors are lists of numbers, polygon ``vertices`` a list of such lists. Example::
-
-        {"type": "line", "start": [0, 0, 0], "end": [0.1, 0, 0], "speed": 0.05,
-         "repeat": "back_and_forth"}
-
-    Args:
-        spec: The mapping, e.g. as loaded from YAML.
-        dimension: Number of outputs m of the constraint-controller the trajectory feeds;
-            every vector must have m entries.
-
-    Returns:
-        The generator, whose ``dimension`` equals ``dimension``.
-
-    Raises:
-        ValueError: For a non-mapping spec, a missing or unknown ``type``, missing or unknown
-            keys, wrongly sized or typed values, or values the constructor rejects; the
-            message names the type and the offending key.
-    """
-    if isinstance(dimension, bool) or not isinstance(dimension, int) or dimension < 1:
-        raise ValueError(f"dimension must be a positive integer, got {dimension!r}")
-    if not isinstance(spec, Mapping):
-        raise ValueError(f"trajectory spec must be a mapping, got {type(spec).__name__}")
-    if "type" not in spec:
-        raise ValueError(f"trajectory spec is missing the key 'type' (one of {TRAJECTORY_KINDS})")
-    kind = spec["type"]
-    if not isinstance(kind, str) or kind not in _SPEC_FORMATS:
-        raise ValueError(f"unknown trajectory type {kind!r}; expected one of {TRAJECTORY_KINDS}")
-    fmt = _SPEC_FORMATS[kind]
-    missing = [key for key in fmt.required if key not in spec]
-    if missing:
-        names = ", ".join(repr(key) for key in missing)
-        raise ValueError(f"trajectory {kind!r}: missing key(s) {names}")
-    allowed = {"type", *fmt.required, *fmt.optional}
-    unknown = sorted(str(key) for key in spec if key not in allowed)
-    if unknown:
-        names = ", ".join(repr(key) for key in unknown)
-        raise ValueError(
-            f"trajectory {kind!r}: unknown key(s) {names}; allowed keys are "
-            f"{', '.join(repr(key) for key in (*fmt.required, *fmt.optional))}"
-        )
-    reader = _SpecReader(kind, spec, dimension)
-    try:
-        generator = fmt.build(reader)
-    except _SpecError:
-        raise
-    except ValueError as exc:
-        raise ValueError(f"trajectory {kind!r}: {exc}") from exc
-    if generator.dimension != dimension:
-        raise ValueError(
-            f"trajectory {kind!r}: produces {generator.dimension} outputs, expected {dimension}"
-        )
-    return generator
