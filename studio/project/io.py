@@ -19,6 +19,7 @@ from studio.project.schema import CUSTOM_CHAIN, JointLimitsSpec, ProjectSpec, Un
 from studio.project.yaml_io import PROJECT_FILE, ProjectDocument, project_file
 from studio.scene.motion import motion_from_spec
 from studio.spatial import pose_from_xyz_rpy
+from studio.tasks.control_laws import control_law_from_spec
 from studio.tasks.trajectories import trajectory_from_spec
 from studio.tasks.vkc import LoopClosureError
 
@@ -198,6 +199,13 @@ def build_application(
                     else {output: (low, high) for output, (low, high) in cc.ranges.items()}
                 ),
             )
+            if cc.control_law is not None:
+                controller = app.ccs[cc.name]
+                try:
+                    law = control_law_from_spec(cc.control_law, controller.dimension)
+                except ValueError as error:
+                    raise ConfigurationError(f"CC {cc.name!r}: {error}") from error
+                controller.control_law = law
         add_collision_pairs(app, spec.collisions)
         app.add_solver(
             spec.solver.name,

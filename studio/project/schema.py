@@ -255,6 +255,11 @@ class CCSpec(_Strict):
         description="range outputs {output: [ymin, ymax]} (null = open side): "
         "ymin ≤ y ≤ ymax instead of tracking yd",
     )
+    control_law: dict[str, Any] | None = Field(
+        default=None,
+        description="instead of ẏd + Kp e: {type: pd, kd: [-], filter_time: [s]} for "
+        "ẏd + Kp e + Kd (ẏd − v), v the low-pass filtered output rate",
+    )
 
     @field_validator("kp", "weights", "max_error")
     @classmethod

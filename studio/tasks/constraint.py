@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 
 from studio.scene.scene import joint_column
 from studio.spatial import FloatArray, wrap_angle
+from studio.tasks.control_laws import ControlLaw
 from studio.tasks.trajectories import TrajectoryGenerator
 from studio.tasks.vkc import VirtualKinematicChain
 
@@ -139,6 +140,8 @@ class ConstraintController:
                 f"outputs but the CC has {m} ({', '.join(outputs)})"
             )
         self.trajectory: TrajectoryGenerator | None = trajectory
+        #: another control law than ``ẏd + Kp e`` (:mod:`studio.tasks.control_laws`), or None
+        self.control_law: ControlLaw | None = None
         self.trajectory_start_time = 0.0
         self.trajectory_running = trajectory is not None
         self._held: TrajectoryGenerator | None = None
@@ -279,7 +282,12 @@ class ConstraintController:
         self.error = error
         if self.max_error is not None:
             error = np.clip(error, -self.max_error, self.max_error)
-        self.ydot_desired = self.yd_dot + self.kp * error
+        if self.control_law is None:
+            self.ydot_desired = self.yd_dot + self.kp * error
+        else:
+            self.ydot_desired = self.control_law.ydot_desired(
+                t, self.y, self.yd_dot, error, self.kp
+            )
 
     def _update_ranges(self) -> None:
         """Range outputs: ``yd = clip(y, ymin, ymax)``, ``ẏd = 0`` and the velocity bounds."""
