@@ -1,4 +1,4 @@
-"""The iTaSC application: scene + tasks + solver, and the control tick of ITASC-NOTES.md.
+"""The iTaSC application: scene + tasks + solver, and the iTaSC 2.0 control tick.
 
 Build it with the calls of the iTaSC 2.0 configuration file, in the manual's order::
 

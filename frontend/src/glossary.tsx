@@ -4,7 +4,7 @@ import { useEffect, useState, type ReactNode } from "react";
 
 export interface GlossaryEntry { term: string; short: string; text: string; symbol?: string }
 
-/** The glossary (ITASC-NOTES.md and the iTaSC 2.0 manual), keyed by a lower-case id. */
+/** The glossary (from the iTaSC 2.0 manual), keyed by a lower-case id. */
 export const GLOSSARY: Record<string, GlossaryEntry> = {
   scene: { term: "Scene", short: "the world: robots, objects and their object frames", text: "The scene holds every robot and object with its pose in the world frame, and the object frames attached to them. Each tick it computes every object frame's pose T_world_o and Jacobian from the robots' joint positions q." },
   "object frame": { term: "Object frame", short: "a frame on a robot link or an object, where a task acts", text: "A frame rigidly attached to a segment (link) of a robot or an object, at a fixed offset. Tasks are specified between two object frames o1 and o2 (for example the tool tip and a frame on the table)." },
