@@ -11,15 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from studio.tasks.trajectories.base import FloatArray, TrajectoryGenerator
-from studio.tasks.trajectories.generators import (
-    Circle,
-    Line,
-    Polygon,
-    Setpoint,
-    Sine,
-    TrapezoidalPointToPoint,
-    square,
-)
+from studio.tasks.trajectories.generators import Line, Setpoint, TrapezoidalPointToPoint
+from studio.tasks.trajectories.paths import Circle, Polygon, Sine, square
 from studio.tasks.trajectories.splines import CubicSpline, MinimumJerk
 
 __all__ = ["TRAJECTORY_KINDS", "trajectory_from_spec", "trajectory_keys"]
