@@ -165,6 +165,54 @@ class _Statistics:
         ]
 
 
+def _report(
+    app: Application,
+    project_name: str,
+    done: int,
+    wall_s: float,
+    tick_ns: np.ndarray[Any, Any],
+    statistics: _Statistics,
+) -> dict[str, Any]:
+    """The report's keys that come from the application and the statistics."""
+    return {
+        "project": project_name,
+        "rate_hz": app.rate_hz,
+        "duration_s": done / app.rate_hz,
+        "steps": done,
+        "solver": app.solver.name if app.solver is not None else "",
+        "wall_s": wall_s,
+        "tick_us": duration_summary(tick_ns),
+        **statistics.report(),
+        "estimation": app.estimator.report() if app.estimator is not None else {},
+        "measurements": (
+            app.estimator.measurement_report() if app.estimator is not None else {}
+        ),
+    }
+
+
+def _event_warnings(
+    session: ProjectSkills | None, pending: list[tuple[float, str]]
+) -> tuple[list[str], list[EventRecord], list[tuple[float, str]]]:
+    """Warnings about the events to send, the events only logged (no skills) and those
+    still to send."""
+    if session is not None:
+        unknown = sorted({name for _, name in pending} - session.known_events)
+        if unknown:
+            return (
+                [f"no skill waits for the event(s) {', '.join(unknown)}: they change nothing"],
+                [],
+                pending,
+            )
+        return [], [], pending
+    if pending:
+        return (
+            ["the project has no skills: --event events are only logged"],
+            [EventRecord(t, name, "cli") for t, name in pending],
+            [],
+        )
+    return [], [], []
+
+
 def run_application(
     app: Application,
     duration_s: float,
@@ -215,18 +263,7 @@ def run_application(
     series_every = (
         max(1, round(app.rate_hz / series_rate_hz)) if series_rate_hz is not None else 0
     )
-    warnings: list[str] = []
-    logged_events: list[EventRecord] = []
-    if session is not None:
-        unknown = sorted({name for _, name in pending} - session.known_events)
-        if unknown:
-            warnings.append(
-                f"no skill waits for the event(s) {', '.join(unknown)}: they change nothing"
-            )
-    elif pending:
-        warnings.append("the project has no skills: --event events are only logged")
-        logged_events = [EventRecord(t, name, "cli") for t, name in pending]
-        pending = []
+    warnings, logged_events, pending = _event_warnings(session, pending)
     tick_ns = np.zeros(steps, dtype=np.int64)
     skills_ns = np.zeros(steps if session is not None else 0, dtype=np.int64)
     next_event = 0
@@ -279,26 +316,19 @@ def run_application(
         session.stop()
         fsm = session.report()
         skills_us = duration_summary(skills_ns[:done])
-    report: dict[str, Any] = {
-        "project": project_name,
-        "rate_hz": app.rate_hz,
-        "duration_s": done / app.rate_hz,
-        "steps": done,
-        "solver": app.solver.name if app.solver is not None else "",
-        "wall_s": time.perf_counter() - wall_start,
-        "tick_us": duration_summary(tick_ns[:done]),
-        **statistics.report(),
-        "finite": finite,
-        "estimation": app.estimator.report() if app.estimator is not None else {},
-        "measurements": (
-            app.estimator.measurement_report() if app.estimator is not None else {}
-        ),
-        "collisions": collisions.report() if collisions is not None else {},
-        "skills_us": skills_us,
-        "fsm_trace": fsm["fsm_trace"],
-        "events": fsm["events"],
-        "warnings": warnings,
-    }
+    report = _report(
+        app, project_name, done, time.perf_counter() - wall_start, tick_ns[:done], statistics
+    )
+    report.update(
+        {
+            "finite": finite,
+            "collisions": collisions.report() if collisions is not None else {},
+            "skills_us": skills_us,
+            "fsm_trace": fsm["fsm_trace"],
+            "events": fsm["events"],
+            "warnings": warnings,
+        }
+    )
     if recorder is None:
         return RunResult(report)
     return RunResult(report, recorder.header, recorder.rows)

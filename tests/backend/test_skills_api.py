@@ -54,7 +54,10 @@ def test_the_model_of_the_skill_files(laser: TestClient) -> None:
         "tasks/trace_on_table.yaml",
     ]
     first = state(composite(body["machines"]), "TraceFigureOnTable")
-    assert first["entry"] == [{"action": "send", "args": {"event": "e_traceCircleOnTable"}}]
+    assert first["entry"] == [
+        {"action": "send", "args": {"event": "e_traceCircleOnTable"}},
+        {"action": "activate", "args": {"task": "CC_PostureLeft", "weight": 0.001, "ramp": 0.5}},
+    ]
     assert first["transitions"][0]["after"] == 6.0
     assert composite(body["machines"])["monitors"][0]["raise"] == "e_circleOnTrack"
 

@@ -150,20 +150,21 @@ def test_renaming_a_cc_the_skills_name_renames_it_in_the_running_skills(
     model = client.get("/api/skills/model").json()
     assert "CC_HoldLeft" in str(model["machines"]) and "CC_PostureLeft" not in str(
         model["machines"])
-    assert table_file.read_text() == table_text  # the files follow only on save
+    # the composite task fades the scene's posture CC (a task FSM touches only its task)
+    assert composite_file.read_text() == composite_text  # the files follow only on save
     # the save preview lists the skill file's diff
     project = client.get("/api/project").json()
     preview = client.post("/api/studio/preview", json={"project": project}).json()
-    assert [f["file"] for f in preview["skill_files"]] == ["skills/tasks/trace_on_table.yaml"]
+    assert [f["file"] for f in preview["skill_files"]] == ["skills/composite_task.yaml"]
     assert "-      - activate: {task: CC_PostureLeft, weight: 0.001, ramp: 0.5}" in (
         preview["diff"])
     assert "+      - activate: {task: CC_HoldLeft, weight: 0.001, ramp: 0.5}" in preview["diff"]
     saved = client.post("/api/studio/save", json={"project": project}).json()
-    assert saved == {"path": "project.yaml", "skill_files": ["skills/tasks/trace_on_table.yaml"]}
+    assert saved == {"path": "project.yaml", "skill_files": ["skills/composite_task.yaml"]}
     # only the name changed: comments and layout kept byte for byte
-    assert table_file.read_text() == table_text.replace("CC_PostureLeft", "CC_HoldLeft")
-    assert composite_file.read_text() == composite_text
-    assert (skills_folder / "tasks" / "trace_on_table.yaml.bak").read_text() == table_text
+    assert composite_file.read_text() == composite_text.replace("CC_PostureLeft", "CC_HoldLeft")
+    assert table_file.read_text() == table_text
+    assert (skills_folder / "composite_task.yaml.bak").read_text() == composite_text
     assert session.skill_renames == {}
     # the saved project opens and runs with its renamed skills, and later edits still carry
     Session.open(session.project_dir)

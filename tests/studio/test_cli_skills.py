@@ -113,7 +113,7 @@ def _broken_project(tmp_path: Path) -> Path:
     text = text.replace("target: HoldStill}", "target: HoldStil}", 1)
     composite.write_text(text)
     task = project / "skills" / "tasks" / "trace_on_table.yaml"
-    task.write_text(task.read_text().replace("task: CC_PostureLeft", "task: CC_PostureLefty"))
+    task.write_text(task.read_text().replace("target: HoldStill}", "target: HoldStilly}", 1))
     return project
 
 
@@ -133,6 +133,6 @@ def test_invalid_skills_are_reported_with_file_and_line(
     task = project / "skills" / "tasks" / "trace_on_table.yaml"
     assert f"{composite}:{_line_of(composite, 'HoldStil}')}:" in err
     assert "HoldStil" in err
-    assert f"{task}:{_line_of(task, 'CC_PostureLefty')}:" in err
-    assert "CC_PostureLefty" in err
+    assert f"{task}:{_line_of(task, 'HoldStilly}')}:" in err
+    assert "HoldStilly" in err
     assert not out.exists()

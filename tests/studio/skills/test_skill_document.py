@@ -61,7 +61,11 @@ def test_the_model_mirrors_the_files(folder: Path) -> None:
     composite = machine(model, "laser_tracing")
     assert composite.kind == "composite_task" and composite.external_events == ["e_next"]
     first = state(composite, "TraceFigureOnTable")
-    assert first.entry == [ActionModel(action="send", args={"event": "e_traceCircleOnTable"})]
+    assert first.entry == [
+        ActionModel(action="send", args={"event": "e_traceCircleOnTable"}),
+        ActionModel(action="activate", args={"task": "CC_PostureLeft", "weight": 0.001,
+                                             "ramp": 0.5}),
+    ]
     assert first.transitions[0] == TransitionModel(after=6.0, target="TraceFigureOnTableAndBarrel")
     assert first.transitions[1].event == "e_next"
     assert composite.monitors[0].raise_ == "e_circleOnTrack"
