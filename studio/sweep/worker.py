@@ -147,9 +147,14 @@ def execute_run(
         where = f" ({Path(last[0].filename).name}:{last[0].lineno})" if last else ""
         return RunOutcome(index, math.nan, {}, 0, False, time.perf_counter() - started,
                           f"{type(error).__name__}: {message}{where}")
+    # a CC whose outputs mix units (m and rad) has its figures per unit: CC[m], CC[rad]
     tasks = {
-        name: (float(t["rms_error"]), float(t["max_error"]), float(t["final_error"]))
+        label: (float(e["rms_error"]), float(e["max_error"]), float(e["final_error"]))
         for name, t in report["tasks"].items()
+        for label, e in (
+            [(name, t)] if "rms_error" in t
+            else [(f"{name}[{unit}]", u) for unit, u in t["by_unit"].items()]
+        )
     }
     return RunOutcome(
         index,
