@@ -66,8 +66,38 @@ class RobotSpec(_Strict):
             raise ValueError(problem)
         return value
 
+    @field_validator("joint_weights")
+    @classmethod
+    def _positive_weights(
+        cls, value: float | list[float] | dict[str, float] | None
+    ) -> float | list[float] | dict[str, float] | None:
+        if value is None:
+            return value
+        values = list(value.values()) if isinstance(value, dict) else (
+            value if isinstance(value, list) else [value]
+        )
+        if not values:
+            raise ValueError("must be a number, a non-empty list or a {joint: weight} map")
+        for v in values:
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(
+                    f"joint weights must be finite and > 0 (lock a joint with "
+                    f"locked_joints instead), got {v}"
+                )
+        return value
+
     q: list[Real] | None = Field(
         default=None, max_length=MAX_VALUES, description="initial joint positions [rad, m]"
+    )
+    joint_weights: Real | list[Real] | dict[Name, Real] | None = Field(
+        default=None,
+        description="joint weights Wq (cost: larger = the joint moves less; finite, > 0): "
+        "one for all joints, one per joint in order, or {joint: weight}; default 1",
+    )
+    locked_joints: list[Name] = Field(
+        default_factory=list, max_length=MAX_ITEMS,
+        description="joints that do not move (the limit Wq → ∞: WDLS drops them exactly, "
+        "the QP solvers bound their velocity to 0)",
     )
     uncertainty: UncertaintySpec | None = Field(
         default=None,
@@ -262,6 +292,11 @@ class CCSpec(_Strict):
         default=None,
         description="range outputs {output: [ymin, ymax]} (null = open side): "
         "ymin ≤ y ≤ ymax instead of tracking yd",
+    )
+    control_law: dict[str, Any] | None = Field(
+        default=None,
+        description="instead of ẏd + Kp e: {type: pd, kd: [-], filter_time: [s]} for "
+        "ẏd + Kp e + Kd (ẏd − v), v the low-pass filtered output rate",
     )
 
     @field_validator("kp", "weights", "max_error")
