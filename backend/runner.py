@@ -185,6 +185,10 @@ class Runner:
         #: set after every publication: lets the 3D view work right after a tick, in the
         #: runner's idle time, instead of competing with the next tick for the GIL
         self.published = threading.Event()
+        #: whether published snapshots carry the VKCs' joint frames (the 3D view asks)
+        self.draw_chains = False
+        #: called with every published frame, in the runner thread (the run recorder)
+        self.publish_listeners: list[Callable[[LiveFrame], None]] = []
         self._shutdown = threading.Event()
         self._thread: threading.Thread | None = None
         self._next_start = 0.0
@@ -328,11 +332,13 @@ class Runner:
             error=self.error,
             rate_hz=self.app.rate_hz,
             stats=self.stats.copy(),
-            snapshot=self.taker.take(links=True),
+            snapshot=self.taker.take(links=True, chains=self.draw_chains),
             events=self._events_tail,
             fsm_states=self.skills.active_states() if self.skills is not None else (),
             scene_version=self.scene_version,
         )
+        for listener in self.publish_listeners:
+            listener(self.latest)
         self.published.set()
 
     # ------------------------------------------------------- other threads: idle windows

@@ -8,6 +8,10 @@ Poses are 4 × 4 homogeneous matrices in the world frame [m]. With geometric unc
 (docs/estimation.md) each uncertain body (object or robot base) is copied with its three
 poses side by side: nominal (the project's), estimated (``χ̂u``: where the object frames on
 it sit) and true (simulation only), and the 1σ of each of its coordinates.
+
+For drawing (the 3D view runs no kinematics of its own) a snapshot taken with
+``links=True`` also carries each laser VKC's beam, each traced CC's point now and where it
+should be, and (``chains=True``) every VKC's virtual joint frames.
 """
 
 from __future__ import annotations
@@ -84,6 +88,21 @@ class UncertainBodySnapshot:
 
 _AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 
+#: Laser chains: the feature coordinates that place the spot on the surface; every one
+#: has the beam length :data:`BEAM_LENGTH` (from the laser o2 along its +z axis to the spot).
+LASER_CHAINS: dict[str, tuple[str, str]] = {
+    "laser_on_plane": ("x", "y"),
+    "laser_on_cylinder": ("theta", "h"),
+}
+BEAM_LENGTH = "d"
+
+
+def beam_endpoints(T_world_laser: FloatArray, d: float) -> tuple[FloatArray, FloatArray]:
+    """The laser beam of a laser VKC: from the laser's origin to the spot, ``d`` along the
+    laser's +z axis (``T_world_laser`` = the pose of its o2 frame)."""
+    origin = np.array(T_world_laser[:3, 3], dtype=float)
+    return origin, origin + float(d) * np.asarray(T_world_laser[:3, 2], dtype=float)
+
 
 @dataclass(frozen=True, slots=True)
 class EngineSnapshot:
@@ -102,6 +121,14 @@ class EngineSnapshot:
         uncertain_bodies: per uncertain object or robot (by name): its nominal, estimated
             and true poses and 1σ (empty when the application has no estimator).
         collisions: the closest points of the collision couples inside their ``d_i``.
+        laser_beams: per laser VKC: (laser origin, spot) [m] (with ``links``).
+        traced_points: per traced CC, the point it moves now [m]: o1's origin for a CC on
+            all the features of its VKC, the spot for a laser CC tracking both its
+            coordinates (with ``links``).
+        desired_points: per traced CC, where that point would be at ``y = yd`` [m].
+        chain_joint_poses: per VKC, ``T_world_joint`` (n × 4 × 4) of its virtual joint
+            frames at χf, then ``T_world_o1 · T_o1_o2(χf)`` last ((n + 1) × 4 × 4; with
+            ``chains``).
     """
 
     time: float
@@ -118,6 +145,20 @@ class EngineSnapshot:
     collisions: tuple[ClosestPoints, ...] = ()
     #: per collision pair its distance this tick [m] (None: never close enough to measure)
     collision_distances: dict[str, float | None] = field(default_factory=dict)
+    laser_beams: dict[str, tuple[FloatArray, FloatArray]] = field(default_factory=dict)
+    traced_points: dict[str, FloatArray] = field(default_factory=dict)
+    desired_points: dict[str, FloatArray] = field(default_factory=dict)
+    chain_joint_poses: dict[str, FloatArray] = field(default_factory=dict)
+
+
+@dataclass(slots=True)
+class _Drawing:
+    """The drawing geometry of one snapshot, filled in by :class:`SnapshotTaker`."""
+
+    beams: dict[str, tuple[FloatArray, FloatArray]] = field(default_factory=dict)
+    traced: dict[str, FloatArray] = field(default_factory=dict)
+    desired: dict[str, FloatArray] = field(default_factory=dict)
+    chains: dict[str, FloatArray] = field(default_factory=dict)
 
 
 class SnapshotTaker:
@@ -146,9 +187,35 @@ class SnapshotTaker:
             for cc in app.ccs.values()
             if cc.vkc is not None and cc.output_names == cc.vkc.feature_names
         ]
+        #: laser VKCs: (name, VKC, index of d); laser CCs tracking the spot: (CC, indices of
+        #: the tracked features in χf, of the same in the CC's outputs)
+        self._lasers = [
+            (name, vkc, vkc.feature_names.index(BEAM_LENGTH))
+            for name, vkc in app.vkcs.items()
+            if vkc.chain.name in LASER_CHAINS and BEAM_LENGTH in vkc.feature_names
+        ]
+        self._spot_ccs = [
+            (cc,
+             np.array([cc.vkc.feature_names.index(n) for n in cc.output_names
+                       if n in cc.vkc.feature_names], dtype=int),
+             np.array([i for i, n in enumerate(cc.output_names)
+                       if n in cc.vkc.feature_names], dtype=int))
+            for cc in app.ccs.values()
+            if cc.vkc is not None
+            and cc.vkc.chain.name in LASER_CHAINS
+            and BEAM_LENGTH in cc.vkc.feature_names
+            and all(c in cc.output_names for c in LASER_CHAINS[cc.vkc.chain.name])
+            and cc not in self._full_chain_ccs
+        ]
 
-    def take(self, *, links: bool = False) -> EngineSnapshot:
-        """Copy the application's state (call it from the thread that ticks it)."""
+    def take(self, *, links: bool = False, chains: bool = False) -> EngineSnapshot:
+        """Copy the application's state (call it from the thread that ticks it).
+
+        Args:
+            links: also the robots' link poses and the drawing geometry (beams, traced
+                and desired points).
+            chains: also every VKC's joint frames (:attr:`EngineSnapshot.chain_joint_poses`).
+        """
         app = self.app
         robots = app.robots
         assert robots is not None
@@ -173,6 +240,11 @@ class SnapshotTaker:
         }
         link_poses: dict[str, dict[str, FloatArray]] = {}
         desired: dict[str, FloatArray] = {}
+        drawing = _Drawing()
+        if links:
+            drawing = self._drawing(features, frame_poses)
+        if chains:
+            drawing.chains = self._chain_joint_poses(features, frame_poses)
         if links:
             for robot_name, entries in self._links.items():
                 oMf = app.scene.robots[robot_name].data.oMf
@@ -186,6 +258,8 @@ class SnapshotTaker:
                 desired[cc.name] = np.array(
                     (vkc.o2.T_world_frame * T_o1_o2.inverse()).homogeneous
                 )
+                drawing.traced[cc.name] = frame_poses[vkc.o1.name][:3, 3].copy()
+                drawing.desired[cc.name] = desired[cc.name][:3, 3].copy()
         return EngineSnapshot(
             collisions=tuple(app.collisions.closest_points()),
             collision_distances=app.collisions.distances(),
@@ -199,7 +273,44 @@ class SnapshotTaker:
             frame_poses=frame_poses,
             link_poses=link_poses,
             desired_o1_poses=desired,
+            laser_beams=drawing.beams,
+            traced_points=drawing.traced,
+            desired_points=drawing.desired,
+            chain_joint_poses=drawing.chains,
         )
+
+    def _drawing(
+        self, features: dict[str, FloatArray], frame_poses: dict[str, FloatArray]
+    ) -> _Drawing:
+        """The laser beams and the laser CCs' spots now and desired: the chain's pose at
+        the current χf with the desired values ``yd`` in place of the tracked ones, then
+        the beam ``d`` along the laser's +z (one forward kinematics per laser CC)."""
+        drawing = _Drawing()
+        for name, vkc, d_index in self._lasers:
+            drawing.beams[name] = beam_endpoints(
+                frame_poses[vkc.o2.name], features[name][d_index]
+            )
+        for cc, feature_index, output_index in self._spot_ccs:
+            spot_vkc = cc.vkc
+            assert spot_vkc is not None
+            chi = features[spot_vkc.name].copy()
+            chi[feature_index] = cc.yd[output_index]
+            T_world_o2 = frame_poses[spot_vkc.o1.name] @ spot_vkc.pose(chi).homogeneous
+            d_index = spot_vkc.feature_names.index(BEAM_LENGTH)
+            drawing.traced[cc.name] = drawing.beams[spot_vkc.name][1]
+            drawing.desired[cc.name] = beam_endpoints(T_world_o2, chi[d_index])[1]
+        return drawing
+
+    def _chain_joint_poses(
+        self, features: dict[str, FloatArray], frame_poses: dict[str, FloatArray]
+    ) -> dict[str, FloatArray]:
+        """Every VKC's joint frames in the world: ``T_world_o1 · T_o1_joint(χf)``, and
+        ``T_world_o1 · T_o1_o2(χf)`` last (= ``T_world_o2`` when the loop is closed)."""
+        poses: dict[str, FloatArray] = {}
+        for name, vkc in self.app.vkcs.items():
+            T1 = frame_poses[vkc.o1.name]
+            poses[name] = np.array([T1 @ T.homogeneous for T in vkc.joint_poses(features[name])])
+        return poses
 
     def _uncertain_bodies(self) -> dict[str, UncertainBodySnapshot]:
         """Copies of every uncertain body's poses and 1σ (empty without an estimator: one

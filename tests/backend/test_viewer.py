@@ -35,7 +35,7 @@ def test_quaternion_round_trip() -> None:
 def test_the_mirror_shows_the_scene_bound_to_loopback(mirror: SceneMirror) -> None:
     assert mirror.server is not None and mirror.server.get_host() == "127.0.0.1"
     wait_for(lambda: len(mirror.update_times_s) > 3)
-    names = set(mirror._handles)
+    names = set(mirror.handles)
     assert "/robots/Robot/panda_link7" in names
     assert {"/frames/endEffector_robot", "/frames/top_table", "/vkcs/VKC_TraceLine"} <= names
     assert {"/objects/Table", "/gizmos/objects/Table", "/gizmos/frames/top_table"} <= names
@@ -45,18 +45,18 @@ def test_link_poses_follow_the_engine(mirror: SceneMirror, session: Session) -> 
     wait_for(lambda: len(mirror.update_times_s) > 1)
     session.submit("step", lambda r: r.step(200)).result(20)
     expected = session.frame.snapshot.link_poses["Robot"]["panda_link7"]
-    handle = mirror._handles["/robots/Robot/panda_link7"]
+    handle = mirror.handles["/robots/Robot/panda_link7"]
     wait_for(lambda: np.allclose(handle.position, expected[:3, 3], atol=1e-6))
 
 
 def test_a_gizmo_drag_is_an_edit_through_the_queue(mirror: SceneMirror, session: Session) -> None:
     target = SimpleNamespace(wxyz=np.array([1.0, 0, 0, 0]), position=np.array([0.45, 0.0, 0.0]))
-    mirror._object_dragged("Table", "/gizmos/objects/Table", SimpleNamespace(target=target))
+    mirror.drags.object_dragged("Table", "/gizmos/objects/Table", SimpleNamespace(target=target))
     wait_for(lambda: session.spec.objects[0].base.xyz == pytest.approx([0.45, 0.0, 0.0]))
     frame_target = SimpleNamespace(
         wxyz=np.array([1.0, 0, 0, 0]), position=np.array([0.45, 0.05, 0.3])
     )
-    mirror._frame_dragged("top_table", "/gizmos/frames/top_table",
+    mirror.drags.frame_dragged("top_table", "/gizmos/frames/top_table",
                           SimpleNamespace(target=frame_target))
     wait_for(lambda: session.spec.object_frames[1].offset.xyz == pytest.approx([0, 0.05, 0]))
 
@@ -78,7 +78,7 @@ def test_pose_sender_does_not_deadlock_when_the_command_is_done_at_once() -> Non
     from concurrent.futures import Future
     from typing import Any
 
-    from backend.viewer import _LatestPoseSender
+    from backend.viewer import LatestPoseSender
 
     submitted: list[str] = []
 
@@ -89,7 +89,7 @@ def test_pose_sender_does_not_deadlock_when_the_command_is_done_at_once() -> Non
             future.set_result(None)
             return future
 
-    sender = _LatestPoseSender(DoneAtOnce())  # type: ignore[arg-type]
+    sender = LatestPoseSender(DoneAtOnce())  # type: ignore[arg-type]
     worker = threading.Thread(
         target=lambda: [sender.send(f"pose{i}", None) for i in range(3)], daemon=True
     )

@@ -13,13 +13,7 @@ from backend_helpers import wait_for
 
 from backend.server import free_port
 from backend.session import Session
-from backend.viewer import (
-    ChainGeometry,
-    SceneMirror,
-    beam_endpoints,
-    laser_spots,
-    scene_tasks,
-)
+from backend.viewer import SceneMirror, beam_endpoints
 
 LASER_TRACING = Path(__file__).resolve().parents[2] / "projects" / "laser_tracing"
 BARREL_RADIUS = 0.15
@@ -50,11 +44,8 @@ def test_the_beam_runs_d_along_the_lasers_z_axis() -> None:
 
 
 def test_the_spots_lie_on_the_table_and_on_the_barrel(laser_session: Session) -> None:
-    spec = laser_session.spec
     snapshot = laser_session.frame.snapshot
-    vkcs, _ccs = scene_tasks(spec, laser_session.project_dir)
-    chains = {v.name: ChainGeometry(v) for v in vkcs}
-    beams = laser_spots(snapshot, vkcs, chains)
+    beams = snapshot.laser_beams  # the engine's snapshot carries the beams
     assert set(beams) == {"VKC_LaserOnTable", "VKC_LaserOnBarrel"}
 
     start, spot = beams["VKC_LaserOnTable"]
@@ -76,22 +67,29 @@ def test_the_spots_lie_on_the_table_and_on_the_barrel(laser_session: Session) ->
 
 
 def test_the_desired_spot_substitutes_the_tracked_coordinates(laser_session: Session) -> None:
+    laser_session.submit("step", lambda r: r.step(300)).result(30)
     snapshot = laser_session.frame.snapshot
-    vkcs = {v.name: v for v in laser_session.spec.virtual_kinematic_chains}
-    table = ChainGeometry(vkcs["VKC_LaserOnTable"])
-    features = snapshot.features["VKC_LaserOnTable"]
-    assert table.laser and table.tracks_spot(("x", "y"))
-    assert not table.tracks_spot(("d",))
+    tasks = {t.name: t for t in snapshot.tasks}
+    table = tasks["CC_LaserOnTable"]
+    assert set(table.outputs) == {"x", "y"}
     T_top = snapshot.frame_poses["table_top"]
-    spot = table.desired_spot(T_top, features, ("x", "y"), np.array([0.05, -0.12]))
-    assert _in(T_top, spot) == pytest.approx([0.05, -0.12, 0.0], abs=1e-9)
+    wanted = dict(zip(table.outputs, table.yd, strict=True))
+    # the desired spot: on the table plane at (xd, yd), not where the spot is now
+    desired = snapshot.desired_points["CC_LaserOnTable"]
+    assert _in(T_top, desired) == pytest.approx([wanted["x"], wanted["y"], 0.0], abs=1e-9)
+    assert snapshot.traced_points["CC_LaserOnTable"] == pytest.approx(
+        snapshot.laser_beams["VKC_LaserOnTable"][1])
 
-    barrel = ChainGeometry(vkcs["VKC_LaserOnBarrel"])
+    barrel = tasks["CC_LaserOnBarrel"]
+    wanted = dict(zip(barrel.outputs, barrel.yd, strict=True))
     T_axis = snapshot.frame_poses["barrel_axis"]
-    features = snapshot.features["VKC_LaserOnBarrel"]
-    spot = barrel.desired_spot(T_axis, features, ("theta", "h"), np.array([0.3, 0.02]))
-    expected = [BARREL_RADIUS * np.cos(0.3), BARREL_RADIUS * np.sin(0.3), 0.02]
-    assert _in(T_axis, spot) == pytest.approx(expected, abs=1e-9)
+    desired = snapshot.desired_points["CC_LaserOnBarrel"]
+    expected = [BARREL_RADIUS * np.cos(wanted["theta"]), BARREL_RADIUS * np.sin(wanted["theta"]),
+                wanted["h"]]
+    assert _in(T_axis, desired) == pytest.approx(expected, abs=1e-9)
+    # CCs on the beam length only (ranges) and joint postures are not traced
+    assert "CC_TableDistance" not in snapshot.desired_points
+    assert "CC_PostureLeft" not in snapshot.traced_points
 
 
 def test_the_mirror_draws_laser_tracing_beams_and_desired_spots(laser_session: Session) -> None:
@@ -99,17 +97,17 @@ def test_the_mirror_draws_laser_tracing_beams_and_desired_spots(laser_session: S
     view.start()
     try:
         wait_for(lambda: len(view.update_times_s) > 2)
-        assert {"/vkcs/VKC_LaserOnTable", "/vkcs/VKC_LaserOnBarrel"} <= set(view._handles)
+        assert {"/vkcs/VKC_LaserOnTable", "/vkcs/VKC_LaserOnBarrel"} <= set(view.handles)
         laser_session.submit("start", lambda r: r.start()).result(20)
-        wait_for(lambda: len(view._desired.get("CC_LaserOnTable", ())) >= 3, timeout=20)
+        wait_for(lambda: len(view.desired.get("CC_LaserOnTable", ())) >= 3, timeout=20)
         laser_session.submit("stop", lambda r: r.stop()).result(20)
         # the beam ends at the spot, on the table: not at the table-top frame's origin
         snapshot = laser_session.frame.snapshot
-        wait_for(lambda: view._sent.get("/vkcs/VKC_LaserOnTable") is not None)
+        wait_for(lambda: view.drawings.sent.get("/vkcs/VKC_LaserOnTable") is not None)
         T_top = snapshot.frame_poses["table_top"]
 
         def beam_at_spot() -> bool:
-            start, end = np.asarray(view._handles["/vkcs/VKC_LaserOnTable"].points)[0]
+            start, end = np.asarray(view.handles["/vkcs/VKC_LaserOnTable"].points)[0]
             spot = _in(T_top, end.astype(float))
             now = laser_session.frame.snapshot
             x, y = now.features["VKC_LaserOnTable"][:2]
@@ -119,12 +117,12 @@ def test_the_mirror_draws_laser_tracing_beams_and_desired_spots(laser_session: S
 
         wait_for(beam_at_spot)
         # the desired path of the table's spot lies on the table (the circle's points)
-        for point in view._desired["CC_LaserOnTable"]:
+        for point in view.desired["CC_LaserOnTable"]:
             assert _in(T_top, point)[2] == pytest.approx(0.0, abs=1e-6)
-        for point in view._traces["CC_LaserOnTable"]:
+        for point in view.traces["CC_LaserOnTable"]:
             assert _in(T_top, point)[2] == pytest.approx(0.0, abs=1e-4)
         # CCs on the beam length only (ranges) and joint postures get no trace
-        assert "CC_TableDistance" not in view._traces
-        assert "CC_PostureLeft" not in view._traces
+        assert "CC_TableDistance" not in view.traces
+        assert "CC_PostureLeft" not in view.traces
     finally:
         view.close()

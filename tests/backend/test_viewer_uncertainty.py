@@ -104,7 +104,7 @@ def _assert_snapshot_matches(snapshot: EngineSnapshot, expected: dict[str, Any])
 
 
 def _handle_pose(view: SceneMirror, node: str) -> np.ndarray:
-    handle = view._handles[node]
+    handle = view.handles[node]
     return np.array(pose_of_handle(handle.wxyz, handle.position).homogeneous)
 
 
@@ -147,7 +147,7 @@ def test_an_uncertain_object_is_drawn_true_with_a_ghost_at_the_estimate(
     assert not np.allclose(barrel.T_world_true, barrel.T_world_estimate, atol=1e-4)
     _wait_for_pose(object_mirror, "/gizmos/objects/Barrel", barrel.T_world_nominal)
     # the ±1σ ellipsoid: on top of the estimated barrel, half axes = σx, σy and a flat z
-    sigma = object_mirror._handles["/uncertainty/Barrel/sigma"]
+    sigma = object_mirror.handles["/uncertainty/Barrel/sigma"]
     wait_for(lambda: np.allclose(
         sigma.scale, [barrel.sigma[0], barrel.sigma[1], SIGMA_MIN_M], atol=1e-6
     ))
@@ -157,7 +157,7 @@ def test_an_uncertain_object_is_drawn_true_with_a_ghost_at_the_estimate(
     table = object_mirror.session.spec.objects[0]
     assert table.name == "Table"
     assert np.allclose(_handle_pose(object_mirror, "/objects/Table")[:3, 3], table.base.xyz)
-    assert not any(n.startswith("/uncertainty/Table") for n in object_mirror._handles)
+    assert not any(n.startswith("/uncertainty/Table") for n in object_mirror.handles)
 
 
 def test_the_ghost_follows_the_estimate(object_mirror: SceneMirror) -> None:
@@ -167,7 +167,7 @@ def test_the_ghost_follows_the_estimate(object_mirror: SceneMirror) -> None:
     after = session.frame.snapshot.uncertain_bodies["Barrel"]
     assert np.linalg.norm(after.estimate - before.estimate) > 1e-5  # it moved
     _wait_for_pose(object_mirror, "/uncertainty/Barrel/estimate", after.T_world_estimate)
-    sigma = object_mirror._handles["/uncertainty/Barrel/sigma"]
+    sigma = object_mirror.handles["/uncertainty/Barrel/sigma"]
     wait_for(lambda: np.allclose(sigma.scale[:2], after.sigma, atol=1e-6))
 
 
@@ -189,7 +189,7 @@ def test_an_uncertain_robot_is_drawn_at_its_true_base(robot_mirror: SceneMirror)
     # the ghost base marker at the estimate, off the truth
     _wait_for_pose(robot_mirror, "/uncertainty/RightArm/estimate", arm.T_world_estimate)
     assert not np.allclose(arm.T_world_estimate, arm.T_world_true, atol=1e-4)
-    sigma = robot_mirror._handles["/uncertainty/RightArm/sigma"]
+    sigma = robot_mirror.handles["/uncertainty/RightArm/sigma"]
     wait_for(lambda: np.allclose(sigma.position, arm.T_world_estimate[:3, 3], atol=1e-6))
     # the certain robot and the (now certain) barrel: as before, no ghost
     left = snapshot.link_poses["LeftArm"]["panda_link7"]
@@ -197,8 +197,9 @@ def test_an_uncertain_robot_is_drawn_at_its_true_base(robot_mirror: SceneMirror)
     barrel = session.spec.objects[1]
     assert barrel.name == "Barrel" and barrel.uncertainty is None
     assert np.allclose(_handle_pose(robot_mirror, "/objects/Barrel")[:3, 3], barrel.base.xyz)
-    assert {n for n in robot_mirror._handles if n.startswith("/uncertainty/")} == {
-        "/uncertainty/RightArm/estimate", "/uncertainty/RightArm/sigma"
+    assert {n for n in robot_mirror.handles if n.startswith("/uncertainty/")} == {
+        "/uncertainty/RightArm/estimate", "/uncertainty/RightArm/estimate/label",
+        "/uncertainty/RightArm/sigma",
     }
 
 
@@ -212,8 +213,8 @@ def test_a_certain_project_has_no_ghosts(session: Session) -> None:
     view.start()
     try:
         wait_for(lambda: len(view.update_times_s) > 2)
-        assert "/objects/Table" in view._handles
-        assert not any(n.startswith("/uncertainty") for n in view._handles)
+        assert "/objects/Table" in view.handles
+        assert not any(n.startswith("/uncertainty") for n in view.handles)
         table = session.spec.objects[0]
         assert np.allclose(_handle_pose(view, "/objects/Table")[:3, 3], table.base.xyz)
     finally:

@@ -17,7 +17,7 @@ import yaml
 
 from backend.edits import set_frame_world_pose
 from backend.runner import Runner
-from backend.viewer import _structure_key
+from backend.viewer import structure_key
 
 TIMEOUT_MS = 90_000  # the machine is shared: generous, these are not speed checks
 
@@ -222,7 +222,7 @@ def test_open_another_project_and_create_a_new_one(
     page.locator('[data-tree="object:Ball"]').wait_for()
     assert session.spec.name == "keep_distance"
     # the 3D view follows the new session
-    wait_until(lambda: studio_root.mirror._structure == _structure_key(session.spec),
+    wait_until(lambda: studio_root.mirror.structure == structure_key(session.spec),
                "the 3D view to show keep_distance")
     page.wait_for_timeout(1000)
     page.screenshot(path=str(artifacts / "27-opened-keep-distance.png"))
