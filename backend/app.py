@@ -18,6 +18,7 @@ from backend.errors import install_error_handlers
 from backend.live import FrameEncoder, serve_live
 from backend.routes import collisions as collision_routes
 from backend.routes import elements, packages, project, run, skills, studio, sweeps, teaching
+from backend.routes import replay as replay_routes
 from backend.routes import viewer as viewer_routes
 from backend.security import (
     DEFAULT_MAX_BODY_BYTES,
@@ -138,6 +139,8 @@ def create_app(
     app.include_router(sweeps.router)
     app.include_router(viewer_routes.router)
     app.include_router(collision_routes.router)
+    app.include_router(replay_routes.router)
+    replay_routes.record(session)  # every run is recorded from now on
     encoder = FrameEncoder()
 
     @app.websocket("/api/live")

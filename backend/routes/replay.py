@@ -1,0 +1,122 @@
+"""Record and replay: ``/api/replay`` (see :mod:`backend.recording`).
+
+``GET /api/replay`` the recording's extent and the replay's state; ``PUT /api/replay/cursor``
+shows the recording at ``t`` in the 3D view (``DELETE``: back to live);
+``GET /api/replay/sample?t=`` what it shows there (active states, every CC's outputs);
+``GET /api/replay/series?task=`` a CC's recorded y and yd; ``GET /api/replay/export`` the
+recording as JSON, ``POST /api/replay/import`` re-opens one (``DELETE``: back to the live
+recording); ``PUT /api/replay/breakpoints`` FSM states and events that pause the run.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Body, Query
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel, ConfigDict, Field
+
+from backend.commands import CommandError
+from backend.errors import ERROR_RESPONSES
+from backend.recording import Breakpoints, recorder_for
+from backend.routes import SessionDep
+from backend.session import Session
+
+router = APIRouter(prefix="/api/replay", tags=["replay"], responses=ERROR_RESPONSES)
+
+
+def record(session: Session) -> None:
+    """Start recording ``session``'s runs (idempotent)."""
+    recorder_for(session)
+
+
+class Cursor(BaseModel):
+    """Where the timeline is."""
+
+    model_config = ConfigDict(extra="forbid")
+    t: float = Field(description="Simulated time [s] to show.", examples=[5.0])
+
+
+class BreakpointSet(BaseModel):
+    """What pauses a run: an FSM state entered, an event taken."""
+
+    model_config = ConfigDict(extra="forbid")
+    states: list[str] = Field(default_factory=list, examples=[["TraceCircle"]])
+    events: list[str] = Field(default_factory=list, examples=[["e_done"]])
+
+
+@router.get("", summary="The recording and the replay's state")
+async def get_replay(session: SessionDep) -> dict[str, Any]:
+    """Frames recorded (and the cap), their time span, cursor, breakpoints, last hit."""
+    return recorder_for(session).summary()
+
+
+@router.put("/cursor", summary="Show the recording at t")
+async def put_cursor(cursor: Cursor, session: SessionDep) -> dict[str, Any]:
+    """The 3D view shows the recorded frame at ``t`` (the last at or before it)."""
+    recorder = recorder_for(session)
+    if recorder.scrub(cursor.t) is None:
+        recorder.scrub(None)
+        raise CommandError("nothing is recorded yet: start a run", code="conflict")
+    sample = recorder.sample(cursor.t)
+    assert sample is not None
+    return sample
+
+
+@router.delete("/cursor", summary="Back to the live view")
+async def delete_cursor(session: SessionDep) -> dict[str, Any]:
+    recorder = recorder_for(session)
+    recorder.scrub(None)
+    return recorder.summary()
+
+
+@router.get("/sample", summary="What the recording shows at t")
+async def get_sample(session: SessionDep, t: float = Query(description="[s]")) -> dict[str, Any]:
+    sample = recorder_for(session).sample(t)
+    if sample is None:
+        raise CommandError("nothing is recorded yet: start a run", code="not_found")
+    return sample
+
+
+@router.get("/series", summary="A CC's recorded y and yd")
+async def get_series(
+    session: SessionDep,
+    task: str = Query(description="The CC's name."),
+    every: int = Query(1, ge=1, le=1000, description="Every n-th recorded frame."),
+) -> dict[str, Any]:
+    return recorder_for(session).series(task, every)
+
+
+@router.get("/export", summary="The recording as a JSON file")
+async def export_recording(session: SessionDep) -> JSONResponse:
+    document = recorder_for(session).export()
+    name = (document["project"] or "recording").replace('"', "")
+    return JSONResponse(document, headers={
+        "Content-Disposition": f'attachment; filename="{name}-recording.json"'})
+
+
+@router.post("/import", summary="Re-open an exported recording")
+async def import_recording(
+    session: SessionDep,
+    document: Annotated[dict[str, Any], Body(description="An exported recording.")],
+) -> dict[str, Any]:
+    recorder = recorder_for(session)
+    try:
+        recorder.open(document)
+    except ValueError as error:
+        raise CommandError(str(error), path="body") from error
+    return recorder.summary()
+
+
+@router.delete("/import", summary="Back to the live recording")
+async def close_import(session: SessionDep) -> dict[str, Any]:
+    recorder = recorder_for(session)
+    recorder.close_imported()
+    return recorder.summary()
+
+
+@router.put("/breakpoints", summary="FSM states and events that pause the run")
+async def put_breakpoints(points: BreakpointSet, session: SessionDep) -> dict[str, Any]:
+    recorder = recorder_for(session)
+    recorder.breakpoints = Breakpoints(frozenset(points.states), frozenset(points.events))
+    return recorder.summary()
