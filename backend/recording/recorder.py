@@ -49,10 +49,15 @@ TRAIL_PERIOD_S = 0.2
 
 @dataclass(frozen=True)
 class Breakpoints:
-    """What pauses a run: FSM states entered, events taken (by name)."""
+    """What pauses a run: FSM states entered (``fsm:State`` as the frames name them, or
+    ``State`` in any FSM), events taken (by name)."""
 
     states: frozenset[str] = frozenset()
     events: frozenset[str] = frozenset()
+
+    def has_state(self, qualified: str) -> bool:
+        """Whether entering ``qualified`` (``fsm:State``) is a breakpoint."""
+        return qualified in self.states or qualified.split(":", 1)[-1] in self.states
 
 
 @dataclass
@@ -127,7 +132,8 @@ class Recorder:
         self, t: float, entered: list[str], events: list[EventRecord]
     ) -> None:
         points = self.breakpoints
-        hit = next((BreakpointHit("state", s, t) for s in entered if s in points.states), None)
+        hit = next((BreakpointHit("state", s, t) for s in entered if points.has_state(s)),
+                   None)
         if hit is None:
             hit = next((BreakpointHit("event", e.name, t) for e in events
                         if e.name in points.events), None)
@@ -148,13 +154,16 @@ class Recorder:
         return self._imported is not None
 
     def frame_at(self, t: float, source: _Source | None = None) -> LiveFrame | None:
-        """The recorded frame at ``t`` [s]: the last one at or before it (the first one
-        before the recording's start); None without frames."""
+        """The recorded frame at ``t`` [s]: the first one at or after it, i.e. what the
+        live view showed from ``t`` on (the last one after the recording's end); None
+        without frames. Frames are recorded at the first publication of each
+        :data:`RECORD_PERIOD_S`, so this is the live frame of the first publication at or
+        after ``t`` when ``t`` is a multiple of the period."""
         source = source or self.source()
         if not source.frames:
             return None
-        index = bisect.bisect_right(source.times(), t + 1e-9) - 1
-        return source.frames[max(index, 0)]
+        index = bisect.bisect_left(source.times(), t - 1e-9)
+        return source.frames[min(index, len(source.frames) - 1)]
 
     # ------------------------------------------------------------------------ replay
     @property

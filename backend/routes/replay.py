@@ -5,11 +5,17 @@ shows the recording at ``t`` in the 3D view (``DELETE``: back to live);
 ``GET /api/replay/sample?t=`` what it shows there (active states, every CC's outputs);
 ``GET /api/replay/series?task=`` a CC's recorded y and yd; ``GET /api/replay/export`` the
 recording as JSON, ``POST /api/replay/import`` re-opens one (``DELETE``: back to the live
-recording); ``PUT /api/replay/breakpoints`` FSM states and events that pause the run.
+recording; the request body limit applies, so a long recording is saved and opened in the
+project folder instead: ``POST /api/replay/save``, ``POST /api/replay/open``, gzipped JSON
+under ``recordings/``); ``PUT /api/replay/breakpoints`` FSM states and events that pause
+the run.
 """
 
 from __future__ import annotations
 
+import gzip
+import json
+import re
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Query
@@ -20,7 +26,11 @@ from backend.commands import CommandError
 from backend.errors import ERROR_RESPONSES
 from backend.recording import Breakpoints, recorder_for
 from backend.routes import SessionDep
-from backend.session import Session
+from backend.session import Session, confined_path
+
+#: where saved recordings go, in the project folder
+RECORDINGS_DIR = "recordings"
+RECORDING_NAME = r"^[A-Za-z0-9_.-]{1,80}$"
 
 router = APIRouter(prefix="/api/replay", tags=["replay"], responses=ERROR_RESPONSES)
 
@@ -35,6 +45,19 @@ class Cursor(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     t: float = Field(description="Simulated time [s] to show.", examples=[5.0])
+
+
+class RecordingFile(BaseModel):
+    """A recording saved in the project's ``recordings/`` folder."""
+
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(description="File name without folder (``.json.gz`` is added).",
+                      pattern=RECORDING_NAME, examples=["first-run"])
+
+
+def _recording_path(session: Session, name: str) -> Any:
+    stem = re.sub(r"\.json(\.gz)?$", "", name)
+    return confined_path(session.project_dir, f"{RECORDINGS_DIR}/{stem}.json.gz")
 
 
 class BreakpointSet(BaseModel):
@@ -112,6 +135,30 @@ async def import_recording(
 async def close_import(session: SessionDep) -> dict[str, Any]:
     recorder = recorder_for(session)
     recorder.close_imported()
+    return recorder.summary()
+
+
+@router.post("/save", summary="Save the recording in the project folder")
+async def save_recording(file: RecordingFile, session: SessionDep) -> dict[str, Any]:
+    path = _recording_path(session, file.name)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    document = recorder_for(session).export()
+    path.write_bytes(gzip.compress(json.dumps(document).encode("utf-8"), compresslevel=5))
+    return {"path": path.relative_to(session.project_dir.resolve()).as_posix(),
+            "frames": len(document["frames"])}
+
+
+@router.post("/open", summary="Re-open a recording saved in the project folder")
+async def open_recording(file: RecordingFile, session: SessionDep) -> dict[str, Any]:
+    path = _recording_path(session, file.name)
+    if not path.is_file():
+        raise CommandError(f"no recording {file.name!r} in {RECORDINGS_DIR}/",
+                           code="not_found", path="name")
+    recorder = recorder_for(session)
+    try:
+        recorder.open(json.loads(gzip.decompress(path.read_bytes())))
+    except (ValueError, OSError) as error:
+        raise CommandError(str(error), path="name") from error
     return recorder.summary()
 
 
