@@ -16,7 +16,7 @@ from backend_helpers import wait_for
 from fastapi.testclient import TestClient
 
 from backend.app import create_app
-from backend.recording import RECORD_PERIOD_S, RECORDING_FRAMES, recorder_for
+from backend.recording import RECORD_PERIOD_S, RECORDING_FRAMES
 from backend.server import free_port
 from backend.session import Session
 from backend.state import LiveFrame
