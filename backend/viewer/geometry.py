@@ -31,7 +31,7 @@ VIEW_DIRECTIONS: dict[str, tuple[float, float, float]] = {
 #: vertical field of view of viser's camera [rad] (its default, 50°)
 CAMERA_FOV_RAD = np.deg2rad(50.0)
 #: the smallest radius framed [m] (one frame alone is not zoomed in to a point)
-MIN_FRAMED_RADIUS_M = 0.15
+MIN_FRAMED_RADIUS_M = 0.3
 
 
 @dataclass(frozen=True)
@@ -160,9 +160,9 @@ def camera_for(
     centre: FloatArray, radius: float, preset: str, fov_rad: float = CAMERA_FOV_RAD
 ) -> tuple[FloatArray, FloatArray]:
     """Camera position and look-at point that show a sphere (``centre``, ``radius``) whole:
-    at distance ``radius / sin(fov / 2)`` along the preset's direction (1.1 × for a
-    margin)."""
+    at distance ``radius / sin(fov / 2)`` along the preset's direction, times 0.85: the
+    sphere around the box's half diagonal is generous, the scene's corners stay in view."""
     direction = np.asarray(VIEW_DIRECTIONS[preset], dtype=float)
     direction /= np.linalg.norm(direction)
-    distance = 1.1 * radius / np.sin(0.5 * fov_rad)
+    distance = 0.85 * radius / np.sin(0.5 * fov_rad)
     return np.asarray(centre, dtype=float) + distance * direction, np.asarray(centre, dtype=float)

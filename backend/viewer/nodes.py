@@ -210,8 +210,11 @@ class SceneNodes:
         scene = self.server.scene
         path = f"/frames/{name}"
         self._keep(path, scene.add_frame(path, axes_length=FRAME_AXES_M, axes_radius=0.004))
+        # a frame on an object is labelled below-left of its origin, one on a robot
+        # above-right: a tool frame on its target keeps both labels readable
         self._keep(f"{path}/label", scene.add_label(
-            f"{path}/label", name, anchor="bottom-left", font_screen_scale=0.8,
+            f"{path}/label", name, anchor="top-right" if on_object else "bottom-left",
+            font_screen_scale=0.8,
         ))
         if on_object:
             gizmo_path = f"/gizmos/frames/{name}"

@@ -12,6 +12,9 @@ import { Inspector, type Selection } from "./Inspector";
 import { AddDialog, type AddKind } from "./AddDialog";
 import type { SchemaNode } from "./forms";
 import { SAVE_SKILLS_EVENT, WORKSPACES } from "./workspaces";
+import { BesidePanel, BesideToggle, ViewerHost, ViewerSlot } from "./view/ViewerFrame";
+import { useViewLayout } from "./view/layout";
+import { ReplayPanel } from "./replay/ReplayPanel";
 import { SkillTimeline } from "./skills/Timeline";
 import { SkillsOffBanner } from "./skills/SkillsOffBanner";
 import { GlossaryPanel, Term, openGlossary } from "./glossary";
@@ -64,6 +67,7 @@ export function App() {
   const [banner, setBanner] = useState<string | null>(null);
   const [paused, setPaused] = useState(false);
   const [bottomTab, setBottomTab] = useState<string>("plots");
+  const { layout, toggleBeside, setBesideWidth } = useViewLayout();
   const [plotTask, setPlotTask] = useState<string>("");
   const [loadError, setLoadError] = useState<string | null>(null);
   const [workspace, setWorkspace] = useState<string>(() => window.location.hash.replace(/^#/, "") || "design");
@@ -328,13 +332,14 @@ export function App() {
         const other = WORKSPACES.find((w) => w.id === workspace);
         if (!other) return null;
         const Component = other.component;
-        return <main className="main workspace-main" data-testid={`workspace-${other.id}-view`}><Component ctx={ctx} /></main>;
+        const beside = layout.beside.includes(other.id);
+        return <main className={`main workspace-main${beside ? " with-view" : ""}`} data-testid={`workspace-${other.id}-view`}><Component ctx={ctx} />{beside && <BesidePanel width={layout.besideWidth} setWidth={setBesideWidth} />}<BesideToggle on={beside} toggle={() => toggleBeside(other.id)} /></main>;
       })()}
       {/* the design workspace stays mounted (the 3D view keeps its connection) and is hidden */}
       <main className="main" style={WORKSPACES.some((w) => w.id === workspace) ? { display: "none" } : undefined}>
         <SceneTree ctx={ctx} selection={selection} select={setSelection} add={setAdding} />
         <section className="viewport">
-          <iframe title="3D view" src={`/viewer/${tokenQuery ? "?" + tokenQuery : ""}`} data-testid="viewer" />
+          <ViewerSlot name="design" />
         </section>
         <aside className="inspector">
           <Inspector ctx={ctx} selection={selection} select={setSelection} />
@@ -344,6 +349,7 @@ export function App() {
         <div className="tabs">
           <button className={bottomTab === "plots" ? "active" : ""} onClick={() => setBottomTab("plots")}>Plots</button>
           <button className={bottomTab === "log" ? "active" : ""} onClick={() => setBottomTab("log")} data-testid="log-tab">Log ({logs.length})</button>
+          <button className={bottomTab === "replay" ? "active" : ""} onClick={() => setBottomTab("replay")} data-testid="replay-tab" title="Scrub the recorded run: 3D view, plot and active states">Replay</button>
           {bottomTab === "plots" && <>
             <label className="inline">task <select value={shownTask} onChange={(e) => setPlotTask(e.target.value)} data-testid="plot-task">{tasksInRun.map((t) => <option key={t}>{t}</option>)}</select></label>
             <button className="small" onClick={() => setPaused(!paused)} data-testid="pause-plots">{paused ? "▶ resume plots" : "❚❚ pause plots"}</button>
@@ -351,7 +357,7 @@ export function App() {
           </>}
           <SkillTimeline live={live} compact />
         </div>
-        {bottomTab === "plots" ? (
+        {bottomTab === "replay" ? <ReplayPanel /> : bottomTab === "plots" ? (
           <div className="plots">{plots.map((p) => <Plot key={p.id} spec={p} paused={paused} />)}</div>
         ) : (
           <div className="log" data-testid="log">
@@ -367,6 +373,7 @@ export function App() {
         <span>tick {(stats?.tick_mean_us ?? 0).toFixed(0)} µs mean</span>
         <span data-testid="fsm">FSM: {frame?.fsm.length ? frame.fsm.join(", ") : "—"}</span>
       </footer>
+      <ViewerHost active={workspace === "design" || !WORKSPACES.some((w) => w.id === workspace) ? "design" : layout.beside.includes(workspace) ? "beside" : null} selection={selection} tokenQuery={tokenQuery} />
       <GlossaryPanel />
       {adding && <AddDialog kind={adding} ctx={ctx} close={() => setAdding(null)} select={setSelection} />}
       {saving && <SaveDialog draft={draft} changes={saving} tunedCount={tunedCount} cancel={() => setSaving(null)} save={doSave} />}

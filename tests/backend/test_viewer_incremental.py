@@ -102,7 +102,8 @@ def test_camera_distance_shows_the_sphere() -> None:
     assert centre == pytest.approx([0.5, 0, 0]) and radius == pytest.approx(0.5)
     position, look_at = camera_for(centre, radius, "front")
     distance = float(np.linalg.norm(position - look_at))
-    assert radius / distance <= np.sin(CAMERA_FOV_RAD / 2)  # the sphere fits in the cone
+    # the box's corners (±0.5, 0, 0 about the centre) fit in the view cone
+    assert 0.5 / distance <= np.sin(CAMERA_FOV_RAD / 2)
 
 
 def test_labels_of_frames_that_meet_are_merged() -> None:
