@@ -160,9 +160,9 @@ def camera_for(
     centre: FloatArray, radius: float, preset: str, fov_rad: float = CAMERA_FOV_RAD
 ) -> tuple[FloatArray, FloatArray]:
     """Camera position and look-at point that show a sphere (``centre``, ``radius``) whole:
-    at distance ``radius / sin(fov / 2)`` along the preset's direction, times 0.85: the
-    sphere around the box's half diagonal is generous, the scene's corners stay in view."""
+    at distance ``radius / sin(fov / 2)`` along the preset's direction (the sphere then
+    touches the vertical field of view; every point inside it is seen)."""
     direction = np.asarray(VIEW_DIRECTIONS[preset], dtype=float)
     direction /= np.linalg.norm(direction)
-    distance = 0.85 * radius / np.sin(0.5 * fov_rad)
+    distance = radius / np.sin(0.5 * fov_rad)
     return np.asarray(centre, dtype=float) + distance * direction, np.asarray(centre, dtype=float)

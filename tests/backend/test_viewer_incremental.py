@@ -97,13 +97,18 @@ def test_the_camera_frames_the_scene_and_an_element(
     assert client.post("/api/studio/viewer/camera", json={"preset": "up"}).status_code == 422
 
 
-def test_camera_distance_shows_the_sphere() -> None:
-    centre, radius = bounding_sphere([np.zeros(3), np.array([1.0, 0.0, 0.0])])
-    assert centre == pytest.approx([0.5, 0, 0]) and radius == pytest.approx(0.5)
-    position, look_at = camera_for(centre, radius, "front")
-    distance = float(np.linalg.norm(position - look_at))
-    # the box's corners (±0.5, 0, 0 about the centre) fit in the view cone
-    assert 0.5 / distance <= np.sin(CAMERA_FOV_RAD / 2)
+def test_every_preset_shows_the_whole_box() -> None:
+    corners = [np.array([x, y, z]) for x in (-0.5, 0.5) for y in (-0.3, 0.3) for z in (0, 0.4)]
+    centre, radius = bounding_sphere(corners)
+    assert centre == pytest.approx([0, 0, 0.2])
+    assert radius == pytest.approx(0.5 * np.linalg.norm([1.0, 0.6, 0.4]))
+    for preset in ("fit", "front", "side", "top", "iso"):
+        position, look_at = camera_for(centre, radius, preset)
+        axis = (look_at - position) / np.linalg.norm(look_at - position)
+        for corner in corners:
+            ray = corner - position
+            angle = np.arccos(np.dot(ray, axis) / np.linalg.norm(ray))
+            assert angle < CAMERA_FOV_RAD / 2, (preset, corner)
 
 
 def test_labels_of_frames_that_meet_are_merged() -> None:
