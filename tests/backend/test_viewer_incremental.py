@@ -40,7 +40,8 @@ def test_adding_and_removing_a_frame_touches_only_its_nodes(
     frame = {"name": "corner", "body": "Table", "segment": "top",
              "offset": {"xyz": [0.1, 0.1, 0.0]}}
     assert client.post("/api/scene/object-frames", json=frame).status_code == 201
-    wait_for(lambda: "/frames/corner" in view.handles)
+    nodes = view.nodes
+    wait_for(lambda: "frame:corner" in nodes.keys)  # set once all its nodes are built
     added = set(view.handles) - set(before)
     assert added == {"/frames/corner", "/frames/corner/label", "/gizmos/frames/corner"}
     assert view.nodes.rebuilt_elements == built + 1
@@ -52,7 +53,7 @@ def test_adding_and_removing_a_frame_touches_only_its_nodes(
     wait_for(lambda: np.allclose(view.handles["/frames/corner"].position, T[:3, 3], atol=1e-6))
 
     assert client.delete("/api/scene/object-frames/corner").status_code == 204
-    wait_for(lambda: "/frames/corner" not in view.handles)
+    wait_for(lambda: "frame:corner" not in nodes.keys)
     assert set(view.handles) == set(before)
     assert all(view.handles[name] is handle for name, handle in before.items())
 
