@@ -44,7 +44,7 @@ def _open(studio: Studio, browser: Any, query: str = "") -> Any:
     page.set_default_timeout(TIMEOUT_MS)
     page.goto(studio.url + "/" + query)
     page.get_by_test_id("scene-tree").wait_for()
-    page.frame_locator('[data-testid="viewer"]').locator("canvas").first.wait_for()
+    page.frame_locator('[data-testid="viewer"]').locator("canvas").first.wait_for(state="attached")
     return page
 
 
