@@ -17,7 +17,17 @@ import backend
 from backend.errors import install_error_handlers
 from backend.live import FrameEncoder, serve_live
 from backend.routes import collisions as collision_routes
-from backend.routes import elements, packages, project, run, skills, studio, sweeps, teaching
+from backend.routes import (
+    elements,
+    packages,
+    project,
+    run,
+    skills,
+    start_pose,
+    studio,
+    sweeps,
+    teaching,
+)
 from backend.routes import viewer as viewer_routes
 from backend.security import (
     DEFAULT_MAX_BODY_BYTES,
@@ -129,6 +139,7 @@ def create_app(
     app.include_router(project.router)
     app.include_router(elements.router)
     app.include_router(studio.router)
+    app.include_router(start_pose.router)
     app.include_router(packages.router)
     app.include_router(teaching.router)
     app.include_router(skills.router)

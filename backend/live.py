@@ -11,9 +11,11 @@ Python work runs while the runner sleeps.
 
 Messages (JSON text):
 
-* ``{"type": "hello", "rate_hz", "joints": [...], "tasks": {CC: [outputs]},
-  "vkcs": {VKC: [features]}, "scene_version"}`` first, and again whenever the scene's
-  structure changed;
+* ``{"type": "hello", "rate_hz", "joints": [...], "joint_units": ["rad" | "m", ...],
+  "tasks": {CC: [outputs]}, "units": {CC: ["m" | "rad", ...]}, "vkcs": {VKC: [features]},
+  "scene_version"}`` first, and again whenever the scene's structure changed (``units``:
+  each output's unit, rad for angles — which the engine wraps — m for lengths; joint
+  outputs have their joint's unit);
 * ``{"type": "frame", "seq", "wall", "state", "error", "t", "steps", "q", "qdot",
   "tasks": {CC: {"y", "yd", "e", "w", "kp", "active"}}, "features": {VKC: [...]},
   "fsm": [...], "events": [{"seq", "name", "t", "tick", "source"}], "stats": {...}}``.
@@ -35,6 +37,7 @@ from fastapi import WebSocket, WebSocketDisconnect
 
 from backend.session import Session
 from backend.state import LiveFrame
+from studio.introspection import angular_units, joint_units
 
 DEFAULT_RATE_HZ = 30.0
 MAX_RATE_HZ = 120.0
@@ -91,12 +94,15 @@ def frame_message(frame: LiveFrame) -> dict[str, Any]:
 def hello_message(session: Session, frame: LiveFrame) -> dict[str, Any]:
     """The ``hello`` message: names that frames leave out."""
     app = session.runner.app
+    tasks = {task.name: list(task.outputs) for task in frame.snapshot.tasks}
     return {
         "type": "hello",
         "project": session.spec.name,
         "rate_hz": frame.rate_hz,
         "joints": list(app.scene.joint_names()),
-        "tasks": {task.name: list(task.outputs) for task in frame.snapshot.tasks},
+        "joint_units": joint_units(app),
+        "tasks": tasks,
+        "units": {name: angular_units(app.ccs[name].angular) for name in tasks if name in app.ccs},
         "vkcs": {name: list(vkc.feature_names) for name, vkc in app.vkcs.items()},
         "scene_version": frame.scene_version,
     }

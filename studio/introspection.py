@@ -50,6 +50,7 @@ __all__ = [
     "LoopClosure",
     "TaskIntrospection",
     "TickIntrospection",
+    "angular_units",
     "inspect_tick",
     "joint_units",
     "level_contributions",
@@ -249,7 +250,8 @@ def level_contributions(
     return cumulative
 
 
-def _units(angular: FloatArray) -> list[str]:
+def angular_units(angular: FloatArray) -> list[str]:
+    """``rad`` where ``angular`` flags an angle (> 0), else ``m``, per row."""
     return ["rad" if flag > 0 else "m" for flag in angular]
 
 
@@ -277,12 +279,12 @@ def _task(app: Application, cc: ConstraintController) -> TaskIntrospection:
         level=level,
         level_rows=(start, stop),
         feature_names=list(vkc.feature_names) if vkc is not None else [],
-        feature_units=_units(vkc.angular) if vkc is not None else [],
+        feature_units=angular_units(vkc.angular) if vkc is not None else [],
         chi_f=vkc.feature_coordinates.copy() if vkc is not None else np.zeros(0),
         Jf=vkc.Jf.copy() if vkc is not None else np.zeros((6, 0)),
         closure=closure,
         outputs=list(cc.output_names),
-        output_units=_units(cc.angular),
+        output_units=angular_units(cc.angular),
         output_kinds=list(cc.kinds),
         y=np.array(cc.y, dtype=float),
         yd=np.array(cc.yd, dtype=float),
@@ -303,7 +305,7 @@ def inspect_tick(app: Application, task: str) -> TickIntrospection:
     """
     if not app.configured or app.last_tick_step is None:
         raise IntrospectionError(
-            "no control tick has been solved yet: step one tick first (POST /api/run/step)"
+            "no control tick has been solved yet: step one tick first (Step)"
         )
     if task not in app.ccs:
         raise IntrospectionError(

@@ -2,8 +2,9 @@
 
 * ``GET /api/studio/catalog``: robot models, ready objects, VKC chains and trajectory types
   to choose from in forms;
-* ``GET /api/studio/bodies``: each body's segments (for object frames) and joints, with
+* ``GET /api/studio/bodies``: each body's links (for object frames) and joints, with
   the robots' joint velocity limits (for plots);
+* ``GET /api/studio/links``, ``POST /api/studio/reach``: see :mod:`backend.routes.start_pose`;
 * ``GET /api/studio/saved``: the project as saved in its folder (not the running one), so
   the studio can show the saved project, its edited draft and the live session apart;
 * ``POST /api/studio/save``: write a given project (the studio's draft) to the project file
@@ -22,7 +23,6 @@
 from __future__ import annotations
 
 import difflib
-import math
 import shutil
 from pathlib import Path
 from typing import Literal
@@ -35,6 +35,7 @@ from backend.commands import CommandError
 from backend.errors import ERROR_RESPONSES
 from backend.models import NAME_PATTERN
 from backend.routes import SessionDep
+from backend.routes.start_pose import finite, robot_links
 from backend.runner import Runner
 from backend.session import confined_path, save_spec, updated_document
 from studio.project.io import PROJECT_FILE, ProjectError, load_project
@@ -85,6 +86,11 @@ class BodyInfo(BaseModel):
     joints: list[str] = Field(default_factory=list, description="Robot.joint names")
     velocity_limits: list[float | None] = Field(default_factory=list,
                                                 description="[rad/s or m/s], null = none")
+    lower: list[float | None] = Field(default_factory=list,
+                                      description="joint position limits [rad or m], null = none")
+    upper: list[float | None] = Field(default_factory=list)
+    home: list[float] = Field(default_factory=list,
+                              description="the model's default joint positions [rad or m]")
 
 
 class SaveDraft(BaseModel):
@@ -172,21 +178,22 @@ async def catalog() -> Catalog:
 
 @router.get("/bodies", summary="Segments and joints of every body")
 async def bodies(session: SessionDep) -> dict[str, BodyInfo]:
-    """Each robot's and object's segments (links and frames) and each robot's joints."""
+    """Each robot's links and object's segments (what object frames attach to; a robot's
+    joints are listed apart) and each robot's joints."""
 
     def read(runner: Runner) -> dict[str, BodyInfo]:
         scene = runner.app.scene
         out: dict[str, BodyInfo] = {}
         frame_names = {f.name for f in runner.spec.object_frames}
         for name, robot in scene.robots.items():
-            limits = [float(v) if math.isfinite(float(v)) else None
-                      for v in robot.velocity_limit]
             joints = [j for j in scene.joint_names() if j.startswith(f"{name}.")]
             out[name] = BodyInfo(
                 kind="robot",
-                segments=[s for s in robot.segments() if s not in frame_names],
+                segments=[s for s in robot_links(robot) if s not in frame_names],
                 joints=joints,
-                velocity_limits=limits[: len(joints)],
+                velocity_limits=finite(robot.velocity_limit)[: len(joints)],
+                lower=finite(robot.lower), upper=finite(robot.upper),
+                home=[float(v) for v in robot.home],
             )
         for name, obj in scene.objects.items():
             out[name] = BodyInfo(kind="object", segments=list(obj.segment_names()))

@@ -224,8 +224,8 @@ async def get_tick(session: SessionDep, task: str | None = None) -> TeachingTick
     def inspect(runner: Runner) -> TeachingTick:
         if runner.state is RunState.RUNNING:
             raise CommandError(
-                "the session is running: pause it (POST /api/run/pause) or step it "
-                "(POST /api/run/step) to inspect a tick",
+                "the session is running: pause it (Pause) or step it one tick (Step) "
+                "to inspect a tick",
                 code="conflict",
             )
         app = runner.app

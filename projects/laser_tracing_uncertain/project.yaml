@@ -41,9 +41,9 @@
 format: 1
 name: laser_tracing_uncertain
 description: >-
-  The iTaSC 2.0 manual's laser tracing: two Pandas with laser pointers; the left one traces
-  a circle (r = 0.1 m) on a table, the right one a square (side 0.08 m) on a barrel
-  (r = 0.15 m), both keeping the beam length in [0.15, 0.45] m; skills sequence the tasks.
+  laser_tracing with a barrel 3 cm off where it is believed to be: the right laser also
+  measures distances (1 mm noise, dropouts) and a Kalman filter corrects the barrel's
+  estimate while the square is traced, so the square ends up on the true barrel.
 rate_hz: 500
 
 robots:

@@ -32,7 +32,11 @@ def test_bodies_have_segments_joints_and_limits(client: TestClient) -> None:
     assert robot["joints"][0] == "Robot.panda_joint1" and len(robot["joints"]) == 7
     assert len(robot["velocity_limits"]) == 7
     assert bodies["Table"] == {"kind": "object", "segments": ["base", "top"], "joints": [],
-                               "velocity_limits": []}
+                               "velocity_limits": [], "lower": [], "upper": [], "home": []}
+    # links only: a robot's joints are listed apart, never among the segments
+    assert not [s for s in robot["segments"] if "joint" in s]
+    assert len(robot["lower"]) == len(robot["upper"]) == len(robot["home"]) == 7
+    assert robot["lower"][3] < robot["home"][3] < robot["upper"][3]
 
 
 def test_save_writes_the_draft_not_the_session(client: TestClient, project_dir: Path) -> None:
