@@ -13,6 +13,19 @@ const LISTS = { robot: "robots", object: "objects", frame: "object_frames", vkc:
 const DEFS = { robot: "RobotSpec", object: "ObjectSpec", frame: "ObjectFrameSpec", vkc: "VKCSpec", cc: "CCSpec" } as const;
 const TITLES = { robot: "Add a robot", object: "Add an object", frame: "Add an object frame", vkc: "Add a virtual kinematic chain", cc: "Add a constraint-controller" } as const;
 
+const KIND_WORDS = { robot: "robot", object: "object", frame: "object frame", vkc: "VKC", cc: "CC" } as const;
+
+/** Why `to` cannot be the new name of the `kind` element now called `from` (another element
+ * of its list has it), or null. Bodies (robots and objects) share one list of names. */
+export function nameInUse(spec: ProjectSpec, kind: AddKind, from: string, to: string): string | null {
+  if (!to || to === from) return null;
+  const lists: (keyof typeof LISTS)[] = kind === "robot" || kind === "object" ? ["robot", "object"] : [kind];
+  for (const k of lists) {
+    if ((spec[LISTS[k]] as { name: string }[]).some((x) => x.name === to)) return `the name ${to} is taken by another ${KIND_WORDS[k]}: pick another (or rename that one first)`;
+  }
+  return null;
+}
+
 /** Feature coordinates of a VKC: from the live stream, or the ready chain's names. */
 const CHAIN_FEATURES: Record<string, string[]> = {
   cartesian: ["x", "y", "z", "rx", "ry", "rz"], cylindrical: ["theta", "r", "z", "rx", "ry", "rz"],
@@ -72,10 +85,12 @@ export function buildFields(kind: AddKind, ctx: StudioContext, values: FormValue
     }
     case "frame": {
       const body = values.body as string;
-      const segments = bodies[body]?.segments;
+      const segments = body ? ctx.segmentsOf(body) : undefined;
+      const current = values.segment as string | undefined;
+      const options = segments && current && !segments.includes(current) ? [current, ...segments] : segments; // a frame of the file stays choosable
       return fieldsFromSchema(schema, DEFS.frame, {
         body: { kind: "select", options: bodyNames },
-        segment: segments ? { kind: "select", options: segments, help: `a link or frame of ${body}` } : { help: "pick the body first (a body not yet running: type the segment)" },
+        segment: { kind: "search", options: options ?? [], help: !body ? "pick the body first" : segments ? `a link of ${body} (type to search)` : `reading the links of ${body}…` },
       });
     }
     case "vkc": {
@@ -142,8 +157,8 @@ export function AddDialog({ kind, ctx, close, select }: { kind: AddKind; ctx: St
 
   const submit = async () => {
     const { value, errors: found } = parseForm(fields, values);
-    const existing = (ctx.draft[list] as { name: string }[]).map((i) => i.name);
-    if (value.name && existing.includes(value.name as string)) found.name = `${value.name} already exists`;
+    const taken = value.name ? nameInUse(ctx.draft, kind, "", value.name as string) : null;
+    if (taken) found.name = taken;
     setErrors(found); setOther([]);
     if (Object.keys(found).length) return;
     for (const generator of ["trajectory", "motion"]) if (value[generator] && !(value[generator] as Record<string, Json>).type) delete value[generator];

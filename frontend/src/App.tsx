@@ -2,7 +2,7 @@
 // Three projects are kept apart: `saved` (the file), `draft` (edited here, undoable) and
 // `running` (the session's project, with values live-tuned into it).
 import { useCallback, useEffect, useMemo, useReducer, useRef, useState, useSyncExternalStore } from "react";
-import { api, ApiError, liveUrl, tokenQuery, type BodyInfo, type Catalog, type CcSpec, type ProjectSpec, type RunStatus } from "./api";
+import { api, ApiError, errorPlace, liveUrl, tokenQuery, type BodyInfo, type Catalog, type CcSpec, type ProjectSpec, type RunStatus } from "./api";
 import { LiveClient } from "./live";
 import { draftReducer, diff, same, withTuned, clone, movedInRun, type Change } from "./draft";
 import { ProjectDialog, type ProjectDialogMode } from "./ProjectDialog";
@@ -34,6 +34,9 @@ export interface StudioContext {
   refreshRunning: () => Promise<ProjectSpec>;
   /** rename an object frame, VKC or CC in the running session: the run goes on, plots follow */
   renameLive: (kind: "frame" | "vkc" | "cc", from: string, to: string) => Promise<void>;
+  /** the links an object frame can attach to on body `body` of the draft: the running
+   * body's, else read from its model (GET /api/studio/links; undefined while loading) */
+  segmentsOf: (body: string) => string[] | undefined;
 }
 
 let logId = 0;
@@ -54,10 +57,13 @@ export function App() {
   const [bodies, setBodies] = useState<Record<string, BodyInfo>>({});
   const [catalog, setCatalog] = useState<Catalog | null>(null);
   const [tuned, setTuned] = useState<Tuned>({});
+  const [modelLinks, setModelLinks] = useState<Record<string, string[]>>({});
+  const linksAsked = useRef(new Set<string>());
   const [selection, setSelection] = useState<Selection | null>(null);
   const [adding, setAdding] = useState<AddKind | null>(null);
   const [saving, setSaving] = useState<Change[] | null>(null);
   const [projectDialog, setProjectDialog] = useState<ProjectDialogMode | null>(null);
+  const [switchingTo, setSwitchingTo] = useState<string | null>(null);
   const leaving = useRef(false);
   const [logs, setLogs] = useState<LogEntry[]>([]);
   const [busy, setBusy] = useState<string | null>(null);
@@ -81,7 +87,7 @@ export function App() {
     setLogs((l) => [...l.slice(-300), entry]);
   }, []);
   const fail = useCallback((what: string, error: unknown) => {
-    const text = error instanceof ApiError ? `${what}: ${error.message}${error.path ? ` (at ${error.path})` : ""}` : `${what}: ${String(error)}`;
+    const text = error instanceof ApiError ? `${what}: ${error.message}${errorPlace(error)}` : `${what}: ${String(error)}`;
     log("error", text); setBanner(text);
   }, [log]);
 
@@ -251,6 +257,25 @@ export function App() {
     catch (e) { fail("save as default", e); }
   }, [draft, tuned, log, fail]);
 
+  const segmentsOf = useCallback((body: string): string[] | undefined => {
+    const inRun = bodies[body];
+    const robot = draft?.robots.find((r) => r.name === body), object = draft?.objects.find((o) => o.name === body);
+    const model = robot?.model ?? object?.model;
+    const runningModel = running?.robots.find((r) => r.name === body)?.model ?? running?.objects.find((o) => o.name === body)?.model;
+    if (inRun && runningModel === model) return inRun.segments;
+    if (!model) return undefined;
+    const key = `${robot ? "robot" : "object"}:${model}`;
+    if (!linksAsked.current.has(key)) { // asked once per model; called while rendering: fetch after it
+      linksAsked.current.add(key);
+      window.setTimeout(() => {
+        api<{ links: string[] }>("GET", `/api/studio/links?kind=${robot ? "robot" : "object"}&model=${encodeURIComponent(model)}`)
+          .then((r) => setModelLinks((m) => ({ ...m, [key]: r.links })))
+          .catch((e) => { setModelLinks((m) => ({ ...m, [key]: [] })); log("error", `links of ${body}: ${e instanceof Error ? e.message : String(e)}`); });
+      }, 0);
+    }
+    return modelLinks[key] ?? undefined;
+  }, [bodies, draft, running, modelLinks, log]);
+
   const validate = useCallback(async (spec: ProjectSpec) => {
     const v = await api<{ valid: boolean; errors: string[] }>("POST", "/api/project/validate", spec);
     return v.errors;
@@ -277,15 +302,16 @@ export function App() {
   if (loadError) return <div className="fatal">The studio could not load the project: {loadError}</div>;
   if (!draft) return <div className="fatal">Loading the project…</div>;
 
-  const ctx: StudioContext = { draft, saved, running, schema, bodies, catalog, live, tuned, edit, patchTask, saveAsDefault, log, validate, reloadSaved, refreshRunning, renameLive };
+  const ctx: StudioContext = { draft, saved, running, schema, bodies, catalog, live, tuned, edit, patchTask, saveAsDefault, log, validate, reloadSaved, refreshRunning, renameLive, segmentsOf };
   const state = frame?.state ?? "connecting";
   const tasksInRun = live.hello ? Object.keys(live.hello.tasks) : [];
   const shownTask = plotTask && tasksInRun.includes(plotTask) ? plotTask : selection?.kind === "cc" && tasksInRun.includes(selection.name) ? selection.name : tasksInRun[0] ?? "";
-  const plots: PlotSpec[] = shownTask ? taskPlots(live, shownTask, live.hello?.tasks[shownTask] ?? []) : [];
+  const plots: PlotSpec[] = shownTask ? taskPlots(live, shownTask, live.hello?.tasks[shownTask] ?? [], live.hello?.units?.[shownTask]) : [];
   const joints = live.hello?.joints ?? [];
+  const jointUnits = live.hello?.joint_units ?? [];
   const limits = Object.values(bodies).flatMap((b) => b.velocity_limits);
-  const vmax = Math.max(0, ...limits.filter((v): v is number => v !== null));
-  plots.push({ id: "qdot", title: "joint velocities (limits dotted)", unit: "rad/s", series: joints.map((j, i) => ({ label: j.split(".").pop() ?? j, col: `j${i}` })), source: () => live.qdot, constants: vmax ? [{ label: "+limit", value: vmax }, { label: "−limit", value: -vmax }] : [] });
+  const vmax = Math.max(0, ...limits.filter((v, i): v is number => v !== null && (jointUnits[i] ?? "rad") === "rad"));
+  plots.push({ id: "qdot", title: "joint velocities (limits dotted)", unit: "rad/s", series: joints.map((j, i) => ({ label: j.split(".").pop() ?? j, col: `j${i}`, unit: `${jointUnits[i] ?? "rad"}/s` })), source: () => live.qdot, constants: vmax ? [{ label: "+limit", value: vmax }, { label: "−limit", value: -vmax }] : [] });
   const stats = frame?.stats;
 
   return (
@@ -319,7 +345,8 @@ export function App() {
           <span className={runDiffers ? "warn" : "ok"} data-testid="run-differs">run: {runDiffers ? "differs from draft — Configure" : "= draft"}</span>
           <span className={tunedCount ? "live" : "ok"}>live-tuned: {tunedCount}</span>
         </div>
-        {runDiffers && running && <button className="small" data-testid="take-run" title="Make the draft what runs now (after moving things in the 3D view)" onClick={() => { edit(() => clone(running), "took the running project into the draft"); setTuned({}); }}>take run into draft</button>}
+        {/* only when there is a run to take (it moved on, or things were moved in it): idle at t = 0 it would only drop the draft's edits */}
+        {runDiffers && running && (state === "running" || state === "paused" || (frame?.t ?? 0) > 0) && <button className="small" data-testid="take-run" title="Make the draft what runs now (after moving things in the 3D view)" onClick={() => { edit(() => clone(running), "took the running project into the draft"); setTuned({}); }}>take run into draft</button>}
         {busy && <span className="busy">{busy}</span>}
       </header>
       {banner && <div className="banner" role="alert" data-testid="banner">{banner}<button className="small" onClick={() => setBanner(null)}>✕</button></div>}
@@ -334,7 +361,10 @@ export function App() {
       <main className="main" style={WORKSPACES.some((w) => w.id === workspace) ? { display: "none" } : undefined}>
         <SceneTree ctx={ctx} selection={selection} select={setSelection} add={setAdding} />
         <section className="viewport">
-          <iframe title="3D view" src={`/viewer/${tokenQuery ? "?" + tokenQuery : ""}`} data-testid="viewer" />
+          {/* while the session switches project, the 3D view is unloaded: the viewer client
+              would rebuild the new scene in this page's main thread just before the reload
+              (blocking it for as long as software WebGL takes) and load it again after */}
+          <iframe title="3D view" src={switchingTo ? "about:blank" : `/viewer/${tokenQuery ? "?" + tokenQuery : ""}`} data-testid="viewer" />
         </section>
         <aside className="inspector">
           <Inspector ctx={ctx} selection={selection} select={setSelection} />
@@ -363,14 +393,15 @@ export function App() {
         <span>{live.connected ? "● live" : "○ reconnecting…"}</span>
         <span>t = {(frame?.t ?? 0).toFixed(2)} s</span>
         <span data-testid="tick-rate">tick rate {live.tickRate.toFixed(0)} / {live.hello?.rate_hz ?? running?.rate_hz ?? "?"} Hz</span>
-        <span data-testid="missed">missed deadlines {stats ? (stats.missed_fraction * 100).toFixed(2) : "0.00"} % ({stats?.late ?? 0} late, {stats?.skipped ?? 0} skipped, worst {(stats?.worst_lateness_ms ?? 0).toFixed(1)} ms)</span>
+        <span data-testid="missed" title="ticks of the control loop that started late or were skipped because the computer was busy (click for what it means)"><Term term="missed deadlines">missed deadlines</Term> {stats ? (stats.missed_fraction * 100).toFixed(2) : "0.00"} % ({stats?.late ?? 0} late, {stats?.skipped ?? 0} skipped, worst {(stats?.worst_lateness_ms ?? 0).toFixed(1)} ms)</span>
         <span>tick {(stats?.tick_mean_us ?? 0).toFixed(0)} µs mean</span>
         <span data-testid="fsm">FSM: {frame?.fsm.length ? frame.fsm.join(", ") : "—"}</span>
       </footer>
       <GlossaryPanel />
       {adding && <AddDialog kind={adding} ctx={ctx} close={() => setAdding(null)} select={setSelection} />}
       {saving && <SaveDialog draft={draft} changes={saving} tunedCount={tunedCount} cancel={() => setSaving(null)} save={doSave} />}
-      {projectDialog && <ProjectDialog mode={projectDialog} unsaved={unsaved.length} close={() => setProjectDialog(null)} opened={(result) => {
+      {switchingTo && <div className="modal-bg switching" data-testid="switching"><div className="modal"><h3>Opening {switchingTo}…</h3><p className="muted">The server builds the project, then the studio reloads with it. The 3D view is set aside meanwhile.</p></div></div>}
+      {projectDialog && <ProjectDialog mode={projectDialog} unsaved={unsaved.length} close={() => setProjectDialog(null)} switching={setSwitchingTo} opened={(result) => {
         leaving.current = true;
         log("info", `opened project ${result.project.name}`);
         window.location.reload(); // saved, draft and run start anew from the new project

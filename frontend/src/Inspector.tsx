@@ -2,9 +2,10 @@
 // for a running constraint-controller, live tuning of Kp, weights, activation, setpoint.
 import { useEffect, useMemo, useRef, useState } from "react";
 import { api, type CcSpec, type ProjectSpec } from "./api";
-import { buildFields, CUSTOM_CHAIN, featuresOf, type AddKind } from "./AddDialog";
+import { buildFields, CUSTOM_CHAIN, featuresOf, nameInUse, type AddKind } from "./AddDialog";
 import { same } from "./draft";
-import { fieldPath, Form, formValues, parseForm, type FormValues } from "./forms";
+import { fieldPath, fieldsFromSchema, Form, formValues, parseForm, type FieldDef, type FormValues } from "./forms";
+import { LiveNumber } from "./LiveNumber";
 import { Term } from "./glossary";
 import type { StudioContext } from "./App";
 
@@ -81,6 +82,8 @@ function Definition({ ctx, kind, item, select }: { ctx: StudioContext; kind: Add
       if (merged.chain === CUSTOM_CHAIN) { if (Object.keys((merged.parameters as object | undefined) ?? {}).length) delete merged.parameters; if (!value.tip) delete merged.tip; }
       else { delete merged.joints; delete merged.tip; }
     }
+    const taken = nameInUse(ctx.draft, kind, item.name as string, merged.name as string);
+    if (taken) { setErrors({ ...found, name: taken }); return; } // refused at the field: the draft keeps one element per name
     if (same(merged, item)) { dirty.current = false; return; }
     dirty.current = false;
     const name = item.name as string;
@@ -121,8 +124,14 @@ function Definition({ ctx, kind, item, select }: { ctx: StudioContext; kind: Add
         setValues((old) => (latest.current = { ...old, [k]: v }));
         dirty.current = true;
         const field = fields.find((f) => f.key === k);
-        if (field) { const r = parseForm([field], { [k]: v }); setErrors((e) => { const n = { ...e }; if (r.errors[k]) n[k] = r.errors[k]; else delete n[k]; return n; }); }
-        if (typeof v !== "string" && field?.kind !== "joints") window.setTimeout(commit, 0); // the joint table: on leaving it (blur) or Enter
+        if (field) {
+          const r = parseForm([field], { [k]: v });
+          const message = r.errors[k] ?? (k === "name" && typeof v === "string" ? nameInUse(ctx.draft, kind, item.name as string, v.trim()) : null);
+          setErrors((e) => { const n = { ...e }; if (message) n[k] = message; else delete n[k]; return n; });
+        }
+        // a choice (check box, select, a searched option) commits at once; typed text and the
+        // joint table on leaving them (blur) or Enter
+        if ((typeof v !== "string" && field?.kind !== "joints") || field?.kind === "select" || field?.kind === "search") window.setTimeout(commit, 0);
       }} />
       <div className="buttons"><button className="danger small" onClick={remove}>Remove from the draft</button></div>
     </div>
@@ -155,7 +164,8 @@ function LiveTuning({ ctx, cc }: { ctx: StudioContext; cc: CcSpec }) {
   const savedSpec = ctx.saved?.constraint_controllers.find((c) => c.name === cc.name);
   const liveKp = first(runningSpec?.kp, 1);
   const [kp, setKp] = useState(liveKp);
-  const [weight, setWeight] = useState(String(first(runningSpec?.weights, 1)));
+  // bounds of the live fields: the schema's, with the engine's extra ones (forms.tsx)
+  const liveField = (key: string, label: string): FieldDef => ({ ...(fieldsFromSchema(ctx.schema, "CCSpec").find((f) => f.key === key) ?? { key, kind: "number", min: 0 }), label, kind: "number" });
   const [setpoint, setSetpoint] = useState<string>("");
   const [error, setError] = useState<string | null>(null);
   const pending = useRef<number | null>(null);
@@ -169,6 +179,11 @@ function LiveTuning({ ctx, cc }: { ctx: StudioContext; cc: CcSpec }) {
     if (pending.current !== null) window.clearTimeout(pending.current);
     pending.current = window.setTimeout(() => { pending.current = null; ctx.patchTask(cc.name, { kp: value }).then(() => setError(null)).catch((e) => setError(String(e.message ?? e))); }, 80);
   };
+  const hold = () => {
+    const v = setpoint.split(/[\s,;]+/).filter(Boolean).map(Number);
+    if (v.length !== outputs.length || !v.every(Number.isFinite)) { setError(`the setpoint needs ${outputs.length} numbers (not sent)`); return; }
+    ctx.patchTask(cc.name, { setpoint: v }).then(() => setError(null)).catch((e) => setError(String(e.message ?? e)));
+  };
   const max = Math.max(20, Math.ceil(liveKp * 2));
   return (
     <div className="section live-section" data-testid="live-tuning">
@@ -178,19 +193,18 @@ function LiveTuning({ ctx, cc }: { ctx: StudioContext; cc: CcSpec }) {
           <input id="live-kp" type="range" min={0} max={max} step={0.1} value={kp} data-testid="kp-slider"
             onPointerDown={() => { dragging.current = true; }} onPointerUp={() => { dragging.current = false; }}
             onChange={(e) => sendKp(Number(e.target.value))} />
-          <input className="num" type="text" value={String(kp)} data-testid="kp-field" onChange={(e) => { const v = Number(e.target.value); if (Number.isFinite(v) && v >= 0) sendKp(v); else setError("Kp must be a number ≥ 0"); }} />
+          <LiveNumber id="live-kp-field" value={kp} field={liveField("kp", "Kp")} testId="kp-field" send={(v) => { setKp(v); return ctx.patchTask(cc.name, { kp: v }); }} />
         </div>
       </div>
       <div className="field"><label htmlFor="live-w">weight</label>
-        <div className="control row"><input id="live-w" className="num" type="text" value={weight} onChange={(e) => setWeight(e.target.value)} />
-          <button className="small" onClick={() => { const v = Number(weight); if (!Number.isFinite(v) || v < 0) { setError("the weight must be a number ≥ 0"); return; } ctx.patchTask(cc.name, { weights: v }).then(() => setError(null)).catch((e) => setError(String(e.message ?? e))); }}>set</button>
+        <div className="control row"><LiveNumber id="live-w" value={first(runningSpec.weights, 1)} field={liveField("weights", "weight")} testId="weight-field" send={(v) => ctx.patchTask(cc.name, { weights: v })} />
           <label className="inline"><input type="checkbox" checked={task.active} onChange={(e) => ctx.patchTask(cc.name, { active: e.target.checked }).catch(() => undefined)} /> active</label>
         </div>
       </div>
       <SetpointSliders ctx={ctx} cc={cc.name} outputs={outputs} yd={task.yd} setError={setError} />
       <div className="field"><label htmlFor="live-sp">setpoint</label>
-        <div className="control row"><input id="live-sp" type="text" placeholder={task.yd.map((v) => v.toFixed(3)).join(", ")} value={setpoint} onChange={(e) => setSetpoint(e.target.value)} data-testid="setpoint-field" />
-          <button className="small" onClick={() => { const v = setpoint.split(/[\s,;]+/).filter(Boolean).map(Number); if (v.length !== outputs.length || !v.every(Number.isFinite)) { setError(`the setpoint needs ${outputs.length} numbers`); return; } ctx.patchTask(cc.name, { setpoint: v }).then(() => setError(null)).catch((e) => setError(String(e.message ?? e))); }}>hold</button>
+        <div className="control row"><input id="live-sp" type="text" placeholder={task.yd.map((v) => v.toFixed(3)).join(", ")} value={setpoint} onChange={(e) => setSetpoint(e.target.value)} onKeyDown={(e) => { if (e.key === "Enter") hold(); }} data-testid="setpoint-field" />
+          <button className="small" onClick={hold}>hold</button>
         </div>
       </div>
       {error && <div className="error" role="alert">{error}</div>}

@@ -8,8 +8,11 @@ export type ProjectDialogMode = "open" | "new";
 
 const FOLDER = /^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$/;
 
-export function ProjectDialog({ mode, unsaved, close, opened }: {
+export function ProjectDialog({ mode, unsaved, close, opened, switching }: {
   mode: ProjectDialogMode; unsaved: number; close: () => void;
+  /** called just before the session is asked to switch (with the folder), and with null
+   * when the switch was refused: the studio sets its 3D view aside meanwhile */
+  switching?: (folder: string | null) => void;
   /** called once the session runs the other project (the page reloads) */
   opened: (result: OpenedProject) => void;
 }) {
@@ -31,12 +34,14 @@ export function ProjectDialog({ mode, unsaved, close, opened }: {
     } else if (!choice) { setError("pick a project"); return; }
     if (unsaved && !discard) { setError("the draft has unsaved changes: tick the box to discard them, or Cancel and save first"); return; }
     setBusy(true);
+    switching?.(mode === "new" ? name : choice);
     try {
       const result = mode === "new"
         ? await api<OpenedProject>("POST", "/api/studio/new", { name, template })
         : await api<OpenedProject>("POST", "/api/studio/open", { path: choice });
       opened(result);
     } catch (e) {
+      switching?.(null);
       const text = e instanceof ApiError ? e.message : String(e);
       if (e instanceof ApiError && e.path === "name") setNameError(text); else setError(text);
     } finally { setBusy(false); }

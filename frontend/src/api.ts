@@ -38,9 +38,39 @@ export interface ProjectEntry { name: string; open: boolean; description: string
 export interface OpenedProject { name: string; project: ProjectSpec }
 export interface SavePreview { before: string; after: string; diff: string }
 
+/** The studio's words for the request fields a server message may name (the API's own
+ * names, e.g. `as_name`, mean nothing to a person in the studio). */
+const FIELD_WORDS: [RegExp, string][] = [
+  [/\bsend update=true\b/g, "tick “replace the imported task”"],
+  [/\bupdate=true\b/g, "“replace the imported task”"],
+  [/\b(?:body\.)?as_name\b/g, "task name"],
+  [/\bbody\.(bind|set)\.([A-Za-z0-9_]+)/g, "$2"],
+  [/\bbody\.file\b/g, "package file"],
+];
+
+/** A server message in the studio's words (no request-field names, no API routes). */
+export function plainMessage(message: string): string {
+  let out = message;
+  for (const [pattern, words] of FIELD_WORDS) out = out.replace(pattern, words);
+  return out.replace(/\s*\((?:GET|POST|PUT|PATCH|DELETE) \/api\/[^)]*\)/g, "");
+}
+
+/** The messages of FastAPI's validation errors ({"detail": [{loc, msg}]}), in plain words. */
+export function detailMessage(detail: { loc: (string | number)[]; msg: string }[]): string {
+  return detail.map((x) => `${plainMessage(String(x.loc[x.loc.length - 1] ?? "")).replace(/_/g, " ")}: ${x.msg}`).join("; ");
+}
+
+/** " (at constraint_controllers.2.kp)" when the error's path is a place in the project that
+ * its message does not name already; "" for request fields (`to`, `body.as_name`). */
+export function errorPlace(error: ApiError): string {
+  const p = error.path;
+  if (!p || !p.includes(".") || /^(body|query|path)\./.test(p) || error.message.includes(p)) return "";
+  return ` (at ${p})`;
+}
+
 export class ApiError extends Error {
   constructor(message: string, public status: number, public code: string, public path: string) {
-    super(message);
+    super(plainMessage(message));
   }
 }
 
@@ -66,9 +96,9 @@ export async function api<T>(method: string, path: string, body?: unknown): Prom
     if (d && d.error) throw new ApiError(d.error.message, response.status, d.error.code, d.error.path ?? "");
     if (d && Array.isArray(d.detail) && d.detail.length) {
       const first = d.detail[0];
-      throw new ApiError(d.detail.map((x) => `${x.loc.join(".")}: ${x.msg}`).join("; "), response.status, "invalid", first.loc.join("."));
+      throw new ApiError(detailMessage(d.detail), response.status, "invalid", first.loc.join("."));
     }
-    throw new ApiError(`${method} ${path}: HTTP ${response.status}`, response.status, "http", "");
+    throw new ApiError(`the server refused the request (HTTP ${response.status}${response.statusText ? ` ${response.statusText}` : ""})`, response.status, "http", "");
   }
   return data as T;
 }

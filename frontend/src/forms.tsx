@@ -3,13 +3,14 @@
 import type { Json } from "./api";
 import { Term } from "./glossary";
 import { JointTable, jointRows, parseJointRows, type JointRow } from "./JointTable";
+import { SearchSelect } from "./SearchSelect";
 
 export type SchemaNode = { [k: string]: unknown };
 export type FormValues = Record<string, string | boolean | string[] | JointRow[]>;
 
 export interface FieldDef {
   key: string; label: string; help?: string; unit?: string; required?: boolean;
-  kind: "text" | "number" | "integer" | "bool" | "select" | "multi" | "vector" | "numlist" | "range" | "joints";
+  kind: "text" | "number" | "integer" | "bool" | "select" | "search" | "multi" | "vector" | "numlist" | "range" | "joints";
   min?: number; max?: number; exclusiveMin?: number; length?: number; options?: string[];
   /** a glossary entry explaining the field (<Term>) */
   term?: string;
@@ -73,7 +74,8 @@ export function fieldsFromSchema(schema: SchemaNode | null, def: string, overrid
     out.push({ ...base, ...(overrides[key] ?? {}) });
   }
   for (const [key, extra] of Object.entries(overrides)) {
-    if (!out.some((f) => f.key === key) && extra.kind) out.push({ key, label: key, ...extra } as FieldDef);
+    // overrides of skipped keys stay out (a ready VKC chain has no joint table)
+    if (!skip.includes(key) && !out.some((f) => f.key === key) && extra.kind) out.push({ key, label: key, ...extra } as FieldDef);
   }
   return out;
 }
@@ -180,6 +182,8 @@ export function Form(props: { fields: FieldDef[]; values: FormValues; errors: Re
               {(f.options ?? []).map((o) => <option key={o} value={o}>{o}</option>)}
             </select>
           );
+        } else if (f.kind === "search") {
+          input = <SearchSelect id={id} value={(values[f.key] as string) ?? ""} options={f.options ?? []} invalid={Boolean(error)} onChange={(v) => onChange(f.key, v)} />;
         } else if (f.kind === "joints") {
           input = <JointTable id={id} rows={(values[f.key] as JointRow[] | undefined) ?? []} error={error} onChange={(rows) => onChange(f.key, rows)} />;
         } else if (f.kind === "range") {

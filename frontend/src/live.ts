@@ -17,16 +17,31 @@ export interface Frame {
 export interface Hello {
   type: "hello"; project: string; rate_hz: number; joints: string[];
   tasks: Record<string, string[]>; vkcs: Record<string, string[]>; scene_version: number;
+  /** per CC: the unit of each output ("m" or "rad"); per joint: "rad" or "m" */
+  units?: Record<string, string[]>; joint_units?: string[];
 }
 
 export const HISTORY = 1800; // samples kept per signal (60 s at 30 Hz)
+/** A step in time longer than this [s] (and than GAP_FACTOR typical steps) is a gap in the
+ * data (a task absent for a while, frames not received): a row of nulls marks it, so the
+ * plots draw no line across it. */
+export const GAP_S = 0.25;
+const GAP_FACTOR = 4;
 
 /** One time series: t and named columns, appended together. */
 export class Series {
   t: number[] = [];
   cols: Record<string, (number | null)[]> = {};
+  /** the typical time step [s] (a running mean of the steps that were no gap) */
+  private step = 0;
   push(t: number, values: Record<string, number>): void {
-    if (this.t.length && t < this.t[this.t.length - 1]) this.clear(); // reset: time went back
+    const last = this.t.length ? this.t[this.t.length - 1] : null;
+    if (last !== null && t < last) this.clear(); // reset: time went back
+    else if (last !== null) {
+      const dt = t - last;
+      if (dt > GAP_S && (this.step === 0 || dt > GAP_FACTOR * this.step)) this.pushGap(last + dt / 2);
+      else if (dt > 0) this.step = this.step ? 0.9 * this.step + 0.1 * dt : dt;
+    }
     this.t.push(t);
     for (const [k, v] of Object.entries(values)) {
       const col = (this.cols[k] ??= new Array<number | null>(this.t.length - 1).fill(null));
@@ -38,7 +53,12 @@ export class Series {
       for (const col of Object.values(this.cols)) col.splice(0, col.length - HISTORY);
     }
   }
-  clear(): void { this.t = []; this.cols = {}; }
+  /** a row of nulls at time `t`: the plots break their lines there */
+  private pushGap(t: number): void {
+    this.t.push(t);
+    for (const col of Object.values(this.cols)) col.push(null);
+  }
+  clear(): void { this.t = []; this.cols = {}; this.step = 0; }
 }
 
 export class LiveClient {
@@ -89,10 +109,13 @@ export class LiveClient {
       for (const [name, task] of Object.entries(frame.tasks)) {
         const values: Record<string, number> = {};
         let sq = 0;
+        const units = this.hello?.units?.[name] ?? [];
+        const perUnit: Record<string, number> = {};
         task.y.forEach((v, i) => { values[`y${i}`] = v; });
         task.yd.forEach((v, i) => { values[`yd${i}`] = v; });
-        task.e.forEach((v, i) => { values[`e${i}`] = v; sq += v * v; });
-        values.norm = Math.sqrt(sq);
+        task.e.forEach((v, i) => { values[`e${i}`] = v; sq += v * v; const u = units[i]; if (u) perUnit[u] = (perUnit[u] ?? 0) + v * v; });
+        values.norm = Math.sqrt(sq); // all outputs (one unit: the plots' ‖e‖)
+        for (const [u, s2] of Object.entries(perUnit)) values[`norm:${u}`] = Math.sqrt(s2); // per unit
         (this.tasks[this.aliases[name] ?? name] ??= new Series()).push(frame.t, values);
       }
       const qd: Record<string, number> = {};

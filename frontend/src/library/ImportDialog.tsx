@@ -3,7 +3,7 @@
 // added (a dry run on the back end, POST /api/packages/check), then import
 // (POST /api/packages/import). Problems are shown at their field in plain words.
 import { useEffect, useMemo, useRef, useState } from "react";
-import { ApiError, type ProjectSpec } from "../api";
+import { plainMessage, ApiError, type ProjectSpec } from "../api";
 import { Form, type FieldDef, type FormValues } from "../forms";
 import type { StudioContext } from "../App";
 import { postForm } from "./http";
@@ -29,7 +29,8 @@ function freeName(base: string, spec: ProjectSpec | null): string {
 /** Split the back end's problems to the dialog's fields (`body.bind.o1` → role o1, …). */
 function place(errors: { path: string; message: string }[]) {
   const name: string[] = [], roles: Record<string, string> = {}, params: Record<string, string> = {}, other: string[] = [];
-  for (const e of errors) {
+  for (const raw of errors) {
+    const e = { path: raw.path, message: plainMessage(raw.message) }; // no request-field names (as_name)
     if (e.path === "body.as_name") name.push(e.message);
     else if (e.path.startsWith("body.bind.")) roles[e.path.slice("body.bind.".length)] = e.message;
     else if (e.path.startsWith("body.set.")) params[e.path.slice("body.set.".length)] = e.message;

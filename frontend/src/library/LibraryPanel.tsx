@@ -2,7 +2,7 @@
 // download) and the task packages on disk (packages/ of the project folder) and uploaded
 // here; "Import…" opens the dialog that binds a package's roles and sets its parameters.
 import { useCallback, useEffect, useRef, useState } from "react";
-import { api, ApiError, type ProjectSpec } from "../api";
+import { api, type ProjectSpec } from "../api";
 import type { WorkspaceProps } from "../workspaces";
 import { Term } from "../glossary";
 import { getZip, postForm, saveBlob } from "./http";
@@ -11,7 +11,7 @@ import { importedCcs } from "./ImportedTasks";
 import type { ImportedTask, LibraryPackage, PackageInfo, PackageList, TaskEntry } from "./types";
 
 function message(e: unknown): string {
-  return e instanceof ApiError ? `${e.message}${e.path ? ` (at ${e.path})` : ""}` : e instanceof Error ? e.message : String(e);
+  return e instanceof Error ? e.message : String(e); // the message says what is wrong; request paths mean nothing here
 }
 
 function tasksOf(spec: ProjectSpec): TaskEntry[] {
@@ -40,7 +40,11 @@ export function LibraryPanel({ ctx }: WorkspaceProps) {
       const query = new URLSearchParams({ version }).toString();
       const { blob, filename } = await getZip(`/api/tasks/${encodeURIComponent(vkc)}/package?${query}`, `${vkc}.zip`);
       saveBlob(blob, filename);
-      setNotice(`exported ${vkc} as ${filename}`); ctx.log("info", `library: exported ${vkc} as ${filename}`);
+      // the exported package is listed here too (read back like an upload), ready to import
+      const info = await postForm<PackageInfo>("/api/packages/inspect", blob, filename);
+      const pkg = { info: { ...info, id: `exported: ${filename}` }, file: blob, filename };
+      setUploaded((list) => [...list.filter((p) => p.filename !== filename), pkg]);
+      setNotice(`exported ${vkc} as ${filename} (downloaded, and listed under Task packages)`); ctx.log("info", `library: exported ${vkc} as ${filename}`);
     } catch (e) { setProblem(`export of ${vkc}: ${message(e)}`); ctx.log("error", `export of ${vkc}: ${message(e)}`); }
   };
 
@@ -139,7 +143,7 @@ export function LibraryPanel({ ctx }: WorkspaceProps) {
         <ul className="packages">
           {packages.map(({ pkg, open }) => (
             <li key={pkg.id} className="package" data-package={pkg.id}>
-              <div className="package-head"><b>{pkg.name}</b> {pkg.version} <span className={`mark ${pkg.source === "upload" ? "new" : "off"}`}>{pkg.source === "upload" ? "uploaded" : pkg.id}</span>
+              <div className="package-head"><b>{pkg.name}</b> {pkg.version} <span className={`mark ${pkg.source === "upload" ? "new" : "off"}`} data-testid="package-source">{pkg.id.startsWith("exported: ") ? "exported here" : pkg.source === "upload" ? "uploaded" : pkg.id}</span>
                 {pkg.imported_as.length > 0 && <span className="muted"> imported as {pkg.imported_as.join(", ")}</span>}
                 <span className="spacer" />
                 <button className="small" onClick={async () => { const l = await open(); if (l) setImporting(l); }} data-testid={`import-${pkg.id}`}>Import…</button>

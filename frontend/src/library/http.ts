@@ -1,6 +1,6 @@
 // Multipart uploads and zip downloads for the library (api.ts speaks JSON only); errors
 // become the same ApiError as api() gives: {"error": {code, message, path}}.
-import { ApiError } from "../api";
+import { ApiError, detailMessage } from "../api";
 
 const token = new URLSearchParams(window.location.search).get("token");
 
@@ -13,9 +13,9 @@ async function failure(response: Response, what: string): Promise<ApiError> {
   try {
     const data = JSON.parse(text) as { error?: { message: string; code: string; path?: string }; detail?: { loc: (string | number)[]; msg: string }[] };
     if (data.error) return new ApiError(data.error.message, response.status, data.error.code, data.error.path ?? "");
-    if (Array.isArray(data.detail) && data.detail.length) return new ApiError(data.detail.map((d) => `${d.loc.join(".")}: ${d.msg}`).join("; "), response.status, "invalid", data.detail[0].loc.join("."));
+    if (Array.isArray(data.detail) && data.detail.length) return new ApiError(detailMessage(data.detail), response.status, "invalid", data.detail[0].loc.join("."));
   } catch { /* not JSON */ }
-  return new ApiError(`${what}: HTTP ${response.status}`, response.status, "http", "");
+  return new ApiError(`${what} was refused (HTTP ${response.status})`, response.status, "http", "");
 }
 
 /** POST a multipart form (the package zip as `file`, repeatable fields as arrays). */
@@ -28,7 +28,7 @@ export async function postForm<T>(path: string, file: Blob, filename: string, fi
   let response: Response;
   try { response = await fetch(path, { method: "POST", headers: headers(), body: form }); }
   catch { throw new ApiError("the studio's server does not answer", 0, "network", ""); }
-  if (!response.ok) throw await failure(response, `POST ${path}`);
+  if (!response.ok) throw await failure(response, "the upload");
   return (await response.json()) as T;
 }
 
@@ -37,7 +37,7 @@ export async function getZip(path: string, fallback: string): Promise<{ blob: Bl
   let response: Response;
   try { response = await fetch(path, { headers: headers() }); }
   catch { throw new ApiError("the studio's server does not answer", 0, "network", ""); }
-  if (!response.ok) throw await failure(response, `GET ${path}`);
+  if (!response.ok) throw await failure(response, "the download");
   const match = /filename="([^"]+)"/.exec(response.headers.get("Content-Disposition") ?? "");
   return { blob: await response.blob(), filename: match ? match[1] : fallback };
 }

@@ -4,7 +4,7 @@
 // issues of the draft (validated by the back end as you edit) and, while running, the
 // live states, event buttons, event log and state timeline.
 import { useCallback, useEffect, useMemo, useRef, useState, useSyncExternalStore } from "react";
-import { api, ApiError } from "../api";
+import { api, ApiError, errorPlace } from "../api";
 import { SAVE_SKILLS_EVENT, type WorkspaceProps } from "../workspaces";
 import { SkillGraph } from "./Graph";
 import { SkillInspector } from "./SkillInspector";
@@ -70,7 +70,7 @@ export function SkillEditor({ ctx }: WorkspaceProps) {
         const answer = await api<ValidationAnswer>("POST", "/api/skills/validate", { machines: draft });
         setIssues(answer.issues); setEvents(answer.events);
       } catch (e) {
-        setIssues([{ severity: "error", message: e instanceof ApiError ? `${e.message}${e.path ? ` (at ${e.path})` : ""}` : String(e), file: "", line: null, column: null, element: { machine: "", state: null, transition: null, monitor: null } }]);
+        setIssues([{ severity: "error", message: e instanceof ApiError ? `${e.message}${errorPlace(e)}` : String(e), file: "", line: null, column: null, element: { machine: "", state: null, transition: null, monitor: null } }]);
       } finally { setChecking(false); }
     }, VALIDATE_DELAY_MS);
     return () => window.clearTimeout(timer);
@@ -260,7 +260,7 @@ export function SkillEditor({ ctx }: WorkspaceProps) {
           <div className="skill-live" data-testid="skill-live">
             <div className="section-head">Live {running ? "" : <span className="muted">(start the run to see the FSMs move)</span>}</div>
             <div className="skill-buttons">
-              {(readOnly ? allButtons : buttons.length ? buttons : allButtons).map((e) => <button key={e} className="small" onClick={() => send(e)} data-testid={`skill-event-button-${e}`} title={`POST /api/events {"name": "${e}"}`}>⚡ {e}</button>)}
+              {(readOnly ? allButtons : buttons.length ? buttons : allButtons).map((e) => <button key={e} className="small" onClick={() => send(e)} data-testid={`skill-event-button-${e}`} title={`send the external event ${e} to the skills`}>⚡ {e}</button>)}
               {!buttons.length && !allButtons.length && <span className="muted">no state listens for an event now</span>}
             </div>
             <SkillTimeline live={live} />

@@ -36,7 +36,7 @@ function MachineForm({ machine, catalogue, edit, select }: InspectorProps) {
         <select value={machine.initial ?? ""} data-testid="skill-machine-initial" onChange={(e) => edit((m) => { m.initial = e.target.value || null; }, "set the initial state")}>
           <option value="">(the first: {machine.states[0]?.name ?? "none"})</option>{machine.states.map((s) => <option key={s.name}>{s.name}</option>)}
         </select></label>
-      <label className="skill-param"><span title="events the user sends (buttons while running, POST /api/events)">external events</span>
+      <label className="skill-param"><span title="events the user sends (buttons while running)">external events</span>
         <CommitInput value={machine.external_events.join(", ")} testid="skill-external" placeholder="e_next, ..." commit={(t) => edit((m) => { m.external_events = splitNames(t); }, "set the external events")} /></label>
       <div className="section">
         <div className="section-head">Monitors <button className="small" data-testid="skill-add-monitor" onClick={() => { edit((m) => { m.monitors.push({ name: `monitor${m.monitors.length + 1}`, when: "time > 1.0", raise: "e_event", state: null }); }, "added a monitor"); select({ kind: "monitor", index: machine.monitors.length }); }}>+ monitor</button></div>

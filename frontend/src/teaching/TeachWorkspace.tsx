@@ -90,7 +90,7 @@ export function TeachWorkspace({ ctx }: WorkspaceProps) {
     } catch (e) {
       setChains(false);
       setChainsNote(e instanceof ApiError && (e.status === 404 || e.status === 405)
-        ? "this server's 3D view cannot draw the VKC chains yet (PUT /api/studio/viewer is not there)"
+        ? "this server's 3D view cannot draw the VKC chains yet"
         : `the 3D view did not take it: ${e instanceof Error ? e.message : String(e)}`);
     }
   };
@@ -98,7 +98,7 @@ export function TeachWorkspace({ ctx }: WorkspaceProps) {
   return (
     <div className="teach" data-testid="teach">
       <div className="teach-bar-top">
-        <button className="primary" onClick={step} disabled={busy} data-testid="teach-step" title="POST /api/run/step {count: 1}: one control tick, then paused">▸ Step 1 tick</button>
+        <button className="primary" onClick={step} disabled={busy} data-testid="teach-step" title="one control tick, then paused">▸ Step 1 tick</button>
         {state === "running" && <button onClick={pause} data-testid="teach-pause">❚❚ Pause</button>}
         <label className="inline"><Term term="task">task</Term>
           <select value={shown} onChange={(e) => setTask(e.target.value)} data-testid="teach-task">{tasks.map((t) => <option key={t}>{t}</option>)}</select>
@@ -107,7 +107,7 @@ export function TeachWorkspace({ ctx }: WorkspaceProps) {
           <Term term="tick">tick</Term> {data.tick + 1} (t = {data.time.toFixed(3)} s), <Term term="solver">solver</Term> {data.solver}{data.stale ? " — the skills stand still: no tick was solved since" : ""}
         </span>}
         <span className="spacer" />
-        <label className="inline" title="PUT /api/studio/viewer {show_vkc_chains}">
+        <label className="inline" title="draw each VKC's chain of virtual joints in the 3D view">
           <input type="checkbox" checked={chains} onChange={(e) => void toggleChains(e.target.checked)} data-testid="teach-chains" /> show <Term term="vkc">VKC</Term> chains in 3D
         </label>
       </div>

@@ -113,7 +113,7 @@ export const TUTORIALS: Tutorial[] = [
       {
         title: "Send e_next", target: '[data-testid="fsm"]',
         action: { label: "send e_next", testid: "tutorial-send-e_next", run: sendEvent("e_next") },
-        body: <>Send the external event <b>e_next</b> (button below, or POST /api/events). The composite task goes to <b>TraceFigureOnTableAndBarrel</b>; TraceOnBarrel starts the square on the barrel. (If the status bar shows it already, the 6 s timer was quicker: Reset and Start to see e_next do it.)</>,
+        body: <>Send the external event <b>e_next</b> (the button below). The composite task goes to <b>TraceFigureOnTableAndBarrel</b>; TraceOnBarrel starts the square on the barrel. (If the status bar shows it already, the 6 s timer was quicker: Reset and Start to see e_next do it.)</>,
         done: (c) => fsm(c).some((s) => s === "itasc:TraceFigureOnTableAndBarrel" || s === "itasc:HoldStill"), waiting: "itasc:TraceFigureOnTableAndBarrel",
       },
       {
