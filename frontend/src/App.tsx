@@ -16,6 +16,8 @@ import { SkillTimeline } from "./skills/Timeline";
 import { SkillsOffBanner } from "./skills/SkillsOffBanner";
 import { GlossaryPanel, Term, openGlossary } from "./glossary";
 import { ImportedTasks } from "./library/ImportedTasks";
+import { ReachResult } from "./StartPose";
+import { resumeTutorial } from "./teaching/tutorials";
 
 export interface LogEntry { id: number; time: string; level: "info" | "error" | "event"; text: string }
 export type Tuned = Record<string, Record<string, unknown>>;
@@ -23,7 +25,9 @@ export type Tuned = Record<string, Record<string, unknown>>;
 export interface StudioContext {
   draft: ProjectSpec; saved: ProjectSpec | null; running: ProjectSpec | null; schema: SchemaNode | null;
   bodies: Record<string, BodyInfo>; catalog: Catalog | null; live: LiveClient; tuned: Tuned;
-  edit: (change: (spec: ProjectSpec) => ProjectSpec, what: string) => void;
+  /** change the draft (one undo step; edits with the same `merge` key in quick succession,
+   * e.g. one slider drag, make one step) */
+  edit: (change: (spec: ProjectSpec) => ProjectSpec, what: string, merge?: string) => void;
   patchTask: (name: string, patch: Record<string, unknown>) => Promise<void>;
   saveAsDefault: (name: string) => Promise<void>;
   log: (level: LogEntry["level"], text: string) => void;
@@ -37,6 +41,19 @@ export interface StudioContext {
   /** the links an object frame can attach to on body `body` of the draft: the running
    * body's, else read from its model (GET /api/studio/links; undefined while loading) */
   segmentsOf: (body: string) => string[] | undefined;
+  /** a body's model: links, and a robot's joints with limits and home (running, else read
+   * from the model; undefined while loading) */
+  modelOf: (body: string) => ModelInfo | undefined;
+  /** the reachability check of a draft's start pose (POST /api/studio/reach) */
+  checkReach: (spec: ProjectSpec) => Promise<ReachReport>;
+  /** the Open… dialog (with a project chosen) or the New… dialog */
+  openProject: (mode: ProjectDialogMode, choice?: string) => void;
+}
+
+export interface ModelInfo { links: string[]; joints: string[]; lower: (number | null)[]; upper: (number | null)[]; home: number[] }
+export interface ReachReport {
+  reachable: boolean; seconds: number; tolerance: Record<string, number>; outside_limits: string[];
+  tasks: { name: string; active: boolean; start: Record<string, number>; end: Record<string, number>; reached: boolean }[];
 }
 
 let logId = 0;
@@ -57,12 +74,16 @@ export function App() {
   const [bodies, setBodies] = useState<Record<string, BodyInfo>>({});
   const [catalog, setCatalog] = useState<Catalog | null>(null);
   const [tuned, setTuned] = useState<Tuned>({});
-  const [modelLinks, setModelLinks] = useState<Record<string, string[]>>({});
+  const [modelLinks, setModelLinks] = useState<Record<string, ModelInfo>>({});
   const linksAsked = useRef(new Set<string>());
   const [selection, setSelection] = useState<Selection | null>(null);
   const [adding, setAdding] = useState<AddKind | null>(null);
   const [saving, setSaving] = useState<Change[] | null>(null);
   const [projectDialog, setProjectDialog] = useState<ProjectDialogMode | null>(null);
+  const [projectChoice, setProjectChoice] = useState<string | undefined>(undefined);
+  const openProject = useCallback((mode: ProjectDialogMode, choice?: string) => { setProjectChoice(choice); setProjectDialog(mode); }, []);
+  // a tutorial under way goes on after a reload, in every workspace
+  useEffect(() => { resumeTutorial(live); }, []);
   const [switchingTo, setSwitchingTo] = useState<string | null>(null);
   const leaving = useRef(false);
   const [logs, setLogs] = useState<LogEntry[]>([]);
@@ -156,7 +177,12 @@ export function App() {
   }, [unsaved.length]);
   useEffect(() => { document.title = `${unsaved.length ? "● " : ""}${draft?.name ?? "iTaSC Studio"} — iTaSC Studio`; }, [unsaved.length, draft?.name]);
 
-  const edit = useCallback((change: (spec: ProjectSpec) => ProjectSpec, what: string) => { dispatch({ type: "edit", change }); log("info", `draft: ${what}`); }, [log]);
+  const lastEditLog = useRef<string | null>(null);
+  const edit = useCallback((change: (spec: ProjectSpec) => ProjectSpec, what: string, merge?: string) => {
+    dispatch({ type: "edit", change, merge });
+    if (!merge || lastEditLog.current !== merge) log("info", `draft: ${what}`); // one line per drag
+    lastEditLog.current = merge ?? null;
+  }, [log]);
 
   // the session's poses follow the 3D view's gizmos (and other clients): re-read the project
   // when the stream says the scene changed, and copy moved poses into the draft (one undo
@@ -210,15 +236,25 @@ export function App() {
     } catch (e) { fail("configure", e); return false; } finally { setBusy(null); }
   }, [draft, tuned, log, fail]);
 
-  const run = useCallback(async (action: string) => {
+  const checkReach = useCallback((spec: ProjectSpec) => api<ReachReport>("POST", "/api/studio/reach", { project: spec }), []);
+  const [reachWarning, setReachWarning] = useState<ReachReport | null>(null);
+  const run = useCallback(async (action: string, force = false) => {
     try {
+      // a start pose changed in the draft is checked first: Start from an unreachable pose asks
+      const poseChanged = Boolean(draft && running && draft.robots.some((r) => !same(r.q ?? null, running.robots.find((x) => x.name === r.name)?.q ?? null)));
+      if (action === "start" && runDiffers && poseChanged && !force && draft) {
+        setBusy("checking the start pose…");
+        const report = await checkReach(withTuned(draft, tuned)).finally(() => setBusy(null));
+        if (!report.reachable) { setReachWarning(report); log("info", "start pose: not every task reaches its target (asked before starting)"); return; }
+        log("info", "start pose: every task reaches its target");
+      }
       if (action === "start" && runDiffers && !(await configure())) return;
       const body = action === "step" ? { count: 10 } : undefined;
       const status = await api<RunStatus>("POST", `/api/run/${action}`, body);
       log("info", `${action}: session ${status.state} at t = ${status.time.toFixed(2)} s`);
       if (action === "reset") { setBanner(null); await refreshRunning(); }
     } catch (e) { fail(action, e); }
-  }, [runDiffers, configure, log, fail, refreshRunning]);
+  }, [runDiffers, configure, log, fail, refreshRunning, draft, running, tuned, checkReach]);
 
   const doSave = useCallback(async () => {
     if (!draft) return;
@@ -257,24 +293,25 @@ export function App() {
     catch (e) { fail("save as default", e); }
   }, [draft, tuned, log, fail]);
 
-  const segmentsOf = useCallback((body: string): string[] | undefined => {
+  const modelOf = useCallback((body: string): ModelInfo | undefined => {
     const inRun = bodies[body];
     const robot = draft?.robots.find((r) => r.name === body), object = draft?.objects.find((o) => o.name === body);
     const model = robot?.model ?? object?.model;
     const runningModel = running?.robots.find((r) => r.name === body)?.model ?? running?.objects.find((o) => o.name === body)?.model;
-    if (inRun && runningModel === model) return inRun.segments;
+    if (inRun && runningModel === model) return { links: inRun.segments, joints: inRun.joints.map((j) => j.slice(body.length + 1)), lower: inRun.lower ?? [], upper: inRun.upper ?? [], home: inRun.home ?? [] };
     if (!model) return undefined;
     const key = `${robot ? "robot" : "object"}:${model}`;
     if (!linksAsked.current.has(key)) { // asked once per model; called while rendering: fetch after it
       linksAsked.current.add(key);
       window.setTimeout(() => {
-        api<{ links: string[] }>("GET", `/api/studio/links?kind=${robot ? "robot" : "object"}&model=${encodeURIComponent(model)}`)
-          .then((r) => setModelLinks((m) => ({ ...m, [key]: r.links })))
-          .catch((e) => { setModelLinks((m) => ({ ...m, [key]: [] })); log("error", `links of ${body}: ${e instanceof Error ? e.message : String(e)}`); });
+        api<ModelInfo>("GET", `/api/studio/links?kind=${robot ? "robot" : "object"}&model=${encodeURIComponent(model)}`)
+          .then((r) => setModelLinks((m) => ({ ...m, [key]: r })))
+          .catch((e) => { setModelLinks((m) => ({ ...m, [key]: { links: [], joints: [], lower: [], upper: [], home: [] } })); log("error", `links of ${body}: ${e instanceof Error ? e.message : String(e)}`); });
       }, 0);
     }
-    return modelLinks[key] ?? undefined;
+    return modelLinks[key];
   }, [bodies, draft, running, modelLinks, log]);
+  const segmentsOf = useCallback((body: string) => modelOf(body)?.links, [modelOf]);
 
   const validate = useCallback(async (spec: ProjectSpec) => {
     const v = await api<{ valid: boolean; errors: string[] }>("POST", "/api/project/validate", spec);
@@ -302,7 +339,7 @@ export function App() {
   if (loadError) return <div className="fatal">The studio could not load the project: {loadError}</div>;
   if (!draft) return <div className="fatal">Loading the project…</div>;
 
-  const ctx: StudioContext = { draft, saved, running, schema, bodies, catalog, live, tuned, edit, patchTask, saveAsDefault, log, validate, reloadSaved, refreshRunning, renameLive, segmentsOf };
+  const ctx: StudioContext = { draft, saved, running, schema, bodies, catalog, live, tuned, edit, patchTask, saveAsDefault, log, validate, reloadSaved, refreshRunning, renameLive, segmentsOf, modelOf, checkReach, openProject };
   const state = frame?.state ?? "connecting";
   const tasksInRun = live.hello ? Object.keys(live.hello.tasks) : [];
   const shownTask = plotTask && tasksInRun.includes(plotTask) ? plotTask : selection?.kind === "cc" && tasksInRun.includes(selection.name) ? selection.name : tasksInRun[0] ?? "";
@@ -337,6 +374,7 @@ export function App() {
         <div className="group workspaces" role="tablist" aria-label="workspaces">
           <button role="tab" className={workspace === "design" ? "active" : ""} aria-selected={workspace === "design"} onClick={() => showWorkspace("design")} data-testid="workspace-design" title="Robots, objects, object frames, VKCs, CCs and the solver, with the 3D view">Scene &amp; tasks</button>
           {WORKSPACES.map((w) => <button key={w.id} role="tab" className={workspace === w.id ? "active" : ""} aria-selected={workspace === w.id} onClick={() => showWorkspace(w.id)} data-testid={`workspace-${w.id}`} title={w.hint}>{w.title}</button>)}
+          <button onClick={() => { setSelection(null); showWorkspace("design"); }} title="The start panel: example projects, guided tutorials, a new project" data-testid="open-start">Start here</button>
           <button onClick={() => openGlossary("scene")} title="The iTaSC terms" data-testid="open-glossary">Glossary</button>
         </div>
         <span className={`state state-${state}`} data-testid="state">{state}</span>
@@ -400,8 +438,10 @@ export function App() {
       <GlossaryPanel />
       {adding && <AddDialog kind={adding} ctx={ctx} close={() => setAdding(null)} select={setSelection} />}
       {saving && <SaveDialog draft={draft} changes={saving} tunedCount={tunedCount} cancel={() => setSaving(null)} save={doSave} />}
+      {reachWarning && <div className="modal-bg" data-testid="reach-warning"><div className="modal"><h3>Start from this pose?</h3><ReachResult report={reachWarning} />
+        <div className="buttons"><button onClick={() => setReachWarning(null)} data-testid="reach-cancel">Cancel</button><button className="primary" onClick={() => { setReachWarning(null); void run("start", true); }} data-testid="reach-start-anyway">Start anyway</button></div></div></div>}
       {switchingTo && <div className="modal-bg switching" data-testid="switching"><div className="modal"><h3>Opening {switchingTo}…</h3><p className="muted">The server builds the project, then the studio reloads with it. The 3D view is set aside meanwhile.</p></div></div>}
-      {projectDialog && <ProjectDialog mode={projectDialog} unsaved={unsaved.length} close={() => setProjectDialog(null)} switching={setSwitchingTo} opened={(result) => {
+      {projectDialog && <ProjectDialog mode={projectDialog} initial={projectChoice} unsaved={unsaved.length} close={() => setProjectDialog(null)} switching={setSwitchingTo} opened={(result) => {
         leaving.current = true;
         log("info", `opened project ${result.project.name}`);
         window.location.reload(); // saved, draft and run start anew from the new project

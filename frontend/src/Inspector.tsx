@@ -6,6 +6,8 @@ import { buildFields, CUSTOM_CHAIN, featuresOf, nameInUse, type AddKind } from "
 import { same } from "./draft";
 import { fieldPath, fieldsFromSchema, Form, formValues, parseForm, type FieldDef, type FormValues } from "./forms";
 import { LiveNumber } from "./LiveNumber";
+import { StartPose } from "./StartPose";
+import { StartPanel } from "./StartPanel";
 import { Term } from "./glossary";
 import type { StudioContext } from "./App";
 
@@ -24,7 +26,7 @@ function fmt(v: unknown): string {
 function first(v: unknown, fallback: number): number { return Array.isArray(v) ? Number(v[0]) : typeof v === "number" ? v : fallback; }
 
 export function Inspector({ ctx, selection, select }: { ctx: StudioContext; selection: Selection | null; select: (s: Selection | null) => void }) {
-  if (!selection) return <div className="empty">Select an element in the scene tree.<br /><br />Add object frames, VKCs and constraint-controllers with the <b>+</b> buttons; <b>Start</b> runs the draft.</div>;
+  if (!selection) return <StartPanel ctx={ctx} />;
   if (selection.kind === "solver") return <SolverInspector ctx={ctx} />;
   const list = LISTS[selection.kind];
   const item = (ctx.draft[list] as { name: string }[]).find((i) => i.name === selection.name);
@@ -35,6 +37,7 @@ export function Inspector({ ctx, selection, select }: { ctx: StudioContext; sele
       {selection.kind === "cc" && <LiveTuning ctx={ctx} cc={item as CcSpec} />}
       {selection.kind === "vkc" && <FeatureValues ctx={ctx} vkc={selection.name} />}
       {selection.kind === "frame" && <LiveOffset ctx={ctx} name={selection.name} />}
+      {selection.kind === "robot" && <StartPose ctx={ctx} robot={selection.name} />}
       <Definition key={`${selection.kind}:${selection.name}`} ctx={ctx} kind={selection.kind} item={item as Record<string, unknown>} select={select} />
     </div>
   );

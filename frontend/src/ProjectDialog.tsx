@@ -8,8 +8,10 @@ export type ProjectDialogMode = "open" | "new";
 
 const FOLDER = /^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$/;
 
-export function ProjectDialog({ mode, unsaved, close, opened, switching }: {
+export function ProjectDialog({ mode, unsaved, close, opened, switching, initial }: {
   mode: ProjectDialogMode; unsaved: number; close: () => void;
+  /** the project chosen when the dialog opens (Open…) */
+  initial?: string;
   /** called just before the session is asked to switch (with the folder), and with null
    * when the switch was refused: the studio sets its 3D view aside meanwhile */
   switching?: (folder: string | null) => void;
@@ -17,7 +19,7 @@ export function ProjectDialog({ mode, unsaved, close, opened, switching }: {
   opened: (result: OpenedProject) => void;
 }) {
   const [projects, setProjects] = useState<ProjectEntry[] | null>(null);
-  const [choice, setChoice] = useState<string>("");
+  const [choice, setChoice] = useState<string>(initial ?? "");
   const [name, setName] = useState("");
   const [template, setTemplate] = useState("empty");
   const [error, setError] = useState<string | null>(null);

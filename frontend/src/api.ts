@@ -27,7 +27,11 @@ export interface RunStatus {
   state: string; time: number; steps: number; rate_hz: number;
   error: { message: string; tick: number; time: number; kind: string } | null;
 }
-export interface BodyInfo { kind: string; segments: string[]; joints: string[]; velocity_limits: (number | null)[] }
+export interface BodyInfo {
+  kind: string; segments: string[]; joints: string[]; velocity_limits: (number | null)[];
+  /** joint position limits [rad or m] (null: none) and the model's default positions */
+  lower?: (number | null)[]; upper?: (number | null)[]; home?: number[];
+}
 export interface Catalog {
   robot_models: { name: string; description: string }[];
   object_models: string[]; chains: string[];

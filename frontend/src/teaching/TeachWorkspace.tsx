@@ -3,6 +3,7 @@
 // contribution to q̇, the null-space check and the loop closure — from GET
 // /api/teaching/tick. Every symbol is a <Term> into the glossary. Also the switch for the
 // VKC chains in the 3D view and the guided tutorials.
+import { tickCsv } from "./csv";
 import { useCallback, useEffect, useState, useSyncExternalStore, type ReactNode } from "react";
 import { api, ApiError, type RunStatus } from "../api";
 import { Term } from "../glossary";
@@ -106,6 +107,7 @@ export function TeachWorkspace({ ctx }: WorkspaceProps) {
         {data && <span className="teach-info" data-testid="teach-info">
           <Term term="tick">tick</Term> {data.tick + 1} (t = {data.time.toFixed(3)} s), <Term term="solver">solver</Term> {data.solver}{data.stale ? " — the skills stand still: no tick was solved since" : ""}
         </span>}
+        {data && <button className="small" onClick={() => { const a = document.createElement("a"); a.href = "data:text/csv;charset=utf-8," + encodeURIComponent(tickCsv(data)); a.download = `teach-tick-${data.tick + 1}-${data.task.name}.csv`; a.click(); }} data-testid="teach-csv" title="the numbers of this step (every table) as a CSV file">CSV</button>}
         <span className="spacer" />
         <label className="inline" title="draw each VKC's chain of virtual joints in the 3D view">
           <input type="checkbox" checked={chains} onChange={(e) => void toggleChains(e.target.checked)} data-testid="teach-chains" /> show <Term term="vkc">VKC</Term> chains in 3D
