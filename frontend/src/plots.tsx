@@ -59,7 +59,7 @@ export function plotUnits(spec: PlotSpec): string[] {
   return units;
 }
 
-declare global { interface Window { __studio?: { plots: Record<string, { t: number[]; cols: Record<string, (number | null)[]> }>; [k: string]: unknown } } }
+declare global { interface Window { __studio?: { plots: Record<string, { t: number[]; cols: Record<string, (number | null)[]>; units?: Record<string, string> }>; [k: string]: unknown } } }
 
 function exportCsv(spec: PlotSpec, data: uPlot.AlignedData): void {
   const header = ["t", ...spec.series.map((s) => s.label)].join(",");
@@ -121,8 +121,9 @@ export function Plot({ spec, paused }: { spec: PlotSpec; paused: boolean }) {
       u.setData([t, ...cols, ...consts] as uPlot.AlignedData, !zoomed);
       window.__studio ??= { plots: {} };
       const record: Record<string, (number | null)[]> = {};
-      spec.series.forEach((s, i) => { record[s.label] = cols[i]; });
-      window.__studio.plots[spec.id] = { t, cols: record };
+      const units: Record<string, string> = {};
+      spec.series.forEach((s, i) => { record[s.label] = cols[i]; units[s.label] = s.unit ?? spec.unit; });
+      window.__studio.plots[spec.id] = { t, cols: record, units };
     }, 150);
     return () => window.clearInterval(timer);
   }, [paused, spec.id, key]); // eslint-disable-line react-hooks/exhaustive-deps

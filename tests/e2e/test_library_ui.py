@@ -52,6 +52,10 @@ def test_export_a_package_and_import_it_into_another_project(
     assert manifest["name"] == "TraceLine" and manifest["version"] == "1.2.0"
     assert manifest["constraint_controllers"][0]["name"] == "CC_{task}"
     page.get_by_test_id("library-notice").get_by_text("TraceLine-1.2.0.zip").wait_for()
+    # the exported package is listed under Task packages too, ready to import
+    listed = page.locator('[data-package="exported: TraceLine-1.2.0.zip"]')
+    listed.get_by_test_id("package-source").get_by_text("exported here").wait_for()
+    assert "TraceLine" in listed.inner_text() and "1.2.0" in listed.inner_text()
     page.screenshot(path=str(artifacts / "library-01-export.png"))
     page.close()
 
@@ -80,9 +84,17 @@ def test_export_a_package_and_import_it_into_another_project(
     dialog.get_by_text("object frame where the VKC starts").first.wait_for()
     page.screenshot(path=str(artifacts / "library-02-import-errors.png"))
 
-    dialog.locator("#import-as_name").fill("Line")
     dialog.locator("#import-role-o1").select_option("tool")
     dialog.locator("#import-role-o2").select_option("top_table")
+    dialog.locator("#import-param-kp").fill("10")
+    # a name whose VKC the project has: refused at the name, in the studio's words (the
+    # request's field name as_name is not shown)
+    dialog.locator("#import-as_name").fill("Distance")
+    name_error = dialog.locator('.error[data-field="as_name"]')
+    name_error.get_by_text("VKC_Distance").wait_for()
+    assert "task name" in name_error.inner_text()
+    assert "as_name" not in dialog.inner_text()
+    dialog.locator("#import-as_name").fill("Line")
     dialog.locator("#import-param-kp").fill("10")
     dialog.locator("#import-param-priority").fill("3")
     dialog.locator("#import-param-trajectory-speed").fill("0.05")

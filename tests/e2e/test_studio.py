@@ -66,7 +66,8 @@ def test_design_run_tune_save(studio: Any, browser: Any, artifacts: Path) -> Non
     dialog = page.get_by_test_id("add-frame-dialog")
     dialog.locator("#add-frame-name").fill("mount")
     dialog.locator("#add-frame-body").select_option("Robot")
-    dialog.locator("#add-frame-segment").select_option("panda_link8")
+    dialog.locator("#add-frame-segment").click()            # a searchable list of the links
+    dialog.locator('#add-frame-segment-list [data-option="panda_link8"]').click()
     dialog.locator("#add-frame-offset-xyz").fill("0, 0, 0.1")
     page.screenshot(path=str(artifacts / "02-add-frame.png"))
     dialog.get_by_test_id("add-submit").click()
