@@ -440,12 +440,12 @@ export function App() {
       {saving && <SaveDialog draft={draft} changes={saving} tunedCount={tunedCount} cancel={() => setSaving(null)} save={doSave} />}
       {reachWarning && <div className="modal-bg" data-testid="reach-warning"><div className="modal"><h3>Start from this pose?</h3><ReachResult report={reachWarning} />
         <div className="buttons"><button onClick={() => setReachWarning(null)} data-testid="reach-cancel">Cancel</button><button className="primary" onClick={() => { setReachWarning(null); void run("start", true); }} data-testid="reach-start-anyway">Start anyway</button></div></div></div>}
-      {switchingTo && <div className="modal-bg switching" data-testid="switching"><div className="modal"><h3>Opening {switchingTo}…</h3><p className="muted">The server builds the project, then the studio reloads with it. The 3D view is set aside meanwhile.</p></div></div>}
       {projectDialog && <ProjectDialog mode={projectDialog} initial={projectChoice} unsaved={unsaved.length} close={() => setProjectDialog(null)} switching={setSwitchingTo} opened={(result) => {
         leaving.current = true;
         log("info", `opened project ${result.project.name}`);
         window.location.reload(); // saved, draft and run start anew from the new project
       }} />}
+      {switchingTo && <div className="modal-bg switching" data-testid="switching"><div className="modal"><h3>Opening {switchingTo}…</h3><p className="muted">The server builds the project, then the studio reloads with it. The 3D view is set aside meanwhile.</p></div></div>}
     </div>
   );
 }

@@ -9,7 +9,7 @@ import { startTutorial, TUTORIALS } from "./teaching/tutorials";
 
 /** The first sentence of a description (one line in the list). */
 export function firstSentence(text: string): string {
-  const m = text.match(/^(.*?[.:;])(\s|$)/);
+  const m = text.match(/^(.*?\.)(\s|$)/);
   return (m ? m[1] : text).trim();
 }
 

@@ -85,7 +85,7 @@ export function Plot({ spec, paused }: { spec: PlotSpec; paused: boolean }) {
     const el = box.current!;
     const units = plotUnits(spec);
     const series: uPlot.Series[] = [{ label: "t [s]" }];
-    spec.series.forEach((s, i) => series.push({ label: units.length > 1 ? `${s.label} [${s.unit ?? spec.unit}]` : s.label, scale: s.unit ?? spec.unit, stroke: s.color ?? COLORS[i % COLORS.length], width: 1.5, dash: s.dash ? [6, 4] : undefined, spanGaps: false }));
+    spec.series.forEach((s, i) => series.push({ label: units.length > 1 && !s.label.includes("[") ? `${s.label} [${s.unit ?? spec.unit}]` : s.label, scale: s.unit ?? spec.unit, stroke: s.color ?? COLORS[i % COLORS.length], width: 1.5, dash: s.dash ? [6, 4] : undefined, spanGaps: false }));
     (spec.constants ?? []).forEach((c) => series.push({ label: c.label, scale: c.unit ?? spec.unit, stroke: "#999", width: 1, dash: [2, 3] }));
     // a flat signal (an error at 1e-15) still gets a readable axis
     const range: uPlot.Scale.Range = (_u, min, max) => (max - min > 1e-6 ? uPlot.rangeNum(min, max, 0.1, true) : [min - 1e-3, max + 1e-3]) as uPlot.Range.MinMax;
@@ -149,7 +149,7 @@ export function taskPlots(live: LiveClient, task: string, outputs: string[], uni
   const kinds = [...new Set(outputs.map((_, i) => unitOf(i)))];
   const first = kinds[0] ?? "m / rad";
   const angle = (i: number, ref?: string) => (unitOf(i) === "rad" ? (ref ?? "unwrap") : undefined);
-  const norms = kinds.length > 1 ? kinds.map((u) => ({ label: `‖e‖ ${u}`, col: `norm:${u}`, color: "#000", unit: u, dash: u !== first })) : [{ label: "‖e‖", col: "norm", color: "#000", unit: first }];
+  const norms = kinds.length > 1 ? kinds.map((u) => ({ label: `‖e‖ [${u}]`, col: `norm:${u}`, color: "#000", unit: u, dash: u !== first })) : [{ label: "‖e‖", col: "norm", color: "#000", unit: first }];
   return [
     {
       id: `y-${task}`, title: `${task}: y (solid) and yd (dashed)`, unit: first,

@@ -41,9 +41,9 @@
 format: 1
 name: laser_tracing_uncertain
 description: >-
-  laser_tracing with a barrel 3 cm off where it is believed to be: the right laser also
-  measures distances (1 mm noise, dropouts) and a Kalman filter corrects the barrel's
-  estimate while the square is traced, so the square ends up on the true barrel.
+  laser_tracing with the barrel 3 cm off where it is believed to be, found while tracing:
+  the right laser also measures distances (1 mm noise, dropouts) and a Kalman filter
+  corrects the barrel's estimate, so the square ends up on the true barrel.
 rate_hz: 500
 
 robots:

@@ -83,7 +83,7 @@ def test_start_panel_and_a_new_project_without_a_blank_page(
     lines = {name: panel.locator(f'[data-example="{name}"] .one-line').inner_text()
              for name in ("trace_line", "laser_tracing", "laser_tracing_uncertain")}
     assert all(lines.values()) and len(set(lines.values())) == 3, lines  # one line each, apart
-    assert "Kalman" in lines["laser_tracing_uncertain"]
+    assert "Kalman" in lines["laser_tracing_uncertain"], lines
     panel.get_by_test_id("start-tutorial-trace_line").wait_for()   # the tutorials, outside Teach
     panel.get_by_test_id("start-tutorial-laser_tracing").wait_for()
     # the missed-deadlines figure says what it means
@@ -116,8 +116,8 @@ def test_start_panel_and_a_new_project_without_a_blank_page(
         page.wait_for_timeout(50)
     assert page.get_by_test_id("viewer").get_attribute("src") == "about:blank"
     page.screenshot(path=str(artifacts / "newcomer-02-switching.png"))
-    page.unroute("**/api/studio/new")
     held[0].continue_()
+    page.unroute("**/api/studio/new")
     page.get_by_test_id("project-name").get_by_text("cell").wait_for()
     page.locator('[data-tree="robot:Robot"]').wait_for()
     with urllib.request.urlopen(newcomer_root.url + "/", timeout=10) as response:

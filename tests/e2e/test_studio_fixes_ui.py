@@ -110,7 +110,8 @@ def test_plots_one_axis_per_unit_unwrapped_angles_and_gaps(
     dropping[0] = False
     wait_until(lambda: plot(page, "e-CC_TraceLine")["t"][-1] > start + 1.5, "frames again")
     e = plot(page, "e-CC_TraceLine")
-    t, norm = e["t"], e["cols"]["‖e‖"]
+    assert "‖e‖" not in e["cols"]  # metres and radians are not added up
+    t, norm = e["t"], e["cols"]["‖e‖ [m]"]
     gaps = [i for i, v in enumerate(norm) if v is None and 0 < i < len(t) - 1
             and t[i - 1] >= before - 1e-9 and t[i + 1] - t[i - 1] > 0.9]
     assert gaps, list(zip(t, norm, strict=True))[-40:]
@@ -148,7 +149,7 @@ def test_teach_names_no_route_and_exports_its_step_as_csv(
     assert any(b.startswith("CC CC_TraceLine\noutput,kind,unit,y,yd") for b in blocks), text[:400]
     cc = next(b for b in blocks if b.startswith("CC CC_TraceLine")).splitlines()
     assert [r.split(",")[0] for r in cc[2:]] == ["x", "y", "z", "rx", "ry", "rz"]
-    assert any(b.startswith("A (rows of CC_TraceLine") for b in blocks)
+    assert any(b.startswith("A: the rows of CC_TraceLine on level 1") for b in blocks)
     shown = page.get_by_test_id("teach-cc").inner_text()
     assert cc[2].split(",")[2] == "m" and "x" in shown
     page.screenshot(path=str(artifacts / "fixes-04-teach-csv.png"))

@@ -20,11 +20,11 @@ export function tickCsv(data: TeachingTick): string {
   ];
   if (t.vkc) {
     blocks.push(block(`VKC ${t.vkc}: feature coordinates chi_f`, ["feature", "unit", "value"], t.feature_names.map((n, i) => [n, t.feature_units[i], t.chi_f[i]])));
-    blocks.push(block(`Jf (twist of o2 w.r.t. o1 in o2, per unit feature velocity)`, ["row", ...t.feature_names], t.Jf.map((r, i) => [t.Jf_rows[i], ...r])));
+    blocks.push(block(`Jf: the twist of o2 w.r.t. o1 in o2 per unit feature velocity`, ["row", ...t.feature_names], t.Jf.map((r, i) => [t.Jf_rows[i], ...r])));
   }
   blocks.push(block(`CC ${t.name}`, ["output", "kind", "unit", "y", "yd", "yd_dot [unit/s]", "yd - y", "ydot_desired [unit/s]", "Wy"],
     t.outputs.map((o, i) => [o, t.output_kinds[i], t.output_units[i], t.y[i], t.yd[i], t.yd_dot[i], t.error[i], t.ydot_desired[i], t.wy[i]])));
-  blocks.push(block(`A (rows of ${t.name}, level ${t.level + 1}) [unit of y / unit of q]`, ["output", ...data.joints], t.A.map((r, i) => [t.outputs[i], ...r])));
+  blocks.push(block(`A: the rows of ${t.name} on level ${t.level + 1} [unit of y / unit of q]`, ["output", ...data.joints], t.A.map((r, i) => [t.outputs[i], ...r])));
   blocks.push(block("contribution of each priority level to qdot", ["joint", "unit", ...data.levels.map((l) => `level ${l.index + 1} (priority ${l.priority})`), "sum", "qdot of the tick"],
     data.joints.map((j, k) => [j, `${data.joint_units[k]}/s`, ...data.levels.map((l) => l.delta_qdot[k]), data.qdot_sum[k], data.qdot[k]])));
   for (const l of data.levels) {
