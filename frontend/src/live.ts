@@ -25,7 +25,7 @@ export const HISTORY = 1800; // samples kept per signal (60 s at 30 Hz)
 /** A step in time longer than this [s] (and than GAP_FACTOR typical steps) is a gap in the
  * data (a task absent for a while, frames not received): a row of nulls marks it, so the
  * plots draw no line across it. */
-export const GAP_S = 0.25;
+export const GAP_S = 0.5;
 const GAP_FACTOR = 4;
 
 /** One time series: t and named columns, appended together. */

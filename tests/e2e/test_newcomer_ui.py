@@ -44,6 +44,16 @@ def newcomer_root(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Studio]:
         server.close()
 
 
+def new_page(browser: Any) -> Any:
+    """A page whose 3D view is a placeholder: these tests do not look at it, and viser's
+    client under software WebGL would slow every step down (it runs in the page's thread)."""
+    page = browser.new_page(viewport={"width": 1500, "height": 950})
+    page.set_default_timeout(TIMEOUT_MS)
+    page.route("**/viewer/", lambda route: route.fulfill(
+        body="<p>(the 3D view is not drawn in this test)</p>", content_type="text/html"))
+    return page
+
+
 def wait_until(predicate: Any, what: str, timeout_s: float = 60.0) -> None:
     deadline = time.monotonic() + timeout_s
     while not predicate():
@@ -75,8 +85,7 @@ def error_norm(page: Any, task: str) -> list[float]:
 def test_start_panel_and_a_new_project_without_a_blank_page(
     newcomer_root: Any, browser: Any, artifacts: Path
 ) -> None:
-    page = browser.new_page(viewport={"width": 1500, "height": 950})
-    page.set_default_timeout(TIMEOUT_MS)
+    page = new_page(browser)
     page.goto(newcomer_root.url + "/")
     panel = page.get_by_test_id("start-panel")  # nothing selected on first open: the panel
     panel.locator('[data-example="laser_tracing_uncertain"]').wait_for()
@@ -127,12 +136,11 @@ def test_start_panel_and_a_new_project_without_a_blank_page(
 
 
 @pytest.mark.slow
-def test_newcomer_builds_runs_tunes_and_saves(newcomer_root: Any, browser: Any,
-                                              artifacts: Path) -> None:
+def test_newcomer_builds_a_task_without_typing_a_segment(newcomer_root: Any, browser: Any,
+                                                         artifacts: Path) -> None:
     session = newcomer_root.session
     assert session.spec.name == "cell"  # the test before made it
-    page = browser.new_page(viewport={"width": 1500, "height": 950})
-    page.set_default_timeout(TIMEOUT_MS)
+    page = new_page(browser)
     page.goto(newcomer_root.url + "/")
     page.locator('[data-tree="robot:Robot"]').click()
 
@@ -213,6 +221,16 @@ def test_newcomer_builds_runs_tunes_and_saves(newcomer_root: Any, browser: Any,
     result.wait_for()
     page.screenshot(path=str(artifacts / "newcomer-05-reach.png"))
     assert result.get_attribute("data-reachable") == "true", result.inner_text()
+    page.close()
+
+
+@pytest.mark.slow
+def test_newcomer_starts_tunes_and_saves(newcomer_root: Any, browser: Any,
+                                         artifacts: Path) -> None:
+    session = newcomer_root.session
+    page = new_page(browser)
+    page.goto(newcomer_root.url + "/")
+    page.locator('[data-tree="cc:CC_Reach"]').wait_for()  # the draft survived the reload
 
     # Start: the pose changed, so it is checked again, then the draft runs
     page.get_by_test_id("start").click()

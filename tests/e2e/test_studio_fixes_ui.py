@@ -28,6 +28,10 @@ def wait_until(predicate: Any, what: str, timeout_s: float = 60.0) -> None:
 def open_page(studio: Any, browser: Any, **options: Any) -> Any:
     page = browser.new_page(viewport={"width": 1500, "height": 950}, **options)
     page.set_default_timeout(TIMEOUT_MS)
+    # the 3D view is not what these tests look at; under software WebGL viser's client would
+    # slow every step (it runs in the page's thread): a placeholder instead
+    page.route("**/viewer/", lambda route: route.fulfill(
+        body="<p>(the 3D view is not drawn in this test)</p>", content_type="text/html"))
     return page
 
 
