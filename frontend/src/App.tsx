@@ -249,6 +249,9 @@ export function App() {
         log("info", "start pose: every task reaches its target");
       }
       if (action === "start" && runDiffers && !(await configure())) return;
+      // Configure keeps the robots where they are: a new start pose takes effect from t = 0
+      // (Reset rebuilds from the session's project), when the run has not begun yet
+      if (action === "start" && poseChanged && (live.frame?.t ?? 0) === 0) await api<RunStatus>("POST", "/api/run/reset");
       const body = action === "step" ? { count: 10 } : undefined;
       const status = await api<RunStatus>("POST", `/api/run/${action}`, body);
       log("info", `${action}: session ${status.state} at t = ${status.time.toFixed(2)} s`);

@@ -54,6 +54,16 @@ def new_page(browser: Any) -> Any:
     return page
 
 
+@pytest.fixture(scope="module")
+def newcomer_page(browser: Any) -> Iterator[Any]:
+    """One page for the newcomer's path (its draft lives in the page until saved)."""
+    page = new_page(browser)
+    try:
+        yield page
+    finally:
+        page.close()
+
+
 def wait_until(predicate: Any, what: str, timeout_s: float = 60.0) -> None:
     deadline = time.monotonic() + timeout_s
     while not predicate():
@@ -136,11 +146,12 @@ def test_start_panel_and_a_new_project_without_a_blank_page(
 
 
 @pytest.mark.slow
-def test_newcomer_builds_a_task_without_typing_a_segment(newcomer_root: Any, browser: Any,
-                                                         artifacts: Path) -> None:
+def test_newcomer_builds_a_task_without_typing_a_segment(
+    newcomer_root: Any, newcomer_page: Any, artifacts: Path
+) -> None:
     session = newcomer_root.session
     assert session.spec.name == "cell"  # the test before made it
-    page = new_page(browser)
+    page = newcomer_page
     page.goto(newcomer_root.url + "/")
     page.locator('[data-tree="robot:Robot"]').click()
 
@@ -221,16 +232,14 @@ def test_newcomer_builds_a_task_without_typing_a_segment(newcomer_root: Any, bro
     result.wait_for()
     page.screenshot(path=str(artifacts / "newcomer-05-reach.png"))
     assert result.get_attribute("data-reachable") == "true", result.inner_text()
-    page.close()
 
 
 @pytest.mark.slow
-def test_newcomer_starts_tunes_and_saves(newcomer_root: Any, browser: Any,
+def test_newcomer_starts_tunes_and_saves(newcomer_root: Any, newcomer_page: Any,
                                          artifacts: Path) -> None:
     session = newcomer_root.session
-    page = new_page(browser)
-    page.goto(newcomer_root.url + "/")
-    page.locator('[data-tree="cc:CC_Reach"]').wait_for()  # the draft survived the reload
+    page = newcomer_page  # the draft the test before built
+    page.locator('[data-tree="cc:CC_Reach"]').wait_for()
 
     # Start: the pose changed, so it is checked again, then the draft runs
     page.get_by_test_id("start").click()
@@ -240,7 +249,7 @@ def test_newcomer_starts_tunes_and_saves(newcomer_root: Any, browser: Any,
     assert q0 is not None and abs(q0[3] - START_Q[3]) < 0.02
     wait_until(lambda: len(error_norm(page, "CC_Reach")) > 20, "the error plot")
     e = error_norm(page, "CC_Reach")
-    assert e[0] > 0.02, e[:5]
+    assert 0.02 < e[0] < 0.1, e[:5]  # from the start pose set (home would be ~0.2 m off)
     wait_until(lambda: error_norm(page, "CC_Reach")[-1] < 0.3 * e[0], "the error to fall")
 
     # tune: a typo never reaches the robot; a complete value goes on Enter
@@ -281,4 +290,3 @@ def test_newcomer_starts_tunes_and_saves(newcomer_root: Any, browser: Any,
     assert cc["priority"] == 2 and cc["kp"] == pytest.approx(5.0)
     assert data["robots"][0]["q"] == pytest.approx(START_Q, abs=0.02)
     page.get_by_test_id("stop").click()
-    page.close()
