@@ -22,8 +22,9 @@ def test_example_skills_check_without_warnings(name: str) -> None:
     model = SkillDocument.load(folder).model()
     issues = check_model(model, folder)
     assert [(i.severity, i.message) for i in issues] == []
-    finals = [s.name for m in model.machines for s in m.states if s.final]
-    assert "HoldStill" in finals
+    if name.startswith("laser_tracing"):  # its intended end, marked final
+        finals = [s.name for m in model.machines for s in m.states if s.final]
+        assert "HoldStill" in finals
 
 
 def test_every_example_has_its_own_description() -> None:
