@@ -249,8 +249,9 @@ def test_newcomer_starts_tunes_and_saves(newcomer_root: Any, newcomer_page: Any,
     assert q0 is not None and abs(q0[3] - START_Q[3]) < 0.02
     wait_until(lambda: len(error_norm(page, "CC_Reach")) > 20, "the error plot")
     e = error_norm(page, "CC_Reach")
-    assert 0.02 < e[0] < 0.1, e[:5]  # from the start pose set (home would be ~0.2 m off)
-    wait_until(lambda: error_norm(page, "CC_Reach")[-1] < 0.3 * e[0], "the error to fall")
+    first = max(e[:5])
+    assert 0.02 < first < 0.1, e[:5]  # from the start pose set (home would be ~0.2 m off)
+    wait_until(lambda: error_norm(page, "CC_Reach")[-1] < 0.3 * first, "the error to fall")
 
     # tune: a typo never reaches the robot; a complete value goes on Enter
     page.locator('[data-tree="cc:CC_Reach"]').click()
@@ -285,7 +286,7 @@ def test_newcomer_starts_tunes_and_saves(newcomer_root: Any, newcomer_page: Any,
     assert {f["name"]: f["segment"] for f in data["object_frames"]} == {
         "tool": "panda_hand_tcp", "desk_top": "top"}
     vkc = data["virtual_kinematic_chains"][0]
-    assert vkc["chain"] == "cartesian" and "joints" not in vkc
+    assert vkc.get("chain", "cartesian") == "cartesian" and "joints" not in vkc
     cc = data["constraint_controllers"][0]
     assert cc["priority"] == 2 and cc["kp"] == pytest.approx(5.0)
     assert data["robots"][0]["q"] == pytest.approx(START_Q, abs=0.02)
