@@ -105,7 +105,8 @@ export class LiveClient {
     }
     const running = frame.state === "running" || !this.frame || frame.t !== this.frame.t;
     this.frame = frame;
-    if (running) {
+    // before the first tick the tasks' values are not computed yet (zeros): not plotted
+    if (running && frame.steps > 0) {
       for (const [name, task] of Object.entries(frame.tasks)) {
         const values: Record<string, number> = {};
         let sq = 0;

@@ -110,7 +110,8 @@ def test_plots_one_axis_per_unit_unwrapped_angles_and_gaps(
     before = plot(page, "e-CC_TraceLine")["t"][-1]
     dropping[0] = True
     start = studio.session.frame.snapshot.time
-    wait_until(lambda: studio.session.frame.snapshot.time > start + 1.0, "a second of run")
+    while studio.session.frame.snapshot.time < start + 1.0:  # Playwright's calls let the
+        page.wait_for_timeout(50)                             # relay see (and drop) frames
     dropping[0] = False
     wait_until(lambda: plot(page, "e-CC_TraceLine")["t"][-1] > start + 1.5, "frames again")
     e = plot(page, "e-CC_TraceLine")
