@@ -32,7 +32,6 @@ states:
       - {after: 10.0, target: HoldStill}
       - {event: e_next, target: HoldStill}
   - name: HoldStill
-    final: true  # the intended end: it holds still until the run stops
     entry:
       - send: e_holdStill
 monitors:

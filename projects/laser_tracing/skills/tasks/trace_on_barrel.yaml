@@ -27,7 +27,6 @@ states:
     transitions:
       - {event: e_holdStill, target: HoldStill}
   - name: HoldStill
-    final: true  # the intended end: it holds still until the run stops
     entry:
       - stop_generator: {}
       - activate: {}

@@ -24,7 +24,6 @@ states:
       # a second e_traceCircleOnTable (from TraceFigureOnTableAndBarrel) changes nothing
       - {event: e_holdStill, target: HoldStill}
   - name: HoldStill
-    final: true  # the intended end: it holds still until the run stops
     entry:
       - stop_generator: {}
       - activate: {}
