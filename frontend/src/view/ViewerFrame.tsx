@@ -61,7 +61,10 @@ const PRESETS: [string, string, string][] = [
   ["side", "Side", "Look along +y"], ["top", "Top", "Look down"],
 ];
 
-export function ViewerHost({ active, selection, tokenQuery }: { active: string | null; selection: { kind: string; name: string } | null; tokenQuery: string }) {
+/** `unloaded`: the view's page is unloaded (while the session switches project, the viewer
+ * client would otherwise rebuild the new scene just before the studio reloads, blocking the
+ * page for as long as software WebGL takes, and load it again after). */
+export function ViewerHost({ active, selection, tokenQuery, unloaded = false }: { active: string | null; selection: { kind: string; name: string } | null; tokenQuery: string; unloaded?: boolean }) {
   const host = useRef<HTMLDivElement>(null);
   const frame = useRef<HTMLIFrameElement>(null);
   const limiter = useRef<Limiter | null>(null);
@@ -127,7 +130,7 @@ export function ViewerHost({ active, selection, tokenQuery }: { active: string |
   const camera = (preset: string, target: string | null) => api("POST", "/api/studio/viewer/camera", { preset, element: target }).catch(() => undefined);
   return (
     <div ref={host} className="viewer-host" data-testid="viewer-host">
-      <iframe ref={frame} title="3D view" src={viewerSrc(mode, tokenQuery)} data-testid="viewer" data-mode={mode} onLoad={installLimiter} />
+      <iframe ref={frame} title="3D view" src={unloaded ? "about:blank" : viewerSrc(mode, tokenQuery)} data-testid="viewer" data-mode={mode} onLoad={installLimiter} />
       <div className="camera-bar" data-testid="camera-bar">
         {PRESETS.map(([preset, label, hint]) => <button key={preset} className="small" title={hint} data-testid={`camera-${preset}`} onClick={() => camera(preset, null)}>{label}</button>)}
         <button className="small" disabled={!element} title="Frame the selected element" data-testid="camera-focus" onClick={() => camera("fit", element)}>Focus</button>
