@@ -37,7 +37,7 @@ from fastapi import WebSocket, WebSocketDisconnect
 
 from backend.session import Session
 from backend.state import LiveFrame
-from studio.introspection import angular_units, joint_units
+from studio.introspection import joint_units
 
 DEFAULT_RATE_HZ = 30.0
 MAX_RATE_HZ = 120.0

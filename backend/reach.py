@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 
-from studio.introspection import angular_units
 from studio.project.io import build_application
 from studio.project.schema import ProjectSpec
 
@@ -81,7 +80,7 @@ def check_reach(
             if value < robot.lower[i] - 1e-9 or value > robot.upper[i] + 1e-9:
                 outside.append(f"{robot.name}.{joint}")
     ccs = list(app.ccs.values())
-    units = {cc.name: angular_units(cc.angular) for cc in ccs}
+    units = {cc.name: cc.output_units for cc in ccs}
     ticks = max(1, round(seconds / app.dt))
     first: dict[str, dict[str, float]] = {}
     for tick in range(ticks):
