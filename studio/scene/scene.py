@@ -35,6 +35,7 @@ class Scene:
         self.object_frames: dict[str, ObjectFrame] = {}
         self._joint_columns: dict[str, slice] = {}
         self.n_joints = 0
+        self._frame_serial = 0
         #: called after every :meth:`update` (e.g. frames on a robot whose base is
         #: estimated move to the estimate: studio/estimation/robot_base.py)
         self.after_update: list[Callable[[], None]] = []
@@ -63,11 +64,24 @@ class Scene:
         """
         if name in self.object_frames:
             raise ValueError(f"duplicate object frame {name!r}")
+        frame = self.make_object_frame(name, segment, body, T_segment_frame)
+        self.object_frames[name] = frame
+        return frame
+
+    def make_object_frame(
+        self, name: str, segment: str, body: str, T_segment_frame: pin.SE3 | None = None
+    ) -> ObjectFrame:
+        """A frame on ``segment`` of ``body``, not (yet) one of the scene's frames (see
+        :meth:`set_object_frame`)."""
         offset = pin.SE3.Identity() if T_segment_frame is None else T_segment_frame
         frame = ObjectFrame(name, body, segment, offset)
         if body in self.robots:
             robot = self.robots[body]
-            frame.pin_frame_id = robot.add_frame(f"itasc/{name}", segment, offset)
+            # a serial keeps the pinocchio name unique when a frame is made again
+            self._frame_serial += 1
+            frame.pin_frame_id = robot.add_frame(
+                f"itasc/{name}#{self._frame_serial}", segment, offset
+            )
             frame.joint_columns = self._joint_columns[body]
         elif body in self.objects:
             obj = self.objects[body]
@@ -78,8 +92,75 @@ class Scene:
                 + (", ".join([*self.robots, *self.objects]) or "no robots or objects yet")
             )
         frame.J_world_frame = np.zeros((6, self.n_joints))
-        self.object_frames[name] = frame
         return frame
+
+    def set_object_frame(self, frame: ObjectFrame) -> None:
+        """Make ``frame`` the scene's frame of its name (in the place of the one it
+        replaces, else last)."""
+        self.object_frames[frame.name] = frame
+
+    # ------------------------------------------------------------------------------ editing
+    def remove_body(self, name: str) -> None:
+        """Remove robot or object ``name`` (no object frame may be on it); a robot's joints
+        leave the stacked joint vector (the later robots' columns move up)."""
+        on_it = [f.name for f in self.object_frames.values() if f.body == name]
+        if on_it:
+            raise ValueError(f"{name!r} carries object frames ({', '.join(on_it)}): "
+                             "remove them first")
+        if name in self.objects:
+            del self.objects[name]
+            return
+        if name not in self.robots:
+            raise ValueError(f"unknown robot or object {name!r}")
+        del self.robots[name]
+        self._stack_joints()
+
+    def rename_body(self, old: str, new: str) -> None:
+        """Rename robot or object ``old`` (the frames on it follow); order is kept."""
+        self._check_new_body(new)
+        if old in self.robots:
+            robot = self.robots[old]
+            robot.name = new
+            self.robots = {new if k == old else k: v for k, v in self.robots.items()}
+            self._stack_joints()
+        elif old in self.objects:
+            obj = self.objects[old]
+            obj.name = new
+            renamed = {new if k == old else k: v for k, v in self.objects.items()}
+            self.objects.clear()  # the same dict: the estimator holds it
+            self.objects.update(renamed)
+        else:
+            raise ValueError(f"unknown robot or object {old!r}")
+        for frame in self.object_frames.values():
+            if frame.body == old:
+                frame.body = new
+
+    def remove_object_frame(self, name: str) -> ObjectFrame:
+        """Remove object frame ``name``; returns it."""
+        frame = self.frame(name)
+        del self.object_frames[name]
+        return frame
+
+    def rename_object_frame(self, old: str, new: str) -> None:
+        """Rename object frame ``old`` (its place in the order is kept)."""
+        if new in self.object_frames:
+            raise ValueError(f"duplicate object frame {new!r}")
+        frame = self.frame(old)
+        frame.name = new
+        self.object_frames = {new if k == old else k: v for k, v in self.object_frames.items()}
+
+    def _stack_joints(self) -> None:
+        """Columns of every robot's joints in the stacked vector, in the robots' order."""
+        self._joint_columns = {}
+        self.n_joints = 0
+        for robot in self.robots.values():
+            self._joint_columns[robot.name] = slice(self.n_joints,
+                                                    self.n_joints + robot.n_joints)
+            self.n_joints += robot.n_joints
+        for frame in self.object_frames.values():
+            frame.J_world_frame = np.zeros((6, self.n_joints))
+            if frame.on_robot:
+                frame.joint_columns = self._joint_columns[frame.body]
 
     def _check_new_body(self, name: str) -> None:
         if name in self.robots or name in self.objects:

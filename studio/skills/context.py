@@ -13,8 +13,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
-import numpy as np
-
 from studio.skills.errors import SkillError
 
 if TYPE_CHECKING:
@@ -135,19 +133,20 @@ class ApplicationContext:
             cc.deactivate()
 
     def set_weights(self, task: str, weights: Sequence[float]) -> None:
-        cc = self._cc(task)
-        cc.wy_local = _per_output(cc, "weights", weights)
+        try:
+            self._cc(task).set_weights(weights)
+        except ValueError as error:
+            raise SkillError(f"weights of {task!r}: {error}") from error
 
     def set_gain(self, task: str, kp: float | Sequence[float]) -> None:
-        cc = self._cc(task)
-        cc.kp = _per_output(cc, "kp", kp)
+        try:
+            self._cc(task).set_gains(kp)
+        except ValueError as error:
+            raise SkillError(f"kp of {task!r}: {error}") from error
 
     def set_setpoint(self, task: str, value: Sequence[float]) -> None:
-        from studio.tasks.trajectories import Setpoint
-
-        cc = self._cc(task)
         try:
-            cc.start_trajectory(self.app.time, Setpoint(list(value)))
+            self._cc(task).set_setpoint(self.app.time, value)
         except ValueError as error:
             raise SkillError(f"set_setpoint {task!r}: {error}") from error
 
@@ -173,17 +172,6 @@ class ApplicationContext:
             for cc in self.app.ccs.values():
                 cc.deactivate()
                 cc.stop_trajectory()
-
-
-def _per_output(cc: ConstraintController, what: str, value: float | Sequence[float]) -> Any:
-    array = np.atleast_1d(np.asarray(value, dtype=float))
-    if array.shape == (1,):
-        array = np.full(cc.dimension, float(array[0]))
-    if array.shape != (cc.dimension,) or not np.all(np.isfinite(array)) or np.any(array < 0):
-        raise SkillError(
-            f"{what} of {cc.name!r}: give 1 or {cc.dimension} finite values ≥ 0, got {value!r}"
-        )
-    return array
 
 
 @dataclass

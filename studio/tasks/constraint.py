@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from studio.scene.scene import joint_column
 from studio.spatial import FloatArray, wrap_angle
-from studio.tasks.trajectories import TrajectoryGenerator
+from studio.tasks.trajectories import Setpoint, TrajectoryGenerator
 from studio.tasks.vkc import VirtualKinematicChain
 
 
@@ -129,10 +129,12 @@ class ConstraintController:
             angular[row] = joint_angular[joint_column_index]
         self.angular = angular
         self.dimension = m
-        self.kp = _per_output(name, "kp", kp, m)
-        self.wy_local = _per_output(name, "weights", weights, m)
+        self.kp = per_output(name, "kp", kp, self.output_names)
+        self.wy_local = per_output(name, "weights", weights, self.output_names)
         self.wy_global = 1.0 if active else 0.0
-        self.max_error = None if max_error is None else _per_output(name, "max_error", max_error, m)
+        self.max_error = (
+            None if max_error is None else per_output(name, "max_error", max_error, outputs)
+        )
         if trajectory is not None and trajectory.dimension != m:
             raise ValueError(
                 f"CC {name!r}: trajectory {trajectory.kind!r} has {trajectory.dimension} "
@@ -242,6 +244,47 @@ class ConstraintController:
         self.trajectory_start_time = t
         self.trajectory_running = self.trajectory is not None
 
+    @property
+    def held_trajectory(self) -> TrajectoryGenerator | None:
+        """What holds the desired values while no trajectory runs (None: not yet fixed)."""
+        return self._held
+
+    def set_gains(self, kp: float | Sequence[float]) -> None:
+        """Set ``Kp`` [1/s]: one value for every output or one per output (:func:`per_output`)."""
+        self.kp = per_output(self.name, "kp", kp, self.output_names)
+
+    def set_weights(self, weights: float | Sequence[float]) -> None:
+        """Set ``Wy_local``: one value for every output or one per output."""
+        self.wy_local = per_output(self.name, "weights", weights, self.output_names)
+
+    def set_setpoint(self, t: float, value: Sequence[float]) -> None:
+        """Replace the trajectory by the constant ``value`` (one per output) from time ``t``."""
+        self.start_trajectory(t, Setpoint(list(value)))
+
+    def continue_from(
+        self, previous: ConstraintController, *, trajectory: bool, tuning: bool = False
+    ) -> None:
+        """Take over the run state of ``previous`` (this CC's former self before an edit):
+        always its activation ``Wy_global``; when both have the same number of outputs,
+        with ``trajectory`` its trajectory generator as it runs (the generator, its clock
+        ``t0`` [s] so that ``yd(t − t0)`` goes on, whether it runs, the held ``yd`` of a
+        stopped one) and with ``tuning`` its ``Kp`` [1/s] and ``Wy_local`` (values a skill
+        or the user set while it ran)."""
+        self.wy_global = previous.wy_global
+        if previous.dimension != self.dimension:
+            return
+        if tuning:
+            self.kp = previous.kp.copy()
+            self.wy_local = previous.wy_local.copy()
+        if not trajectory:
+            return
+        self.trajectory = previous.trajectory
+        self.trajectory_start_time = previous.trajectory_start_time
+        self.trajectory_running = previous.trajectory_running
+        self._held = previous.held_trajectory
+        self.yd = previous.yd.copy()
+        self.yd_dot = previous.yd_dot.copy()
+
     def stop_trajectory(self) -> None:
         """Stop the generator: the outputs' desired values are held where they are now."""
         self._held = HoldPosition(self.yd)
@@ -325,12 +368,24 @@ class ConstraintController:
 
 
 
-def _per_output(cc: str, what: str, value: float | Sequence[float], m: int) -> FloatArray:
+def per_output(
+    cc: str, what: str, value: float | Sequence[float], outputs: Sequence[str]
+) -> FloatArray:
+    """The one per-output broadcast rule: ``value`` is one number (for every output) or one
+    per output, each finite and ≥ 0; returns the (m,) array.
+
+    Raises:
+        ValueError: wrong count, a non-finite or a negative value (the message names the
+            CC, the parameter and its outputs).
+    """
+    m = len(outputs)
     array = np.atleast_1d(np.asarray(value, dtype=float))
     if array.shape == (1,):
         array = np.full(m, float(array[0]))
-    if array.shape != (m,):
-        raise ValueError(f"CC {cc!r}: {what} needs 1 or {m} values, got {array.shape[0]}")
-    if not np.all(np.isfinite(array)) or np.any(array < 0):
-        raise ValueError(f"CC {cc!r}: {what} must be finite and ≥ 0, got {array.tolist()}")
+    if array.shape != (m,) or not np.all(np.isfinite(array)) or np.any(array < 0):
+        shown = np.atleast_1d(np.asarray(value, dtype=float)).tolist()
+        raise ValueError(
+            f"CC {cc!r}: {what} must be finite and ≥ 0: give 1 or {m} finite values ≥ 0 "
+            f"(outputs {', '.join(outputs)}), got {shown}"
+        )
     return array

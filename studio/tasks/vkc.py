@@ -380,6 +380,23 @@ class VirtualKinematicChain:
         if self.initialized:
             self._refresh_jacobians(self.Jf)
 
+    def share_uncertainty(self, Ju_o1: FloatArray | None, Ju_o2: FloatArray | None) -> None:
+        """:meth:`set_uncertainty` keeping the given arrays themselves (not copies): the
+        uncertain bodies update them in place (a yaw's column moves with the estimate)."""
+        self.set_uncertainty(Ju_o1, Ju_o2)
+        if Ju_o1 is not None:
+            self.Ju_o1 = Ju_o1
+        if Ju_o2 is not None:
+            self.Ju_o2 = Ju_o2
+
+    def resize_joints(self, n_joints: int) -> None:
+        """The scene's stacked joints changed (a robot came or went): the joint-sized
+        arrays get ``n_joints`` columns (zero until the next tick's update); ``χf`` and
+        the loop stay."""
+        self.J_rel = np.zeros((6, n_joints))
+        self._zero_twist = np.zeros((6, n_joints))
+        self.H = np.zeros((self.n_features, n_joints))
+
     def set_joint_velocities(self, qdot: FloatArray) -> None:
         """Store the applied ``q̇`` as feature velocities ``χ̇f = H q̇`` for the next prediction."""
         self.feature_velocities = self.H @ qdot

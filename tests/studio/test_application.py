@@ -361,8 +361,14 @@ def test_tick_before_configure_and_configure_without_solver() -> None:
         app.add_solver("Solver2")
     app.configure()
     app.tick()
-    with pytest.raises(ConfigurationError, match="configured already"):
-        app.add_robot("R2", "ur5")
+    # a configured application takes further robots as an edit (studio/engine/edits.py):
+    # their joints are appended, the others keep their q
+    assert app.robots is not None
+    q_before = app.robots.q.copy()
+    app.add_robot("R2", "ur5")
+    assert app.robots.q.shape == (q_before.size + 6,)
+    np.testing.assert_array_equal(app.robots.q[: q_before.size], q_before)
+    app.tick()
 
 
 def test_other_configuration_errors() -> None:

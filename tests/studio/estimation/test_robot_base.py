@@ -259,7 +259,7 @@ def test_the_scene_hook_is_registered_once() -> None:
     again (a configure() retried after a failure): two would move the frames twice."""
     app = _app()
     assert len(app.scene.after_update) == 1
-    app.estimator = app._make_estimator()
+    app.remake_estimation()
     assert len(app.scene.after_update) == 1
     _set_estimate(app, CHI)
     app.scene.update(app.robots.q)  # type: ignore[union-attr]
