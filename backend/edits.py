@@ -1,7 +1,8 @@
 """Edits of a running session: live ones (gains, weights, setpoints, trajectories, poses) run
-as runner actions between two ticks; structural ones (adding, changing or removing object
-frames, VKCs, CCs, the solver) are transformations of the project spec, after which the
-session rebuilds the application.
+as runner actions between two ticks; structural ones (adding, changing, removing or renaming
+robots, objects, object frames, VKCs, CCs, the solver) are transformations of the project
+spec, which the session turns into edits of the running application
+(:func:`studio.project.live.plan_edit`).
 
 Every edit keeps the session's :class:`~studio.project.schema.ProjectSpec` in step, so that
 saving the project writes what is running.
@@ -10,7 +11,6 @@ saving the project writes what is running.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -18,9 +18,10 @@ from pydantic import BaseModel
 
 from backend.commands import CommandError
 from backend.runner import Runner
-from studio.project.schema import CCSpec, ObjectFrameSpec, Pose, ProjectSpec, VKCSpec
+from studio.project.renames import RENAMABLE, RenameFinder, Renames, detect_renames
+from studio.project.schema import CCSpec, Pose, ProjectSpec
 from studio.spatial import pose_from_xyz_rpy, xyz_rpy_from_pose
-from studio.tasks.constraint import ConstraintController
+from studio.tasks.constraint import ConstraintController, per_output
 from studio.tasks.trajectories import Setpoint, TrajectoryGenerator, trajectory_from_spec
 from studio.tasks.vkc import LoopClosureError
 
@@ -35,21 +36,19 @@ ELEMENT_FIELDS = {
 
 SpecTransform = Callable[[ProjectSpec], ProjectSpec]
 
+__all__ = ["ELEMENT_FIELDS", "RENAMABLE", "RenameFinder", "Renames", "SpecTransform",
+           "add_element", "detect_renames", "find_element", "remove_element",
+           "rename_element", "replace_element", "set_body_pose", "set_frame_offset",
+           "set_frame_world_pose", "set_task_parameters", "tidy_pose"]
+
 
 # ------------------------------------------------------------------------------ live edits
 def _per_output(cc: ConstraintController, what: str, value: float | Sequence[float]) -> Any:
-    array = np.atleast_1d(np.asarray(value, dtype=float))
-    if array.shape == (1,):
-        array = np.full(cc.dimension, float(array[0]))
-    if array.shape != (cc.dimension,):
-        raise CommandError(
-            f"task {cc.name!r}: {what} needs 1 or {cc.dimension} values "
-            f"({', '.join(cc.output_names)}), got {array.shape[0]}",
-            path=what,
-        )
-    if not np.all(np.isfinite(array)) or np.any(array < 0):
-        raise CommandError(f"task {cc.name!r}: {what} must be finite and ≥ 0", path=what)
-    return array
+    """The CC's own rule (:func:`studio.tasks.constraint.per_output`) as a request error."""
+    try:
+        return per_output(cc.name, what, value, cc.output_names)
+    except ValueError as error:
+        raise CommandError(f"task {cc.name!r}: {error}", path=what) from error
 
 
 def _task(runner: Runner, name: str) -> tuple[ConstraintController, int]:
@@ -111,10 +110,10 @@ def set_task_parameters(
             raise CommandError("global_weight must be finite and ≥ 0", path="global_weight")
         # everything is valid: apply
         if new_kp is not None:
-            cc.kp = new_kp
+            cc.set_gains(new_kp)
             update["kp"] = kp
         if new_weights is not None:
-            cc.wy_local = new_weights
+            cc.set_weights(new_weights)
             update["weights"] = weights
         if active is not None:
             if active:
@@ -136,16 +135,6 @@ def set_task_parameters(
     return action
 
 
-def _reclose_loops(runner: Runner, frames: set[str]) -> None:
-    """Recompute the scene at the current ``q`` and close the loops of VKCs on ``frames``."""
-    app = runner.app
-    assert app.robots is not None
-    app.scene.update(app.robots.q)
-    for vkc in app.vkcs.values():
-        if vkc.o1.name in frames or vkc.o2.name in frames:
-            vkc.initialize()
-
-
 #: Decimals kept of poses placed in the 3D view [m, rad]: 1 nm, far below a gizmo's
 #: resolution, and the project file reads 0.05 instead of 0.050000000000000044.
 POSE_DECIMALS = 9
@@ -163,36 +152,16 @@ def set_body_pose(name: str, pose: Pose) -> Callable[[Runner], Pose]:
     pose = tidy_pose(pose)
 
     def action(runner: Runner) -> Pose:
-        app = runner.app
-        scene = app.scene
-        T_new = pose_from_xyz_rpy(pose.xyz, pose.rpy)
-        frames = {f.name for f in scene.object_frames.values() if f.body == name}
+        scene = runner.app.scene
         if name in scene.robots:
-            robot = scene.robots[name]
-            T_old = robot.T_world_base
-
-            def place(T: Any) -> None:
-                robot.set_base_pose(T)
-
             field = "robots"
         elif name in scene.objects:
-            obj = scene.objects[name]
-            T_old = obj.T_world_base
-
-            def place(T: Any) -> None:
-                obj.T_world_base = T
-                for frame in frames:
-                    scene.refresh_object_frame(frame)
-
             field = "objects"
         else:
             raise CommandError(f"unknown robot or object {name!r}", code="not_found")
-        place(T_new)
         try:
-            _reclose_loops(runner, frames)
+            runner.app.set_body_pose(name, pose_from_xyz_rpy(pose.xyz, pose.rpy))
         except LoopClosureError as error:
-            place(T_old)
-            _reclose_loops(runner, frames)
             raise CommandError(f"the loops do not close at that pose: {error}") from error
         items = [
             item.model_copy(update={"base": pose}) if item.name == name else item
@@ -209,19 +178,11 @@ def set_frame_offset(name: str, offset: Pose) -> Callable[[Runner], Pose]:
     """A runner action changing an object frame's offset on its segment."""
 
     def action(runner: Runner) -> Pose:
-        scene = runner.app.scene
-        frame = scene.object_frames.get(name)
-        if frame is None:
+        if name not in runner.app.scene.object_frames:
             raise CommandError(f"unknown object frame {name!r}", code="not_found")
-        T_old = frame.T_segment_frame
-        frame.T_segment_frame = pose_from_xyz_rpy(offset.xyz, offset.rpy)
-        scene.refresh_object_frame(name)
         try:
-            _reclose_loops(runner, {name})
+            runner.app.set_frame_offset(name, pose_from_xyz_rpy(offset.xyz, offset.rpy))
         except LoopClosureError as error:
-            frame.T_segment_frame = T_old
-            scene.refresh_object_frame(name)
-            _reclose_loops(runner, {name})
             raise CommandError(f"the loops do not close with that offset: {error}") from error
         frames = [
             f.model_copy(update={"offset": offset}) if f.name == name else f
@@ -298,79 +259,9 @@ def set_frame_world_pose(name: str, T_world_frame: Any) -> Callable[[Runner], Po
 
 
 # --------------------------------------------------------------------------------- renames
-#: The resources whose elements can be renamed without changing what runs.
-RENAMABLE = ("object_frames", "vkcs", "tasks")
-
-
-@dataclass(frozen=True)
-class Renames:
-    """Elements that were only renamed (old name → new name), per resource list."""
-
-    object_frames: dict[str, str] = field(default_factory=dict)
-    vkcs: dict[str, str] = field(default_factory=dict)
-    tasks: dict[str, str] = field(default_factory=dict)
-
-    @classmethod
-    def of(cls, resource: str, old: str, new: str) -> Renames:
-        """One rename in ``resource`` (``object_frames``, ``vkcs`` or ``tasks``)."""
-        return cls(**{resource: {old: new}}) if resource in RENAMABLE else cls()
-
-    def _frame(self, name: str | None) -> str | None:
-        return None if name is None else self.object_frames.get(name, name)
-
-    def vkc_renamed(self, vkc: VKCSpec) -> VKCSpec:
-        """``vkc`` with its name and its object frames as they are after the renames."""
-        return vkc.model_copy(update={
-            "name": self.vkcs.get(vkc.name, vkc.name),
-            "o1": self._frame(vkc.o1), "o2": self._frame(vkc.o2),
-        })
-
-    def cc_renamed(self, cc: CCSpec) -> CCSpec:
-        """``cc`` with its name, VKC and object frames as they are after the renames."""
-        return cc.model_copy(update={
-            "name": self.tasks.get(cc.name, cc.name),
-            "vkc": None if cc.vkc is None else self.vkcs.get(cc.vkc, cc.vkc),
-            "o1": self._frame(cc.o1), "o2": self._frame(cc.o2),
-        })
-
-
-RenameFinder = Callable[[ProjectSpec, ProjectSpec], Renames]
-
-
-def _match(old: Sequence[Any], new: Sequence[Any], renamed: Callable[[Any, str], Any]) -> dict[
-        str, str]:
-    """Pairs (old name → new name) of elements that left and came, equal but for the name
-    (``renamed(old_item, new_name)`` is the old item as the new one would be); only
-    one-to-one matches count."""
-    old_names = {item.name for item in old}
-    new_names = {item.name for item in new}
-    gone = [item for item in old if item.name not in new_names]
-    came = [item for item in new if item.name not in old_names]
-    pairs: dict[str, str] = {}
-    for item in gone:
-        matches = [other for other in came if renamed(item, other.name) == other]
-        if len(matches) == 1 and matches[0].name not in pairs.values():
-            pairs[item.name] = matches[0].name
-    return pairs
-
-
-def detect_renames(old: ProjectSpec, new: ProjectSpec) -> Renames:
-    """Which object frames, VKCs and CCs of ``old`` reappear in ``new`` under another name
-    and are otherwise the same (their references renamed alike)."""
-    frames = _match(old.object_frames, new.object_frames,
-                    lambda item, name: item.model_copy(update={"name": name}))
-    step = Renames(object_frames=frames)
-    vkcs = _match(old.virtual_kinematic_chains, new.virtual_kinematic_chains,
-                  lambda item, name: step.vkc_renamed(item).model_copy(update={"name": name}))
-    step = Renames(object_frames=frames, vkcs=vkcs)
-    tasks = _match(old.constraint_controllers, new.constraint_controllers,
-                   lambda item, name: step.cc_renamed(item).model_copy(update={"name": name}))
-    return Renames(object_frames=frames, vkcs=vkcs, tasks=tasks)
-
-
 def rename_element(resource: str, old: str, new: str) -> SpecTransform:
-    """A spec transformation renaming an object frame, VKC or CC; references follow (VKCs'
-    and CCs' object frames, CCs' VKC, sensors' frames)."""
+    """A spec transformation renaming a robot, object, object frame, VKC or CC; references
+    follow (:meth:`studio.project.renames.Renames.spec_renamed`)."""
     if resource not in RENAMABLE:
         raise CommandError(f"cannot rename {resource}", path="resource")
 
@@ -380,35 +271,9 @@ def rename_element(resource: str, old: str, new: str) -> SpecTransform:
             return spec
         if any(item.name == new for item in getattr(spec, ELEMENT_FIELDS[resource])):
             raise CommandError(f"{new!r} exists already", code="conflict", path="to")
-        renames = Renames.of(resource, old, new)
-        frames: list[ObjectFrameSpec] = [
-            f.model_copy(update={"name": renames.object_frames.get(f.name, f.name)})
-            for f in spec.object_frames
-        ]
-        objects = spec.objects
-        if resource == "object_frames":
-            objects = []
-            for obj in spec.objects:
-                if obj.uncertainty is not None and any(
-                        sensor.frame == old for sensor in obj.uncertainty.sensors):
-                    sensors = [sensor.model_copy(update={"frame": new}) if sensor.frame == old
-                               else sensor for sensor in obj.uncertainty.sensors]
-                    obj = obj.model_copy(update={
-                        "uncertainty": obj.uncertainty.model_copy(update={"sensors": sensors})})
-                objects.append(obj)
-        packages = [
-            t.model_copy(update={"bind": {role: renames.object_frames.get(frame, frame)
-                                          for role, frame in t.bind.items()}})
-            for t in spec.tasks
-        ]
-        return spec.model_copy(update={
-            "objects": objects,
-            "tasks": packages,
-            "object_frames": frames,
-            "virtual_kinematic_chains": [renames.vkc_renamed(v)
-                                         for v in spec.virtual_kinematic_chains],
-            "constraint_controllers": [renames.cc_renamed(c)
-                                       for c in spec.constraint_controllers],
-        })
+        bodies = [b.name for b in spec.robots] + [b.name for b in spec.objects]
+        if resource in ("robots", "objects") and new in bodies:
+            raise CommandError(f"{new!r} exists already", code="conflict", path="to")
+        return Renames.of(resource, old, new).spec_renamed(spec)
 
     return transform

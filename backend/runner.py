@@ -220,17 +220,9 @@ class Runner:
 
     # ------------------------------------------------------- actions (runner thread only)
     def install(
-        self,
-        app: Application,
-        spec: ProjectSpec,
-        *,
-        keep_time: bool = False,
-        skills: SkillsHook | None = None,
+        self, app: Application, spec: ProjectSpec, *, skills: SkillsHook | None = None
     ) -> None:
         """Take over a (re)built application and its skills (started on the next start)."""
-        if keep_time and self.app is not app:
-            app.steps = self.app.steps
-            app.time = self.app.time
         self.app = app
         self.spec = spec
         self.skills = skills
@@ -239,6 +231,21 @@ class Runner:
         self._publish_every = max(1, round(app.rate_hz / PUBLISH_HZ))
         self.scene_version += 1
         self.publish()
+
+    def structure_changed(self, spec: ProjectSpec) -> None:
+        """The application was edited in place to run ``spec``: the snapshots follow its
+        new structure and the scene version moves on (the 3D view redraws)."""
+        self.spec = spec
+        self.taker = SnapshotTaker(self.app)
+        self.scene_version += 1
+
+    def replace_skills(self, skills: SkillsHook | None) -> None:
+        """Run ``skills`` from now (a running session starts them at once; skills that
+        continue a carried-over run start as a no-op)."""
+        self.skills = skills
+        self._skills_started = False
+        if self.state is RunState.RUNNING:
+            self._start_skills()
 
     def reset_run(
         self, app: Application, spec: ProjectSpec, skills: SkillsHook | None = None
@@ -364,12 +371,7 @@ class Runner:
     # ----------------------------------------------------------------------------- loop
     def _hold_still(self) -> None:
         """Zero the applied joint velocities (the robots stand still)."""
-        robots = self.app.robots
-        if robots is not None:
-            robots.qdot = np.zeros_like(robots.qdot)
-        self.app.qdot_desired = np.zeros_like(self.app.qdot_desired)
-        for vkc in self.app.vkcs.values():
-            vkc.feature_velocities = np.zeros_like(vkc.feature_velocities)
+        self.app.hold()
 
     def _tick(self) -> bool:
         """One tick; on an exception, stop the robots and enter ``error``."""

@@ -2,311 +2,59 @@
 
 Request handlers (asyncio) and the 3D view (viser's thread pool) talk to the engine only
 through :meth:`Session.call` / :meth:`Session.submit`, i.e. the runner's command queue.
-Structural edits and resets build the new application *outside* the control thread (it
-takes tens of milliseconds to load models) while the robots hold still, then hand it over
-in one command.
+A structural edit is planned outside the control thread (the difference of two project
+specs as edits of the application, new models loaded there) and applied by the runner
+between two ticks; a reset builds a new application outside the control thread and hands
+it over in one command.
 """
 
 from __future__ import annotations
 
 import asyncio
 import concurrent.futures
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TypeVar
 
 from starlette.concurrency import run_in_threadpool
 
 from backend.commands import CommandError
-from backend.edits import (
-    RenameFinder,
-    Renames,
-    SpecTransform,
-    detect_renames,
-    rename_element,
+from backend.edits import SpecTransform, rename_element
+from backend.project_files import (
+    apply_renames,
+    confined_path,
+    save_spec,
+    saved_renames,
+    updated_document,
 )
 from backend.runner import Runner
-from backend.state import EventRecord, LiveFrame, RunState
-from studio.application import Application
-from studio.project.errors import ProjectValidationError
-from studio.project.files import atomic_write_text
-from studio.project.io import PROJECT_FILE, ProjectError, build_application, load_project
-from studio.project.schema import ProjectSpec
-from studio.project.sync import apply_spec
-from studio.project.validation import spec_of_document
-from studio.project.yaml_io import ProjectDocument, dump_yaml
-from studio.skills.errors import Issue, SkillFileError, SourcePos
-from studio.skills.project import (
-    ProjectSkills,
-    load_project_skills,
-    skill_files_fingerprint,
-    skills_dir,
+from backend.session_skills import (
+    SkillsOff,
+    build_parts,
+    build_studio_parts,
+    composed_renames,
+    load_project_for_studio,
+    prepare_skills,
+    renames_skills,
+    skills_off,
 )
+from backend.state import EventRecord, LiveFrame
+from studio.application import Application
+from studio.project.files import atomic_write_text
+from studio.project.io import PROJECT_FILE, ProjectError
+from studio.project.live import plan_edit
+from studio.project.renames import RenameFinder, Renames, detect_renames
+from studio.project.schema import ProjectSpec
+from studio.skills.project import ProjectSkills, skill_files_fingerprint, skills_dir
 from studio.skills.references import renamed_texts
-from studio.tasks.constraint import ConstraintController
+
+__all__ = ["COMMAND_TIMEOUT_S", "Session", "SkillsOff", "apply_renames", "build_parts",
+           "build_studio_parts", "confined_path", "save_spec", "updated_document"]
 
 T = TypeVar("T")
 
 #: How long a request waits for the runner to take its command [s].
 COMMAND_TIMEOUT_S = 15.0
-
-
-def confined_path(root: Path, relative: str) -> Path:
-    """``root / relative``, refusing anything that leaves ``root`` (``..``, absolute, links).
-
-    Raises:
-        CommandError: the path is absolute or resolves outside ``root``.
-    """
-    candidate = Path(relative)
-    if not relative or candidate.is_absolute() or "\\" in relative or "\x00" in relative:
-        raise CommandError(f"{relative!r}: give a path relative to the project folder",
-                           code="forbidden", path="path")
-    resolved_root = root.resolve()
-    resolved = (resolved_root / candidate).resolve()
-    if not resolved.is_relative_to(resolved_root) or resolved == resolved_root:
-        raise CommandError(f"{relative!r} leaves the project folder", code="forbidden",
-                           path="path")
-    return resolved
-
-
-#: Where each renamable resource's elements are in a project file.
-_RENAMED_LISTS = {"object_frames": "object_frames", "vkcs": "virtual_kinematic_chains",
-                  "tasks": "constraint_controllers"}
-
-
-def apply_renames(document: ProjectDocument, spec: ProjectSpec) -> None:
-    """Rename, in place, the elements of ``document`` that ``spec`` only renamed
-    (:func:`backend.edits.detect_renames`), so that :func:`apply_spec` then edits their
-    references and keeps each element's lines and comments instead of removing the old
-    element and appending a new one."""
-    renames = detect_renames(document.spec, spec)
-    for resource, field in _RENAMED_LISTS.items():
-        pairs: dict[str, str] = getattr(renames, resource)
-        if not pairs:
-            continue
-        items = document.plain().get(field) or []
-        for index, item in enumerate(items):
-            if isinstance(item, dict) and item.get("name") in pairs:
-                document.set([field, index, "name"], pairs[item["name"]])
-
-
-def updated_document(project_dir: Path, spec: ProjectSpec) -> ProjectDocument | None:
-    """The project file of ``project_dir`` edited to describe ``spec`` (renames in place,
-    then :func:`apply_spec`), not written; None when there is no valid file to edit."""
-    if not (project_dir / PROJECT_FILE).is_file():
-        return None
-    try:
-        document = ProjectDocument.load(project_dir)
-        apply_renames(document, spec)
-        apply_spec(document, spec)
-    except ValueError:  # the file on disk is not a valid project now: it is written afresh
-        return None
-    return document
-
-
-def save_spec(project_dir: Path, spec: ProjectSpec, path: Path) -> Path:
-    """Write ``spec`` to ``path`` without losing what the user wrote in the project file.
-
-    The differences between the project file on disk and ``spec`` are applied to the file
-    (:func:`studio.project.sync.apply_spec`), so comments, key order and formatting survive;
-    the write is atomic and keeps the previous version as ``<file>.bak``. A folder without a
-    project file gets a freshly written one.
-    """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    document = updated_document(project_dir, spec)
-    if document is not None:
-        return document.save(path)
-    data: dict[str, Any] = spec.model_dump(mode="json", exclude_none=True)
-    atomic_write_text(path, dump_yaml(data), backup=True)
-    return path
-
-
-def current_joint_positions(app: Application) -> dict[str, list[float]]:
-    """The current joint positions of every robot of ``app``, by robot name."""
-    robots_state = app.robots
-    if robots_state is None:
-        return {}
-    return {
-        name: robots_state.q[app.scene.joint_columns(name)].tolist() for name in app.scene.robots
-    }
-
-
-def with_joint_positions(spec: ProjectSpec, q_by_robot: dict[str, list[float]]) -> ProjectSpec:
-    """A copy of ``spec`` whose robots start at ``q_by_robot`` (where the count matches)."""
-    robots = []
-    for robot in spec.robots:
-        q = q_by_robot.get(robot.name)
-        if q is not None and (robot.q is None or len(robot.q) == len(q)):
-            robots.append(robot.model_copy(update={"q": q}))
-        else:
-            robots.append(robot)
-    return spec.model_copy(update={"robots": robots})
-
-
-def build_parts(
-    spec: ProjectSpec, project_dir: Path, renames: Mapping[str, str] | None = None
-) -> tuple[Application, ProjectSkills | None]:
-    """The application a project describes and its skills (None when it has none).
-
-    ``renames`` (old → new CC/VKC names) renames the skills' references on the way in
-    (:func:`studio.skills.references.renamed_texts`; the files are not written).
-
-    Raises:
-        ProjectError: the project or its skill files are invalid.
-    """
-    app = build_application(spec, project_dir)
-    folder = getattr(spec, "skills", None)
-    texts = renamed_texts(skills_dir(project_dir, folder), renames or {})
-    try:
-        supervisor = load_project_skills(project_dir, app, folder=folder, texts=texts)
-    except ValueError as error:  # SkillFileError lists every problem
-        raise ProjectError(str(error)) from error
-    if supervisor is None:
-        return app, None
-    fingerprint = skill_files_fingerprint(skills_dir(project_dir, folder))
-    return app, ProjectSkills(app, supervisor, fingerprint=fingerprint)
-
-
-@dataclass(frozen=True)
-class SkillsOff:
-    """The project's skill files fail the engine's checks: the session runs its tasks
-    without a supervisor (as a project without skills) until they are fixed.
-
-    ``issues`` are the problems with files relative to the project folder (``str(issue)``
-    is ``skills/composite_task.yaml:12:5: message``); ``folder`` is the skills folder
-    relative to the project folder.
-    """
-
-    folder: str
-    issues: tuple[Issue, ...]
-
-    @property
-    def messages(self) -> list[str]:
-        """Every problem as ``file:line:column: message``."""
-        return [str(issue) for issue in self.issues]
-
-    def summary(self) -> str:
-        """``skills off: N problems in skills/…`` (the studio's banner)."""
-        count = len(self.issues)
-        files = sorted({i.pos.file for i in self.issues if i.pos is not None})
-        where = ", ".join(files) if files else f"{self.folder}/"
-        return f"skills off: {count} problem{'s' if count != 1 else ''} in {where}"
-
-
-def _relative_issue(issue: Issue, project_dir: Path) -> Issue:
-    """``issue`` with its file named relative to ``project_dir`` (when inside it)."""
-    prefix = f"{project_dir}/"
-    message = issue.message.replace(prefix, "")
-    pos = issue.pos
-    if pos is not None:
-        pos = SourcePos(pos.file.removeprefix(prefix), pos.line, pos.column)
-    return Issue(message, pos)
-
-
-def skills_off(project_dir: Path, spec: ProjectSpec, issues: list[Issue]) -> SkillsOff:
-    """A :class:`SkillsOff` of ``issues`` (files made relative to ``project_dir``)."""
-    project_dir = project_dir.resolve()
-    folder = skills_dir(project_dir, getattr(spec, "skills", None)).resolve()
-    name = str(folder.relative_to(project_dir)) if folder.is_relative_to(project_dir) else str(
-        folder)
-    return SkillsOff(name, tuple(_relative_issue(i, project_dir) for i in issues))
-
-
-def load_project_for_studio(project_dir: Path) -> tuple[ProjectSpec, list[Issue]]:
-    """Load ``project.yaml`` like :func:`load_project`, except that problems that are all in
-    the skill files do not refuse it: they are returned (the studio opens the project with
-    its skills off, so that the skill editor can fix them).
-
-    Raises:
-        ProjectError: the project file itself is missing or invalid.
-    """
-    try:
-        return load_project(project_dir), []
-    except ProjectValidationError as error:
-        try:
-            spec = spec_of_document(ProjectDocument.load(project_dir))
-        except Exception:
-            raise error from None
-        folder = skills_dir(project_dir, getattr(spec, "skills", None)).resolve()
-        if not error.issues or not all(
-            Path(i.file).resolve().is_relative_to(folder) for i in error.issues
-        ):
-            raise
-        issues = [
-            Issue(i.message, SourcePos(i.file, i.line, i.column) if i.line > 0 else None)
-            if Path(i.file).resolve() != folder else Issue(f"{i.file}: {i.message}")
-            for i in error.issues
-        ]
-        return spec, issues
-
-
-def build_studio_parts(
-    spec: ProjectSpec, project_dir: Path, renames: Mapping[str, str] | None = None
-) -> tuple[Application, ProjectSkills | None, SkillsOff | None]:
-    """Like :func:`build_parts`, but skill files that fail the engine's checks leave the
-    skills off (third item: the problems) instead of refusing the project.
-
-    Raises:
-        ProjectError: the project itself is invalid.
-    """
-    app = build_application(spec, project_dir)
-    folder = getattr(spec, "skills", None)
-    texts = renamed_texts(skills_dir(project_dir, folder), renames or {})
-    try:
-        supervisor = load_project_skills(project_dir, app, folder=folder, texts=texts)
-    except SkillFileError as error:
-        return app, None, skills_off(project_dir, spec, error.issues)
-    except ValueError as error:
-        return app, None, skills_off(project_dir, spec, [Issue(str(error))])
-    if supervisor is None:
-        return app, None, None
-    fingerprint = skill_files_fingerprint(skills_dir(project_dir, folder))
-    return app, ProjectSkills(app, supervisor, fingerprint=fingerprint), None
-
-
-def carry_cc_run(previous: ConstraintController, cc: ConstraintController, *,
-                 generator: bool, tuning: bool) -> None:
-    """Give the rebuilt ``cc`` the run state of ``previous`` (the same CC before a rebuild).
-
-    Always ``Wy_global`` (the skills or the user switched it on or off); with ``generator``
-    the trajectory generator as it runs (the generator object a skill may have started, its
-    clock ``t0`` [s] so that ``yd(t − t0)`` goes on, whether it runs, and the held ``yd``
-    of a stopped one); with ``tuning`` also ``Kp`` [1/s] and the local weights ``Wy``
-    (a skill's ``set_gain``/``set_weights``). Only when the dimensions agree.
-    """
-    cc.wy_global = previous.wy_global
-    if previous.dimension != cc.dimension:
-        return
-    if generator:
-        cc.trajectory = previous.trajectory
-        cc.trajectory_start_time = previous.trajectory_start_time
-        cc.trajectory_running = previous.trajectory_running
-        cc._held = previous._held
-        cc.yd = previous.yd.copy()
-        cc.yd_dot = previous.yd_dot.copy()
-    if tuning:
-        cc.kp = previous.kp.copy()
-        cc.wy_local = previous.wy_local.copy()
-
-
-def composed_renames(pending: Mapping[str, str], renamed: Renames) -> dict[str, str]:
-    """``pending`` (names in the skill files → names now) followed by the CC and VKC
-    renames of ``renamed``; names renamed back to what the files say drop out."""
-    step = {**renamed.vkcs, **renamed.tasks}
-    result = {old: step.get(now, now) for old, now in pending.items()}
-    for old, new in step.items():
-        if old not in pending.values():
-            result.setdefault(old, new)
-    return {old: new for old, new in result.items() if old != new}
-
-
-def saved_renames(pending: Mapping[str, str], spec: ProjectSpec) -> dict[str, str]:
-    """The renames of ``pending`` that a save of ``spec`` makes true on disk: the new name
-    is a CC or VKC of ``spec`` and the old one is not."""
-    names = {cc.name for cc in spec.constraint_controllers}
-    names |= {vkc.name for vkc in spec.virtual_kinematic_chains}
-    return {old: new for old, new in pending.items() if new in names and old not in names}
 
 
 class Session:
@@ -422,7 +170,11 @@ class Session:
         with problems leave the skills off, as when opening the project)."""
         async with self._structure_lock:
             spec = self.spec
-            app, skills, off = await self._build(spec, lenient=True)
+            try:
+                app, skills, off = await run_in_threadpool(
+                    build_studio_parts, spec, self.project_dir, self.skill_renames)
+            except Exception as error:
+                raise self._invalid(error) from error
 
             def reset(runner: Runner) -> None:
                 runner.reset_run(app, spec, skills)
@@ -431,132 +183,114 @@ class Session:
             await self.call("reset", reset)
 
     # ------------------------------------------------------------------ project edits
-    async def _build(
-        self, spec: ProjectSpec, *, lenient: bool, renames: Mapping[str, str] | None = None
-    ) -> tuple[Application, ProjectSkills | None, SkillsOff | None]:
-        """Build ``spec`` in a worker thread with the skills' references renamed by
-        ``renames`` (default: :attr:`skill_renames`); ``lenient``: skill problems leave
-        the skills off (third item) instead of refusing the project."""
-        renames = self.skill_renames if renames is None else renames
-        try:
-            if lenient:
-                return await run_in_threadpool(build_studio_parts, spec, self.project_dir,
-                                               renames)
-            app, skills = await run_in_threadpool(build_parts, spec, self.project_dir, renames)
-            return app, skills, None
-        except ProjectError as error:
-            # name files relative to the project folder: clients need not see server paths
-            message = str(error).replace(f"{self.project_dir}/", "")
-            raise CommandError(message, code="invalid_project") from error
-        except Exception as error:  # the engine choked on a strange project: still bad input
-            message = f"{type(error).__name__}: {error}"
-            raise CommandError(message, code="invalid_project") from error
+    def _invalid(self, error: Exception) -> CommandError:
+        """A build or plan failure as a request error (paths relative to the project)."""
+        if isinstance(error, CommandError):
+            return error
+        message = str(error) if isinstance(error, ProjectError) else (
+            f"{type(error).__name__}: {error}")
+        return CommandError(message.replace(f"{self.project_dir}/", ""),
+                            code="invalid_project")
 
-    async def restructure(
+    async def apply_edit(
         self, transform: SpecTransform, *, renames: RenameFinder | None = None
     ) -> ProjectSpec:
-        """Apply a structural edit: the robots hold still while the application is rebuilt.
+        """Apply a structural edit to the running application, between two ticks.
 
-        The new application starts at the robots' current joint positions; CCs whose spec
-        did not change keep their trajectory clock; the run state is restored.
+        ``transform`` makes the edited project from the current one; the difference
+        becomes edits of the application (:func:`studio.project.live.plan_edit`: models
+        of new bodies are loaded before, outside the control thread) that the runner
+        applies between two ticks, in one command. The robots do not stop: what the edit
+        does not touch keeps its state (joint positions, time, χf, trajectory clocks,
+        activations, tuned gains, the skills' states, monitors, ramps, queued events).
 
-        Skills: when the skill files are unchanged, the rebuilt supervisor continues the
-        old one's run (:mod:`studio.skills.carry`: active states, entry times, event
-        memory, monitors, ramps), and every CC that exists before and after keeps its
-        ``Wy_global`` and (when its trajectory spec is unchanged) its running generator, so
-        a rename or a gain edit never restarts a skill. A renamed CC or VKC that the skills
-        name is renamed in the running skills too (:attr:`skill_renames`; the files follow
-        when the project is saved). Changed skill files (the skill editor saved them) start
-        the new FSMs from their initial states. While the skills are off
-        (:attr:`skills_off`) the edit is built leniently and the problems updated; while
-        they are on, an edit that breaks them is refused.
+        Skills: while they are on, their names are checked against the edited
+        application; an edit that breaks them is undone and refused. A rename of a CC,
+        VKC or robot that the skills name renames it in the running skills too (they are
+        loaded from the renamed texts and continue the old ones' run; the files follow
+        when the project is saved, :attr:`skill_renames`). While the skills are off
+        (:attr:`skills_off`) they are tried again after the edit.
 
-        ``renames`` tells, from the old and the new project, which CCs were only renamed
-        (old name → new name): those keep their trajectory clock and activation too.
+        ``renames`` tells, from the old and the new project, which elements were only
+        renamed (old name → new name): those are renamed in place.
 
         Raises:
-            CommandError: the transformation or the rebuilt project is invalid (nothing
+            CommandError: the transformation or the edited project is invalid (nothing
                 changes then).
         """
         async with self._structure_lock:
-
-            def hold(runner: Runner) -> tuple[RunState, ProjectSpec, dict[str, list[float]]]:
-                previous = runner.state
-                if previous is RunState.RUNNING:
-                    runner.pause()
-                return previous, runner.spec, current_joint_positions(runner.app)
-
-            previous, spec, q_now = await self.call("hold", hold)
-
-            def resume(runner: Runner) -> None:
-                if previous is RunState.RUNNING and runner.state is RunState.PAUSED:
-                    runner.start()
-
+            spec = self.spec
+            new_spec = transform(spec)
+            renamed = renames(spec, new_spec) if renames is not None else Renames()
+            pending = composed_renames(self.skill_renames, renamed)
             try:
-                new_spec = transform(spec)
-                renamed = renames(spec, new_spec) if renames is not None else Renames()
-                pending = composed_renames(self.skill_renames, renamed)
-                app, skills, off = await self._build(
-                    with_joint_positions(new_spec, q_now), lenient=self.skills_off is not None,
-                    renames=pending,
-                )
-            except Exception:
-                await self.call("resume", resume)
-                raise
+                plan = await run_in_threadpool(plan_edit, spec, new_spec, self.project_dir,
+                                               renamed)
+            except Exception as error:
+                raise self._invalid(error) from error
+            skills = self.runner.skills
+            fresh: ProjectSkills | SkillsOff | None = None
+            if isinstance(skills, ProjectSkills) and renames_skills(renamed):
+                fresh = await run_in_threadpool(prepare_skills, self.project_dir, new_spec,
+                                                self.runner.app, pending)
 
-            was_named = {new: old for old, new in renamed.tasks.items()}
-
-            def swap(runner: Runner) -> None:
-                old = runner.app
-                old_skills = runner.skills
-                carried = (
-                    skills is not None
-                    and isinstance(old_skills, ProjectSkills)
-                    and skills.carry_from(old_skills, renamed.tasks)
-                )
-                old_specs = {cc.name: cc for cc in spec.constraint_controllers}
-                for cc_spec in new_spec.constraint_controllers:
-                    cc = app.ccs[cc_spec.name]
-                    old_name = was_named.get(cc_spec.name, cc_spec.name)
-                    previous_spec = old_specs.get(old_name)
-                    previous_cc = old.ccs.get(old_name)
-                    if previous_spec is None or previous_cc is None:
-                        cc.trajectory_start_time = old.time
-                        continue
-                    same = renamed.cc_renamed(previous_spec) == cc_spec
-                    if carried:
-                        carry_cc_run(previous_cc, cc,
-                                     generator=previous_spec.trajectory == cc_spec.trajectory,
-                                     tuning=same)
-                    elif same:
-                        cc.trajectory_start_time = previous_cc.trajectory_start_time
-                        cc.wy_global = previous_cc.wy_global
-                    else:
-                        cc.trajectory_start_time = old.time
-                runner.install(app, new_spec, keep_time=True, skills=skills)
-                self.skills_off = off
+            def edit(runner: Runner) -> None:
+                app = runner.app
+                try:
+                    plan.apply(app)
+                except ProjectError as error:
+                    raise self._invalid(error) from error
+                running = fresh if isinstance(fresh, ProjectSkills) else runner.skills
+                if isinstance(running, ProjectSkills) and self.skills_off is None:
+                    issues = running.name_issues(app)
+                    if issues or isinstance(fresh, SkillsOff):
+                        plan.undo(app)
+                        messages = [str(i) for i in issues] or (
+                            fresh.messages if isinstance(fresh, SkillsOff) else [])
+                        raise self._invalid(ProjectError(
+                            "the edit breaks the skills: " + "; ".join(messages)))
+                if isinstance(fresh, ProjectSkills) and isinstance(skills, ProjectSkills):
+                    fresh.carry_from(skills, {**renamed.vkcs, **renamed.tasks})
+                    runner.replace_skills(fresh)
+                runner.structure_changed(new_spec)
                 self.skill_renames = pending
-                resume(runner)
 
-            await self.call("swap", swap)
+            await self.call("edit", edit)
+            if self.skills_off is not None:
+                await self._retry_skills(new_spec)
             return new_spec
 
-    async def replace_project(self, spec: ProjectSpec) -> ProjectSpec:
-        """Replace the whole project (a structural edit).
+    #: the name the package routes use
+    restructure = apply_edit
 
-        CCs that were only renamed (:func:`backend.edits.detect_renames`) keep their
-        trajectory clock and activation, like unchanged ones.
-        """
-        return await self.restructure(lambda _old: spec, renames=detect_renames)
+    async def _retry_skills(self, spec: ProjectSpec) -> None:
+        """Skills that are off: load them again (after an edit or a save of their files);
+        when they pass now they turn on (from their initial states), else their problems
+        are updated."""
+        loaded = await run_in_threadpool(prepare_skills, self.project_dir, spec,
+                                         self.runner.app, self.skill_renames)
+
+        def install(runner: Runner) -> None:
+            if isinstance(loaded, ProjectSkills):
+                issues = loaded.name_issues(runner.app)
+                if issues:
+                    self.skills_off = skills_off(self.project_dir, spec, issues)
+                    return
+            self.skills_off = loaded if isinstance(loaded, SkillsOff) else None
+            runner.replace_skills(loaded if isinstance(loaded, ProjectSkills) else None)
+
+        await self.call("skills", install)
+
+    async def replace_project(self, spec: ProjectSpec) -> ProjectSpec:
+        """Replace the whole project (a structural edit). Elements that were only renamed
+        (:func:`studio.project.renames.detect_renames`) are renamed in place."""
+        return await self.apply_edit(lambda _old: spec, renames=detect_renames)
 
     async def rename(self, resource: str, old_name: str, new_name: str) -> ProjectSpec:
-        """Rename an object frame, VKC or CC of the running project (references follow).
-
-        A rename changes no behaviour: the run keeps its state, time and joint positions,
-        and the renamed CC (or the CCs of a renamed VKC or frame) its trajectory clock and
-        activation; only the labels of the live stream change.
-        """
-        return await self.restructure(
+        """Rename a robot, object, object frame, VKC or CC of the running project
+        (references follow). A rename changes no behaviour: the run keeps its state, time
+        and joint positions; only names and the labels of the live stream change."""
+        return await self.apply_edit(
             rename_element(resource, old_name, new_name),
             renames=lambda _old, _new: Renames.of(resource, old_name, new_name),
         )
@@ -564,16 +298,38 @@ class Session:
     async def reload_skills(self) -> None:
         """Load the skill files again (after the skill editor saved them).
 
-        A structural edit that keeps the project: the application is rebuilt with the new
-        skills at the robots' current joint positions and time; a running session goes on
-        running with the new FSMs from their initial states, an idle one starts them with
-        its next start. Skills that were off (:attr:`skills_off`) turn on when the files
-        are valid now (else the problems are updated).
+        The application is not touched. Changed files start the new FSMs from their
+        initial states (a running session goes on running with them, an idle one starts
+        them with its next start); unchanged ones continue the run. Skills that were off
+        (:attr:`skills_off`) turn on when the files are valid now (else the problems are
+        updated).
 
         Raises:
             CommandError: the skill files are invalid (the old skills keep running).
         """
-        await self.restructure(lambda spec: spec)
+        async with self._structure_lock:
+            spec = self.spec
+            if self.skills_off is not None or not isinstance(self.runner.skills,
+                                                              ProjectSkills):
+                await self._retry_skills(spec)
+                return
+            loaded = await run_in_threadpool(prepare_skills, self.project_dir, spec,
+                                             self.runner.app, self.skill_renames)
+            if isinstance(loaded, SkillsOff):
+                raise CommandError("; ".join(loaded.messages), code="invalid_project")
+
+            def install(runner: Runner) -> None:
+                if isinstance(loaded, ProjectSkills):
+                    issues = loaded.name_issues(runner.app)
+                    if issues:
+                        raise CommandError("; ".join(str(i) for i in issues),
+                                           code="invalid_project")
+                    old = runner.skills
+                    if isinstance(old, ProjectSkills):
+                        loaded.carry_from(old)
+                runner.replace_skills(loaded)
+
+            await self.call("skills", install)
 
     # ---------------------------------------------------------------- other projects
     async def switch_to(self, project_dir: Path) -> ProjectSpec:

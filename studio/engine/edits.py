@@ -96,8 +96,10 @@ class LiveEdits(Structure):
             self.scene.remove_body(name)
         except ValueError as error:
             raise ConfigurationError(str(error)) from error
-        for table in (self._initial_q, self._motions, self._uncertainty):
-            table.pop(name, None)
+        self._initial_q.pop(name, None)
+        self._motions.pop(name, None)
+        if self._uncertainty.pop(name, None) is not None:
+            self.remake_estimation()
         if isinstance(body, Robot):
             self._restack(state)
         else:

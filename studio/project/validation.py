@@ -607,6 +607,14 @@ def check_spec(spec: ProjectSpec, project_dir: Path | None = None) -> list[Proje
     return issues
 
 
+def raise_for_spec(spec: ProjectSpec, project_dir: Path | None = None) -> None:
+    """Raise :class:`ProjectValidationError` with every cross-reference problem of ``spec``
+    (nothing when there is none)."""
+    issues = check_spec(spec, project_dir)
+    if issues:
+        raise ProjectValidationError(issues)
+
+
 # ============================================================================ the whole
 def validate_document(doc: ProjectDocument, *, build: bool = False) -> list[ProjectIssue]:
     """Every problem of a project document: schema, cross-references, skill files and,

@@ -118,6 +118,11 @@ class Scene:
     def rename_body(self, old: str, new: str) -> None:
         """Rename robot or object ``old`` (the frames on it follow); order is kept."""
         self._check_new_body(new)
+        if old not in self.robots and old not in self.objects:
+            raise ValueError(f"unknown robot or object {old!r}")
+        for frame in self.object_frames.values():
+            if frame.body == old:
+                frame.body = new
         if old in self.robots:
             robot = self.robots[old]
             robot.name = new
@@ -129,11 +134,6 @@ class Scene:
             renamed = {new if k == old else k: v for k, v in self.objects.items()}
             self.objects.clear()  # the same dict: the estimator holds it
             self.objects.update(renamed)
-        else:
-            raise ValueError(f"unknown robot or object {old!r}")
-        for frame in self.object_frames.values():
-            if frame.body == old:
-                frame.body = new
 
     def remove_object_frame(self, name: str) -> ObjectFrame:
         """Remove object frame ``name``; returns it."""

@@ -32,15 +32,8 @@ from studio.skills.context import ApplicationContext, RecordingContext, SkillCon
 from studio.skills.errors import Issue, SkillError, SkillFileError, SourcePos
 from studio.skills.expressions import Condition, ExpressionError, parse_condition
 from studio.skills.files import SkillSet, load_skills, read_skill_file
-from studio.skills.fsm import (
-    DONE,
-    EMERGENCY,
-    MachineRun,
-    State,
-    StateMachine,
-    TraceEntry,
-    Transition,
-)
+from studio.skills.fsm import DONE, EMERGENCY, State, StateMachine, Transition
+from studio.skills.fsm_run import MachineRun
 from studio.skills.levels import (
     LIFECYCLE,
     RESERVED_STATES,
@@ -50,6 +43,7 @@ from studio.skills.levels import (
     check_skills,
 )
 from studio.skills.monitors import Monitor, monitor
+from studio.skills.run_state import TraceEntry
 
 __all__ = [
     "ACTION_KINDS",

@@ -24,6 +24,7 @@ __all__ = [
     "Activate",
     "Call",
     "Deactivate",
+    "Ramp",
     "Send",
     "SetGain",
     "SetSetpoint",
@@ -137,7 +138,10 @@ def with_task(action: Action, task: str | None) -> Action:
 
 
 @dataclass
-class _Ramp:
+class Ramp:
+    """A running ``Wy_global`` ramp: from ``start`` at ``start_time`` [s] to ``goal`` over
+    ``duration`` [s]."""
+
     start_time: float
     duration: float
     start: float
@@ -155,7 +159,7 @@ class ActionExecutor:
     def __init__(self, context: SkillContext, raise_event: Callable[[str, str], None]) -> None:
         self.context = context
         self._raise = raise_event
-        self.ramps: dict[str, _Ramp] = {}
+        self.ramps: dict[str, Ramp] = {}
 
     def run(
         self,
@@ -204,7 +208,7 @@ class ActionExecutor:
         start = self.context.global_weight(task)
         if start == goal:
             return
-        self.ramps[task] = _Ramp(now, ramp, start, goal)
+        self.ramps[task] = Ramp(now, ramp, start, goal)
 
     def advance(self, now: float) -> None:
         """Move every ramp to time ``now`` (called once per step)."""

@@ -26,7 +26,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from studio.skills.carry import restore, snapshot
 from studio.skills.context import ApplicationContext
 from studio.skills.errors import Issue, SkillError, SkillFileError
 from studio.skills.files import COMPOSITE_FILE, TASKS_DIR, load_skills
@@ -80,6 +79,7 @@ def load_project_skills(
     *,
     folder: str | Path | None = None,
     texts: Mapping[str, str] | None = None,
+    check_names: bool = True,
 ) -> Supervisor | None:
     """Load and check the project's skills against ``app``; None when it has none.
 
@@ -91,6 +91,8 @@ def load_project_skills(
             default ``skills``).
         texts: contents to use instead of some files' (path relative to the skills folder
             → text), e.g. with renamed references not yet saved.
+        check_names: check the tasks, signals and payloads against ``app``'s names (off:
+            the caller checks them later, :meth:`ProjectSkills.name_issues`).
 
     Returns:
         A :class:`Supervisor` on ``ApplicationContext(app)``, not yet configured, or None
@@ -107,7 +109,7 @@ def load_project_skills(
         return None
     if not has_skills(directory):
         return None
-    names = SkillNames.from_application(app)
+    names = SkillNames.from_application(app) if check_names else SkillNames()
     skills = load_skills(directory, names=names, texts=texts)
     return skills.supervisor(ApplicationContext(app), names)
 
@@ -187,22 +189,27 @@ class ProjectSkills:
     def carry_from(
         self, previous: ProjectSkills, renames: Mapping[str, str] | None = None
     ) -> bool:
-        """Continue ``previous``'s run (:mod:`studio.skills.carry`) when both were loaded
-        from the same skill files and ``previous`` has started; returns whether it did.
+        """Continue ``previous``'s run (:meth:`Supervisor.snapshot`,
+        :meth:`Supervisor.restore`) when both were loaded from the same skill files and
+        ``previous`` has started; returns whether it did.
 
         ``renames`` (old → new CC names) are the only difference between the two: the
         skills' references were renamed with the CCs, so running ramps follow the names."""
         if not self.fingerprint or self.fingerprint != previous.fingerprint:
             return False
-        saved = snapshot(previous.supervisor, renames)
+        saved = previous.supervisor.snapshot(renames)
         if not saved.started:
             return False
         try:
-            restore(self.supervisor, saved)
+            self.supervisor.restore(saved)
         except SkillError:
             return False
         self.carried = True
         return True
+
+    def name_issues(self, app: Application) -> list[Issue]:
+        """The skills' references (tasks, signals, payloads) that ``app`` does not have."""
+        return self.supervisor.name_issues(SkillNames.from_application(app))
 
     def post_event(self, name: str, source: str = "user") -> None:
         """Queue an event for the FSMs; it is handled at the next :meth:`tick`."""

@@ -1,5 +1,6 @@
-"""Rebuilding the application (a rename, a Configure of a gain) does not restart the skills'
-FSMs when the skill files are unchanged: the run goes on in the same state."""
+"""Structural edits of a running session (a rename, a Configure of a gain) are applied to the
+running application in place: the skills' FSMs go on in the same state, and a CC or VKC
+rename that the skills name continues their run under the new names."""
 
 from __future__ import annotations
 
@@ -65,13 +66,13 @@ def test_renaming_a_frame_keeps_the_skill_state(laser: tuple[TestClient, Session
                                "to": "barrel_centre_line"})
     assert answer.status_code == 200, answer.text
     skills = skills_of(session)
-    assert skills is not old_skills and skills.carried  # rebuilt, and carried over
+    assert skills is old_skills  # a frame rename does not touch the skills at all
     assert BOTH in skills.active_states()
     assert itasc_entry(session) == entered
     assert len(skills.supervisor.trace) == trace  # no restart recorded
     barrel = session.runner.app.ccs["CC_LaserOnBarrel"]
     assert barrel.wy_global == weight and barrel.trajectory_running
-    assert barrel is not barrel_before
+    assert barrel is barrel_before  # edited in place, not rebuilt
     # the square the skill started (a polygon generator), on its own clock
     assert barrel.trajectory is square and square is not None and square.kind == "polygon"
     assert barrel.trajectory_start_time == t0 > 0.0
@@ -203,6 +204,9 @@ def test_changed_skill_files_start_afresh(laser: tuple[TestClient, Session]) -> 
     composite.write_text(composite.read_text().replace("after: 6.0", "after: 7.0"))
     client.post("/api/studio/rename",
                 json={"resource": "object_frames", "from": "table_top", "to": "table_plane"})
+    assert BOTH in skills_of(session).active_states()  # an edit does not read the files
+    assert client.portal is not None
+    client.portal.call(session.reload_skills)  # what the skill editor's save does
     skills = skills_of(session)
     assert not skills.carried
     client.post("/api/run/step")

@@ -1,12 +1,12 @@
 """Carrying a supervisor's run into a fresh one built from the same skills
-(``studio.skills.carry``), and renaming references in skill texts."""
+(:meth:`Supervisor.snapshot`, :meth:`Supervisor.restore`), and renaming references in
+skill texts."""
 
 from __future__ import annotations
 
 import pytest
 
 from studio.skills import Activate, RecordingContext, SkillError, StateMachine, Supervisor
-from studio.skills.carry import restore, snapshot
 from studio.skills.references import rename_in_text
 
 
@@ -51,7 +51,7 @@ def test_the_run_goes_on_where_it_was() -> None:
 
     composite, tasks = skills()
     fresh = Supervisor(ctx, composite, tasks)
-    restore(fresh, snapshot(old))
+    fresh.restore(old.snapshot())
     assert fresh.active_states() == old.active_states()
     assert fresh.trace == old.trace and fresh.events == old.events
     # event memory: e_a was seen in First, so e_b completes the when_all
@@ -70,7 +70,7 @@ def test_the_entry_time_and_the_monitor_carry_over() -> None:
     step(old, ctx, 0.9)  # the monitor has held since 0.2 s: it fires at 1.2 s
     composite, tasks = skills()
     fresh = Supervisor(ctx, composite, tasks)
-    restore(fresh, snapshot(old))
+    fresh.restore(old.snapshot())
     step(fresh, ctx, 1.1)
     assert fresh.active_states()["itasc"][-1] == "First"
     step(fresh, ctx, 1.2)
@@ -83,7 +83,7 @@ def test_the_after_transition_counts_from_the_first_entry() -> None:
     step(old, ctx, 1.5)
     composite, tasks = skills()
     fresh = Supervisor(ctx, composite, tasks)
-    restore(fresh, snapshot(old))
+    fresh.restore(old.snapshot())
     step(fresh, ctx, 1.9)
     assert fresh.active_states()["itasc"][-1] == "First"
     step(fresh, ctx, 2.0)
@@ -98,7 +98,7 @@ def test_other_machines_refuse_the_snapshot() -> None:
     other.monitor("low", "error(CC_x) < 0.1 for 1 s", "e_low", state="Elsewhere")
     fresh = Supervisor(ctx, other, skills()[1])
     with pytest.raises(SkillError, match="no state 'First'"):
-        restore(fresh, snapshot(old))
+        fresh.restore(old.snapshot())
     assert fresh.active_states()["itasc"] == []  # nothing was changed
 
 
