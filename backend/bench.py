@@ -181,6 +181,15 @@ def run_live_benchmark(
         if mirror is not None:
             mirror.close()
         server.stop()
+    options = {"duration_s": duration_s, "clients": clients, "client_rate_hz": client_rate_hz,
+               "viewer": viewer, "clients_in_process": clients_in_process,
+               "vkc_chains": vkc_chains}
+    return _figures(session, status, results, mirror, options)
+
+
+def _figures(session: Any, status: dict[str, Any], results: list[dict[str, Any]],
+             mirror: Any, options: dict[str, Any]) -> dict[str, Any]:
+    """The benchmark's figures from the run's final status, the clients and the mirror."""
     stats = status["stats"]
     latencies = [x for r in results for x in r["latencies_s"]]
     mirror_times = list(mirror.update_times_s) if mirror is not None else []
@@ -189,11 +198,8 @@ def run_live_benchmark(
     return {
         "project": session.spec.name,
         "rate_hz": status["rate_hz"],
-        "duration_s": duration_s,
-        "clients": clients,
-        "client_rate_hz": client_rate_hz,
-        "viewer": viewer,
-        "clients_in_process": clients_in_process,
+        **{key: options[key] for key in ("duration_s", "clients", "client_rate_hz", "viewer",
+                                          "clients_in_process")},
         "realtime": session.runner.realtime_active,
         "ticks": stats["ticks"],
         "late_ticks": stats["late_ticks"],
@@ -214,7 +220,7 @@ def run_live_benchmark(
             "max": 1e3 * max(mirror_times) if mirror_times else float("nan"),
             "cpu_median": 1e3 * statistics.median(mirror_cpu) if mirror_cpu else float("nan"),
         },
-        "vkc_chains": vkc_chains,
+        "vkc_chains": options["vkc_chains"],
         "vkc_chains_ms": {
             "median": 1e3 * statistics.median(chain_times) if chain_times else float("nan"),
             "p90": 1e3 * _percentile(chain_times, 0.9),

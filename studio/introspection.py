@@ -294,6 +294,23 @@ def _task(app: Application, cc: ConstraintController) -> TaskIntrospection:
     )
 
 
+def _level_effects(contributions: list[LevelContribution], wq: FloatArray
+                   ) -> tuple[FloatArray, FloatArray]:
+    """``effect[k, h] = ‖√Wy_h (A_h Δq̇_k)‖`` over the equality rows of level h, and
+    ``wq_inner[k, h] = Δq̇_kᵀ Wq Δq̇_h``."""
+    count = len(contributions)
+    effect = np.zeros((count, count))
+    wq_inner = np.zeros((count, count))
+    for k, contribution in enumerate(contributions):
+        for h, other in enumerate(contributions):
+            # equality rows only: an inequality row asks nothing inside its bounds
+            equality = np.where(other.inequality, 0.0, np.sqrt(other.wy))
+            weighted = equality * (other.A @ contribution.delta_qdot)
+            effect[k, h] = float(np.linalg.norm(weighted))
+            wq_inner[k, h] = float(contribution.delta_qdot @ (wq * other.delta_qdot))
+    return effect, wq_inner
+
+
 def inspect_tick(app: Application, task: str) -> TickIntrospection:
     """The last tick of ``app`` seen from CC ``task`` (see the module docstring).
 
@@ -342,17 +359,8 @@ def inspect_tick(app: Application, task: str) -> TickIntrospection:
                 ),
             )
         )
-    count = len(contributions)
-    effect = np.zeros((count, count))
-    wq_inner = np.zeros((count, count))
+    effect, wq_inner = _level_effects(contributions, app.joint_weights)
     wq = app.joint_weights
-    for k, contribution in enumerate(contributions):
-        for h, other in enumerate(contributions):
-            # equality rows only: an inequality row asks nothing inside its bounds
-            equality = np.where(other.inequality, 0.0, np.sqrt(other.wy))
-            weighted = equality * (other.A @ contribution.delta_qdot)
-            effect[k, h] = float(np.linalg.norm(weighted))
-            wq_inner[k, h] = float(contribution.delta_qdot @ (wq * other.delta_qdot))
     bounds = app.last_tick_bounds
     closures = {
         name: LoopClosure(

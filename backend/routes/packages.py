@@ -59,7 +59,7 @@ from studio.project.packages import (
 )
 from studio.project.schema import CCSpec, PackageTaskSpec, ProjectSpec, VKCSpec
 from studio.project.sync import apply_spec
-from studio.project.task_io import _plan_fsm, export_task, import_task
+from studio.project.task_io import export_task, import_task, plan_fsm
 from studio.project.yaml_io import ProjectDocument, dump_yaml
 
 router = APIRouter(prefix="/api", responses=ERROR_RESPONSES)
@@ -915,7 +915,7 @@ def _check_import(
     try:
         _check_against_session(spec, project_dir, package, name, bind, values, update)
         previous = old if update else None
-        fsm = _plan_fsm(ProjectDocument.load(project_dir), spec, package, name, previous,
+        fsm = plan_fsm(ProjectDocument.load(project_dir), spec, package, name, previous,
                         {c.name for c in ccs})
     except CommandError as error:
         return ImportCheck(valid=False, errors=[FieldProblem(

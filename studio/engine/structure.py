@@ -80,6 +80,11 @@ class Structure:
     _vkc_calls: dict[str, VKCCall]
     _cc_calls: dict[str, CCCall]
 
+    @property
+    def configured(self) -> bool:
+        """Whether :meth:`configure` has run."""
+        return self._stage == Stage.CONFIGURED
+
     # ------------------------------------------------------------------- names and makes
     def _check_unused(self, name: str) -> None:
         if not name:

@@ -73,10 +73,11 @@ class ExtendedKalmanFilter:
         self._IKH: FloatArray = np.eye(ns)
         self._tmp: FloatArray = np.zeros((ns, ns))
         self._eye = np.eye(ns)
-        self._refresh()
+        self.refresh()
 
     # ---------------------------------------------------------------------------- views
-    def _refresh(self) -> None:
+    def refresh(self) -> None:
+        """Update ``estimate`` and ``rates`` from the state ``x`` (after ``x`` changed)."""
         self.estimate[:] = self.x[self._pos]
         if self.has_rates:
             self.rates[self._vel_mask] = self.x[self._vel]
@@ -118,7 +119,7 @@ class ExtendedKalmanFilter:
             np.matmul(self.F, self.P, out=self._FP)
             np.matmul(self._FP, self.F.T, out=self.P)
         self.P += self.Q
-        self._refresh()
+        self.refresh()
 
     # ---------------------------------------------------------------------- correction
     def innovation_variance(self, jacobian_u: FloatArray, variance: float) -> float:
@@ -146,5 +147,5 @@ class ExtendedKalmanFilter:
         np.matmul(IKH, self.P, out=self._tmp)
         np.matmul(self._tmp, IKH.T, out=self.P)
         self.P += variance * np.outer(K, K)
-        self._refresh()
+        self.refresh()
         return S

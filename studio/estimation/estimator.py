@@ -303,7 +303,7 @@ class Estimator:
         ekf = self.ekf
         ekf.x[:nu] = chi  # constant coordinates: the state is χu itself
         ekf.P[:nu, :nu] = 0.5 * (covariance + covariance.T)
-        ekf._refresh()
+        ekf.refresh()
         self.relinearizations += 1
 
     def _batch_rows(self, chi: FloatArray, count: int

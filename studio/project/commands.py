@@ -149,6 +149,14 @@ def command_import_lua(args: argparse.Namespace) -> int:
 
 def register(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the project sub-commands to ``itasc-studio``."""
+    _register_checks(commands)
+    _register_export(commands)
+    _register_import(commands)
+    _register_lua(commands)
+
+
+def _register_checks(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``validate`` and ``schema``."""
     validate = commands.add_parser(
         "validate",
         help="check a project and report all its errors",
@@ -166,6 +174,9 @@ def register(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     schema.add_argument("-o", "--out", metavar="FILE", help="write it to FILE instead")
     schema.set_defaults(handler=command_schema)
 
+
+def _register_export(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``export-task``."""
     export = commands.add_parser(
         "export-task",
         help="write a task (a VKC and its CCs) as a task package",
@@ -182,6 +193,9 @@ def register(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     export.add_argument("--description", default=None, help="description (default: the project's)")
     export.set_defaults(handler=command_export_task)
 
+
+def _register_import(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``import-task``."""
     imp = commands.add_parser(
         "import-task",
         help="add a task package to a project",
@@ -212,6 +226,9 @@ def register(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     )
     imp.set_defaults(handler=command_import_task)
 
+
+def _register_lua(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``import-lua``."""
     lua = commands.add_parser(
         "import-lua",
         help="turn an iTaSC 2.0 Lua configuration into a project",

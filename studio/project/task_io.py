@@ -480,7 +480,7 @@ def import_task(
     if settings:
         entry["set"] = settings
     previous = spec.tasks[existing] if existing is not None else None
-    fsm = _plan_fsm(doc, spec, package, name, previous, {c.name for c in ccs})
+    fsm = plan_fsm(doc, spec, package, name, previous, {c.name for c in ccs})
     _apply(doc, package, folder, entry, existing, fsm)
     skills = doc.project_dir / spec.skills
     status = None
@@ -517,7 +517,7 @@ def _installed_fsm_before(previous: PackageTaskSpec | None, project_dir: Path) -
         return False
 
 
-def _plan_fsm(
+def plan_fsm(
     doc: ProjectDocument,
     spec: ProjectSpec,
     package: Package,

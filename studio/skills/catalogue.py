@@ -20,11 +20,11 @@ from collections.abc import Sequence
 from typing import Any
 
 from studio.skills.actions import ACTION_KINDS
-from studio.skills.files import _ACTION_FIELDS, _REQUIRED_FIELDS
+from studio.skills.files import ACTION_FIELDS, REQUIRED_FIELDS
 from studio.skills.fsm import DONE, EMERGENCY, StateMachine, Transition
 from studio.skills.levels import application_fsm, itasc_fsm, lifecycle_events
 from studio.skills.skill_model import ActionModel, MachineModel, SkillModel, StateModel
-from studio.tasks.trajectories import _SPEC_FORMATS
+from studio.tasks.trajectories import spec_formats
 
 __all__ = [
     "action_catalogue",
@@ -55,8 +55,8 @@ def action_catalogue() -> list[dict[str, Any]]:
     file's CC."""
     entries: list[dict[str, Any]] = []
     for kind, cls in ACTION_KINDS.items():
-        allowed = {"event"} if kind == "send" else _ACTION_FIELDS[kind]
-        required = {"event"} if kind == "send" else _REQUIRED_FIELDS.get(kind, set())
+        allowed = {"event"} if kind == "send" else ACTION_FIELDS[kind]
+        required = {"event"} if kind == "send" else REQUIRED_FIELDS.get(kind, set())
         parameters = []
         for field in dataclasses.fields(cls):
             if field.name not in allowed:
@@ -83,7 +83,7 @@ def trajectory_catalogue() -> dict[str, dict[str, list[str]]]:
     """Trajectory types (``start_generator``'s ``trajectory.type``) and their keys."""
     return {
         kind: {"required": list(spec.required), "optional": list(spec.optional)}
-        for kind, spec in _SPEC_FORMATS.items()
+        for kind, spec in spec_formats().items()
     }
 
 

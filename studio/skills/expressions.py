@@ -201,12 +201,12 @@ class _Parser:
     def expect(self, text: str) -> _Token:
         if not self.at(text):
             raise ExpressionError(
-                f"expected {text!r}, got {self._describe(self.tok)}", self.tok.offset
+                f"expected {text!r}, got {self.describe(self.tok)}", self.tok.offset
             )
         return self.take()
 
     @staticmethod
-    def _describe(token: _Token) -> str:
+    def describe(token: _Token) -> str:
         return "the end of the expression" if token.kind == "end" else repr(token.text)
 
     def need(self, node: _Node, kind: str, what: str) -> _Node:
@@ -296,7 +296,7 @@ class _Parser:
             return _Node(inner.kind, inner.fn, token.offset)
         if token.kind != "name":
             raise ExpressionError(
-                f"expected a number, a signal or '(', got {self._describe(token)}", token.offset
+                f"expected a number, a signal or '(', got {self.describe(token)}", token.offset
             )
         self.take()
         word = token.text
@@ -330,7 +330,7 @@ class _Parser:
             token = self.tok
             if token.kind != "name" or token.text in _KEYWORDS:
                 raise ExpressionError(
-                    f"expected a name such as CC_x or VKC_a.d, got {self._describe(token)}",
+                    f"expected a name such as CC_x or VKC_a.d, got {self.describe(token)}",
                     token.offset,
                 )
             self.take()
@@ -388,7 +388,7 @@ def parse_condition(text: str, *, allow_for: bool = False) -> Condition:
         number = parser.tok
         if number.kind != "num":
             raise ExpressionError(
-                f"expected a duration after 'for', got {parser._describe(number)}", number.offset
+                f"expected a duration after 'for', got {parser.describe(number)}", number.offset
             )
         parser.take()
         duration = number.value
@@ -399,7 +399,7 @@ def parse_condition(text: str, *, allow_for: bool = False) -> Condition:
             duration /= 1000.0
     if parser.tok.kind != "end":
         raise ExpressionError(
-            f"unexpected {parser._describe(parser.tok)} after the condition", parser.tok.offset
+            f"unexpected {parser.describe(parser.tok)} after the condition", parser.tok.offset
         )
     if node.kind != "bool":
         raise ExpressionError(

@@ -163,7 +163,7 @@ class State:
         self.children.append(child)
         if self.initial is None:
             self.initial = name
-        self.machine._register(child)
+        self.machine.register_state(child)
         return child
 
     def final_state(self, name: str = "Done", *, pos: SourcePos | None = None) -> State:
@@ -249,7 +249,7 @@ class StateMachine:
         self.pos: SourcePos | None = None
         self._issues: list[Issue] = []
 
-    def _register(self, state: State) -> None:
+    def register_state(self, state: State) -> None:
         if state.name in self.states or state.name == "":
             other = self.states.get(state.name)
             where = f" (first at {other.pos})" if other is not None and other.pos else ""
@@ -314,7 +314,7 @@ class StateMachine:
             host.children.append(child)
         for state in _walk(other.root):
             if not state.is_root:
-                self._register(state)
+                self.register_state(state)
         host.initial = other.root.initial
         host.initial_pos = other.root.initial_pos
         for transition in other.root.transitions:
@@ -326,9 +326,13 @@ class StateMachine:
         self.external_events |= other.external_events
         self.priority_events |= other.priority_events
         self.external_pos.update(other.external_pos)
-        self._issues.extend(other._issues)
+        self._issues.extend(other.build_issues())
 
     # checks ---------------------------------------------------------------------------------
+    def build_issues(self) -> list[Issue]:
+        """Problems found while the machine was built (duplicate state names)."""
+        return list(self._issues)
+
     def check(self) -> list[Issue]:
         """Structural problems: duplicates, initial states, targets, triggers, reachability."""
         issues = list(self._issues)

@@ -77,11 +77,11 @@ class SkillDocument:
             they are not in :attr:`files` and :meth:`save` leaves them alone.
     """
 
-    def __init__(self, directory: Path) -> None:
+    def __init__(self, directory: Path, texts: Mapping[str, str] | None = None) -> None:
         self.directory = directory
         self.files: dict[str, SkillFile] = {}
         self.issues: list[Issue] = []
-        self._texts: dict[str, str] = {}
+        self._texts: dict[str, str] = dict(texts or {})
 
     @classmethod
     def load(cls, directory: Path, texts: Mapping[str, str] | None = None) -> SkillDocument:
@@ -90,8 +90,7 @@ class SkillDocument:
         ``texts`` replaces some files' contents (by relative path; e.g. references renamed
         but not saved yet): they are edited as if read, and :meth:`save` writes them when
         the model changes them."""
-        document = cls(directory)
-        document._texts = dict(texts or {})
+        document = cls(directory, texts)
         paths: list[tuple[str, MachineKind]] = []
         if (directory / COMPOSITE_FILE).is_file():
             paths.append((COMPOSITE_FILE, "composite_task"))
@@ -101,10 +100,11 @@ class SkillDocument:
                 for p in sorted((directory / TASKS_DIR).glob("*.yaml"))
             )
         for file, kind in paths:
-            document._read(file, kind)
+            document.read_file(file, kind)
         return document
 
-    def _read(self, file: str, kind: MachineKind) -> None:
+    def read_file(self, file: str, kind: MachineKind) -> None:
+        """Read ``file`` (relative to the skills folder) as a machine of ``kind``."""
         try:
             text = self._texts.get(file)
             if text is None:

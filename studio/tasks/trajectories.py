@@ -791,3 +791,8 @@ def trajectory_from_spec(spec: Mapping[str, object], dimension: int) -> Trajecto
             f"trajectory {kind!r}: produces {generator.dimension} outputs, expected {dimension}"
         )
     return generator
+
+
+def spec_formats() -> dict[str, _SpecFormat]:
+    """Each trajectory ``type`` of the file format with its required and optional keys."""
+    return dict(_SPEC_FORMATS)

@@ -1,0 +1,186 @@
+"""Rules of the code base that a reader relies on, checked on the source of ``studio/`` and
+``backend/`` with :mod:`ast`:
+
+* an object owns its state: no code reads or writes another object's ``_underscore``
+  attributes, and no module imports another module's ``_private`` names (``self``, ``cls``,
+  ``super()`` and a class's own bases are the same object; argparse's ``_SubParsersAction``
+  is the one name the standard library gives no public alias for);
+* small modules: at most :data:`MAX_LONG_MODULES` modules over :data:`LONG_MODULE` lines,
+  each saying why in a ``# Long module:`` comment at its top;
+* short functions: none over :data:`LONG_FUNCTION` lines except the documented hot paths
+  of :data:`LONG_FUNCTIONS_ALLOWED`.
+
+:data:`BEING_SPLIT` lists modules and functions that other open work is splitting now;
+each entry must still be too long (a stale entry fails), so the list only shrinks.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("studio", "backend")
+
+LONG_MODULE = 500
+MAX_LONG_MODULES = 3
+LONG_FUNCTION = 80
+
+#: Private names of other libraries that have no public alias.
+PRIVATE_IMPORTS_ALLOWED = {"argparse._SubParsersAction"}
+
+#: Functions allowed over LONG_FUNCTION lines: documented hot paths, one reason each.
+LONG_FUNCTIONS_ALLOWED = {
+    "studio/solvers/wdls.py::WDLSPrioritySolver.solve": "the WDLS recursion of every tick, one LAPACK call per "
+    "level, kept in one frame (no per-level call overhead)",
+    "studio/solvers/weighted_qp.py::WeightedQPSolver.solve": "the weighted QP of every tick on preallocated "
+    "buffers",
+    "studio/solvers/cascade_qp.py::CascadeQPSolver._solve_levels": "the cascade's per-level QPs of a tick",
+    "studio/solvers/cascade_shortcut.py::AchievedShortcut.solve": "the cascade's certified one-QP tick",
+}
+
+#: Work under way elsewhere that splits these (module, or module::function): issue 15 the
+#: package import and the Lua reader, issue 18 the OSQP wrapper, issue 19/21 the headless
+#: run and the trajectories, issue 20 the 3D view.
+BEING_SPLIT = {
+    "backend/routes/packages.py": "issue 15: package routes | import service | models",
+    "studio/project/task_io.py": "issue 15: the package import service",
+    "studio/project/lua_config.py": "issue 15",
+    "studio/project/packages.py": "issue 15",
+    "studio/solvers/osqp_problem.py": "issue 18: OSQP wrapper | KKT polish | stacking",
+    "studio/tasks/trajectories.py": "issue 21: generators | file-format reader",
+    "backend/viewer.py": "issue 20: scene mirror | drawings | drags",
+    "backend/routes/packages.py::_check_import": "issue 15",
+    "studio/project/task_io.py::export_task": "issue 15",
+    "studio/project/task_io.py::import_task": "issue 15",
+    "studio/project/lua_config.py::project_from_configuration": "issue 15",
+    "studio/solvers/osqp_problem.py::PersistentQP.__init__": "issue 18",
+    "studio/run.py::run_application": "issue 21: events | statistics | CSV | report",
+    "backend/app.py::create_app": "issue 15",
+}
+
+
+def _sources() -> Iterator[tuple[str, str, ast.Module]]:
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            text = path.read_text(encoding="utf-8")
+            yield path.relative_to(ROOT).as_posix(), text, ast.parse(text, str(path))
+
+
+SOURCES = list(_sources())
+
+
+def _private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def _own_names(tree: ast.Module) -> dict[int, set[str]]:
+    """For each node id inside a class body: the class's base names (its own object)."""
+    owners: dict[int, set[str]] = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ClassDef):
+            bases = {ast.unparse(base.value if isinstance(base, ast.Subscript) else base)
+                     for base in node.bases} | {node.name}
+            for inner in ast.walk(node):
+                owners.setdefault(id(inner), set()).update(bases)
+    return owners
+
+
+def private_access(path: str, tree: ast.Module) -> list[str]:
+    """Every read/write of another object's ``_attribute`` and import of a ``_name``."""
+    found: list[str] = []
+    owners = _own_names(tree)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            for alias in node.names:
+                if _private(alias.name) and f"{node.module}.{alias.name}" not in (
+                        PRIVATE_IMPORTS_ALLOWED):
+                    found.append(f"{path}:{node.lineno}: from {node.module} import {alias.name}")
+        elif isinstance(node, ast.Attribute) and _private(node.attr):
+            value = node.value
+            text = ast.unparse(node)
+            if isinstance(value, ast.Name) and value.id in ("self", "cls"):
+                continue
+            if isinstance(value, ast.Call) and ast.unparse(value.func) == "super":
+                continue
+            if ast.unparse(value) in owners.get(id(node), set()):
+                continue  # a class reads its own (or its base class's) attribute
+            if text in PRIVATE_IMPORTS_ALLOWED:
+                continue
+            found.append(f"{path}:{node.lineno}: {text}")
+    return found
+
+
+def test_no_code_reaches_into_another_objects_private_state() -> None:
+    found = [line for path, _, tree in SOURCES for line in private_access(path, tree)]
+    assert not found, "private access:\n" + "\n".join(found)
+
+
+def test_the_scan_finds_private_access() -> None:
+    """The scanner itself: it must see what the rule forbids, and allow what it allows."""
+    bad = ast.parse(
+        "from m import _hidden\n"
+        "def f(other):\n"
+        "    other._state = 1\n"
+        "    return other._read()\n"
+    )
+    good = ast.parse(
+        "import argparse\n"
+        "class A(Base):\n"
+        "    _x = Base._x\n"
+        "    def f(self, p: argparse._SubParsersAction) -> None:\n"
+        "        self._y = super()._z()\n"
+    )
+    assert len(private_access("bad.py", bad)) == 3
+    assert private_access("good.py", good) == []
+
+
+def _long_modules() -> dict[str, int]:
+    return {path: text.count("\n") + 1 for path, text, _ in SOURCES
+            if text.count("\n") + 1 > LONG_MODULE}
+
+
+def test_few_long_modules_each_with_its_reason() -> None:
+    long = {path: n for path, n in _long_modules().items() if path not in BEING_SPLIT}
+    assert len(long) <= MAX_LONG_MODULES, f"modules over {LONG_MODULE} lines: {long}"
+    texts = {path: text for path, text, _ in SOURCES}
+    unexplained = [path for path in long
+                   if not any(line.startswith("# Long module:")
+                              for line in texts[path].splitlines()[:5])]
+    assert not unexplained, f"say why at the top (# Long module: ...): {unexplained}"
+
+
+def _functions(path: str, tree: ast.Module) -> Iterator[tuple[str, int]]:
+    """``path::Class.function`` and its length in lines, for every function."""
+    def walk(node: ast.AST, prefix: str) -> Iterator[tuple[str, int]]:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef):
+                assert child.end_lineno is not None
+                yield f"{path}::{prefix}{child.name}", child.end_lineno - child.lineno + 1
+                yield from walk(child, f"{prefix}{child.name}.")
+            elif isinstance(child, ast.ClassDef):
+                yield from walk(child, f"{prefix}{child.name}.")
+            else:
+                yield from walk(child, prefix)
+    yield from walk(tree, "")
+
+
+def test_no_long_functions_but_documented_hot_paths() -> None:
+    long = {name: n for path, _, tree in SOURCES for name, n in _functions(path, tree)
+            if n > LONG_FUNCTION}
+    unexpected = {name: n for name, n in long.items()
+                  if name not in LONG_FUNCTIONS_ALLOWED and name not in BEING_SPLIT}
+    assert not unexpected, f"functions over {LONG_FUNCTION} lines: {unexpected}"
+
+
+@pytest.mark.parametrize("entry", sorted(BEING_SPLIT))
+def test_being_split_entries_are_not_stale(entry: str) -> None:
+    """An entry of :data:`BEING_SPLIT` that is short now goes from the list."""
+    if "::" in entry:
+        lengths = {name: n for path, _, tree in SOURCES for name, n in _functions(path, tree)}
+        assert lengths.get(entry, 0) > LONG_FUNCTION, f"{entry} is short now: drop it"
+    else:
+        assert _long_modules().get(entry, 0) > LONG_MODULE, f"{entry} is short now: drop it"
