@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import functools
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
@@ -40,9 +41,10 @@ from backend.session_skills import (
 )
 from backend.state import EventRecord, LiveFrame
 from studio.application import Application
+from studio.project.build import expanded_tasks
 from studio.project.files import atomic_write_text
 from studio.project.io import PROJECT_FILE, ProjectError
-from studio.project.live import plan_edit
+from studio.project.live import Expanded, plan_edit
 from studio.project.renames import RenameFinder, Renames, detect_renames
 from studio.project.schema import ProjectSpec
 from studio.skills.project import ProjectSkills, skill_files_fingerprint, skills_dir
@@ -55,6 +57,14 @@ T = TypeVar("T")
 
 #: How long a request waits for the runner to take its command [s].
 COMMAND_TIMEOUT_S = 15.0
+
+
+def _expanded(spec: ProjectSpec, project_dir: Path) -> Expanded | None:
+    """``spec``'s expanded VKCs and CCs (None: a package cannot be read now)."""
+    try:
+        return expanded_tasks(spec, project_dir)
+    except ProjectError:
+        return None
 
 
 class Session:
@@ -87,6 +97,9 @@ class Session:
         self.realtime = realtime
         self.runner = Runner(app, spec, realtime=realtime, skills=skills)
         self._structure_lock = asyncio.Lock()
+        #: the running spec's VKCs and CCs with its task packages expanded (the packages on
+        #: disk may change before the next edit: an update)
+        self._expanded: Expanded | None = _expanded(spec, self.project_dir)
 
     @classmethod
     def open(cls, project_dir: Path, *, realtime: bool = False) -> Session:
@@ -223,12 +236,14 @@ class Session:
             new_spec = transform(spec)
             renamed = renames(spec, new_spec) if renames is not None else Renames()
             pending = composed_renames(self.skill_renames, renamed)
+            skills = self.runner.skills
             try:
-                plan = await run_in_threadpool(plan_edit, spec, new_spec, self.project_dir,
-                                               renamed)
+                plan = await run_in_threadpool(functools.partial(
+                    plan_edit, spec, new_spec, self.project_dir, renamed,
+                    old_expanded=self._expanded,
+                    keep_trajectories=isinstance(skills, ProjectSkills)))
             except Exception as error:
                 raise self._invalid(error) from error
-            skills = self.runner.skills
             fresh: ProjectSkills | SkillsOff | None = None
             if isinstance(skills, ProjectSkills) and renames_skills(renamed):
                 fresh = await run_in_threadpool(prepare_skills, self.project_dir, new_spec,
@@ -254,6 +269,7 @@ class Session:
                     runner.replace_skills(fresh)
                 runner.structure_changed(new_spec)
                 self.skill_renames = pending
+                self._expanded = plan.expanded
 
             await self.call("edit", edit)
             if self.skills_off is not None:
@@ -364,6 +380,7 @@ class Session:
             was_alive = old.alive
             await run_in_threadpool(old.shutdown)
             self.runner = runner
+            self._expanded = _expanded(spec, project_dir)
             self.project_dir = project_dir
             self.skills_off = off
             self.skill_renames = {}

@@ -153,7 +153,7 @@ class RenameElement(BaseModel):
     """Rename an element of the running session."""
 
     model_config = ConfigDict(extra="forbid")
-    resource: Literal["object_frames", "vkcs", "tasks"]
+    resource: Literal["robots", "objects", "object_frames", "vkcs", "tasks"]
     old: str = Field(alias="from", pattern=NAME_PATTERN)
     new: str = Field(alias="to", pattern=NAME_PATTERN)
 

@@ -61,11 +61,17 @@ class Step:
     undo: Edit
 
 
+#: A spec's VKCs and CCs with its task packages expanded (:func:`expanded_tasks`).
+Expanded = tuple[list[VKCSpec], list[CCSpec]]
+
+
 @dataclass
 class SpecEdit:
-    """The edits that take an application from one spec to another (see the module)."""
+    """The edits that take an application from one spec to another (see the module), and
+    the new spec's expanded VKCs and CCs (the old ones of the next edit)."""
 
     steps: list[Step] = field(default_factory=list)
+    expanded: Expanded = field(default_factory=lambda: ([], []))
 
     def add(self, what: str, do: Edit, undo: Edit) -> None:
         self.steps.append(Step(what, do, undo))
@@ -201,10 +207,16 @@ class _Diff:
 def plan_edit(
     old: ProjectSpec, new: ProjectSpec, project_dir: Path | None,
     renames: Renames | None = None, *, check: bool = True,
+    old_expanded: Expanded | None = None, keep_trajectories: bool = True,
 ) -> SpecEdit:
     """The edits that make an application of ``old`` run ``new`` (``renames``: elements
     of ``old`` that ``new`` only renamed). ``check`` runs the cross-reference checks of
     ``new`` first. The models of new bodies are loaded here.
+
+    ``old_expanded``: ``old``'s VKCs and CCs as they were expanded when it was applied (a
+    task package on disk may have changed since: an update). ``keep_trajectories``: a CC
+    whose spec changed but not its ``trajectory:`` keeps its running generator and clock
+    (a skill may have started its own); otherwise it starts its trajectory anew.
 
     Raises:
         ProjectValidationError: ``new`` fails the cross-reference checks.
@@ -222,8 +234,13 @@ def plan_edit(
         for was, now in getattr(renames, kind).items():
             do, undo = _rename(kind, was, now)
             plan.add(f"rename {was} to {now}", do, undo)
-    old_vkcs, old_ccs = expanded_tasks(before, project_dir)
+    if old_expanded is None:
+        old_vkcs, old_ccs = expanded_tasks(before, project_dir)
+    else:
+        old_vkcs = [renames.vkc_renamed(v) for v in old_expanded[0]]
+        old_ccs = [renames.cc_renamed(c) for c in old_expanded[1]]
     new_vkcs, new_ccs = expanded_tasks(new, project_dir)
+    plan.expanded = (new_vkcs, new_ccs)
     bodies = _Diff(_by_name([*before.robots, *before.objects]),
                    _by_name([*new.robots, *new.objects]))
     frames = _Diff(_by_name(before.object_frames), _by_name(new.object_frames))
@@ -252,8 +269,8 @@ def plan_edit(
         plan.add(f"add CC {name}", _add_cc(ccs.new[name]),
                  _call("remove_constraint_controller", name))
     for name in ccs.changed:
-        same_trajectory = ccs.old[name].trajectory == ccs.new[name].trajectory
-        plan.add(f"replace CC {name}", _replace_cc(ccs.new[name], same_trajectory),
+        keep = keep_trajectories and ccs.old[name].trajectory == ccs.new[name].trajectory
+        plan.add(f"replace CC {name}", _replace_cc(ccs.new[name], keep),
                  _replace_cc(ccs.old[name], True))
     if before.solver != new.solver:
         plan.add("replace the solver", _solver(new.solver), _solver(before.solver))
