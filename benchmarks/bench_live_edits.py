@@ -4,9 +4,10 @@ Run with ``.venv/bin/python benchmarks/bench_live_edits.py [--repeats N]``. Each
 a copy of laser_tracing, serves it on a free port, starts the run in real time (no 3D view)
 and lets it settle; then it counts the late ticks of a quiet window and of a window of the
 same length holding three edits over REST (add an object frame, a VKC on it, a CC on that
-VKC), and prints both, the edits' answer times and the ticks between an edit's answer and
-the first tick that ran with it. The difference of the two late counts is what the edits
-cost; on a loaded machine both include ticks that waited for a CPU.
+VKC), and prints both, the edits' answer times, the ticks between an edit's answer and the
+first tick that ran with it, and how long each edit held the runner thread. The difference
+of the two late counts is what the edits cost; on a loaded machine both include ticks that
+waited for a CPU.
 """
 
 from __future__ import annotations
@@ -25,6 +26,22 @@ from backend.app import create_app
 from backend.runner import favour_control_thread
 from backend.server import ServerThread
 from backend.session import Session
+from studio.application import Application
+from studio.project.live import SpecEdit
+
+#: how long each edit held the runner thread [ms] (SpecEdit.apply, timed)
+APPLY_MS: list[float] = []
+
+
+def _timed_apply(self: SpecEdit, app: Application) -> None:
+    started = time.perf_counter()
+    try:
+        _APPLY(self, app)
+    finally:
+        APPLY_MS.append(1e3 * (time.perf_counter() - started))
+
+
+_APPLY = SpecEdit.apply
 
 LASER_TRACING = Path(__file__).resolve().parents[1] / "projects" / "laser_tracing"
 EDITS: list[tuple[str, dict[str, Any]]] = [
@@ -91,6 +108,7 @@ def main() -> None:
     parser.add_argument("--settle", type=float, default=2.0, help="settling time [s]")
     args = parser.parse_args()
     favour_control_thread()
+    SpecEdit.apply = _timed_apply  # type: ignore[method-assign]
     runs = [one_run(args.window, args.settle) for _ in range(max(1, args.repeats))]
     print(f"{'run':>3}  {'quiet late':>10}  {'edits late':>10}  {'answers [ms]':>22}  "
           "ticks to effect")
@@ -101,6 +119,8 @@ def main() -> None:
     extra = [run["edit_late"] - run["quiet_late"] for run in runs]
     print(f"late ticks the three edits cost (edits − quiet window): median "
           f"{statistics.median(extra)}, max {max(extra)}")
+    print(f"runner time of an edit (SpecEdit.apply) [ms]: median "
+          f"{statistics.median(APPLY_MS):.3f}, max {max(APPLY_MS):.3f} ({len(APPLY_MS)} edits)")
 
 
 if __name__ == "__main__":
