@@ -34,12 +34,14 @@ PRIVATE_IMPORTS_ALLOWED = {"argparse._SubParsersAction"}
 
 #: Functions allowed over LONG_FUNCTION lines: documented hot paths, one reason each.
 LONG_FUNCTIONS_ALLOWED = {
-    "studio/solvers/wdls.py::WDLSPrioritySolver.solve": "the WDLS recursion of every tick, one LAPACK call per "
-    "level, kept in one frame (no per-level call overhead)",
-    "studio/solvers/weighted_qp.py::WeightedQPSolver.solve": "the weighted QP of every tick on preallocated "
-    "buffers",
-    "studio/solvers/cascade_qp.py::CascadeQPSolver._solve_levels": "the cascade's per-level QPs of a tick",
-    "studio/solvers/cascade_shortcut.py::AchievedShortcut.solve": "the cascade's certified one-QP tick",
+    "studio/solvers/wdls.py::WDLSPrioritySolver.solve":
+        "the WDLS recursion of every tick, one LAPACK call per level, kept in one frame",
+    "studio/solvers/weighted_qp.py::WeightedQPSolver.solve":
+        "the weighted QP of every tick on preallocated buffers",
+    "studio/solvers/cascade_qp.py::CascadeQPSolver._solve_levels":
+        "the cascade's per-level QPs of a tick",
+    "studio/solvers/cascade_shortcut.py::AchievedShortcut.solve":
+        "the cascade's certified one-QP tick",
 }
 
 #: Work under way elsewhere that splits these (module, or module::function): issue 15 the
