@@ -49,13 +49,13 @@ def test_hu_matches_finite_differences_of_the_loop_closure() -> None:
         for sign in (1.0, -1.0):
             estimator.ekf.x[:] = 0.0
             estimator.ekf.x[2 * k] = sign * eps  # position entries: 0, 2, 4
-            estimator.ekf._refresh()
+            estimator.ekf.refresh()
             estimator.apply()
             vkc.update(0.0)
             columns.append(vkc.feature_coordinates.copy())
         np.testing.assert_allclose((columns[0] - columns[1]) / (2 * eps), Hu[:, k], atol=1e-6)
     estimator.ekf.x[:] = 0.0
-    estimator.ekf._refresh()
+    estimator.ekf.refresh()
     estimator.apply()
     vkc.update(0.0)
     np.testing.assert_allclose(vkc.feature_coordinates, chi0, atol=1e-9)

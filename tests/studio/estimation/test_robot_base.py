@@ -56,7 +56,7 @@ def _set_estimate(app: Application, chi: np.ndarray) -> None:
     estimator = app.estimator
     assert estimator is not None
     estimator.ekf.x[: len(chi)] = chi
-    estimator.ekf._refresh()
+    estimator.ekf.refresh()
     estimator.apply()
 
 
@@ -157,7 +157,7 @@ def test_hu_of_a_vkc_to_the_uncertain_robot_matches_finite_differences() -> None
 def _distance(estimator: Estimator, robot: UncertainRobot, chi: np.ndarray) -> float:
     """h(χ): the model's predicted beam length with the estimate at χ (frames moved)."""
     estimator.ekf.x[:5] = chi
-    estimator.ekf._refresh()
+    estimator.ekf.refresh()
     estimator.apply()
     origin, direction = estimator.sensors[0].beam()
     prediction = estimator.model.predict(origin, direction, estimator._estimated_poses,

@@ -9,9 +9,10 @@ from pathlib import Path
 
 import pytest
 
+from studio.skills.actions import ACTION_KINDS
 from studio.skills.catalogue import action_catalogue, event_catalogue, lifecycle_machines
 from studio.skills.errors import SkillError
-from studio.skills.files import ACTION_KINDS, load_skills
+from studio.skills.files import load_skills
 from studio.skills.levels import SkillNames
 from studio.skills.skill_checks import check_model
 from studio.skills.skill_document import SkillDocument
