@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from studio.collision.constraints import DistanceConstraints
 from studio.engine.config import (
     ConfigurationError,
     JointLimitOverride,
@@ -116,6 +117,8 @@ class Application(ConfigurationCalls):
         self.last_tick_q: FloatArray = np.zeros(0)
         self.last_tick_qdot: FloatArray = np.zeros(0)
         self.last_tick_bounds: tuple[FloatArray, FloatArray] | None = None
+        #: collision pairs as distance constraints (docs/collisions.md)
+        self.collisions = DistanceConstraints()
         self._stage = Stage.ROBOTS
         self._layout = LevelLayout()
         self._initial_q = {}
@@ -135,6 +138,16 @@ class Application(ConfigurationCalls):
             raise ConfigurationError("add a solver before configure() (add_solver('Solver'))")
         if not self.scene.robots:
             raise ConfigurationError("the scene has no robot: add one with add_robot()")
+        collisions = self.collisions
+        if collisions.pairs and not self.solver.supports_distance_constraints:
+            raise ConfigurationError(
+                f"solver {type(self.solver).name!r} cannot keep collision pairs (it has no "
+                "inequality constraints): use weighted_qp or cascade_qp"
+            )
+        try:
+            collisions.configure(self.scene, self.project_dir)
+        except ValueError as error:
+            raise ConfigurationError(str(error)) from error
         self._start_robots({})
         self._relayout()
         self._remake_joint_limits()
@@ -142,6 +155,7 @@ class Application(ConfigurationCalls):
         self.remake_estimation()
         assert self.robots is not None
         self.scene.update(self.robots.q)
+        collisions.update()
         for vkc in self.vkcs.values():
             vkc.initialize()  # may raise LoopClosureError: then nothing counts as configured
         for cc in self.ccs.values():
@@ -167,6 +181,7 @@ class Application(ConfigurationCalls):
         q = self._read_state(t)
         self.scene.update(q)  # kinematics
         feed_forward = self._estimate(t, dt)
+        self.collisions.update()  # distance constraints: rows of the pairs inside their d_i
         self._close_loops(dt)
         self._run_controllers(t, q)
         self._assemble_levels(feed_forward)

@@ -23,7 +23,7 @@ from studio.engine.config import (
 )
 from studio.engine.edits import LiveEdits, body_pose_setter
 from studio.estimation.uncertainty import UncertaintyCoordinate
-from studio.scene.objects import READY_OBJECTS, SceneObject, make_ready_object
+from studio.scene.objects import SceneObject, is_object_model, make_object
 from studio.scene.robot import Robot
 from studio.solvers import make_solver
 from studio.spatial import FloatArray
@@ -111,10 +111,9 @@ class ConfigurationCalls(LiveEdits):
                 if T_world_base is not None:
                     body_pose_setter(model, T_world_base)
                 return model
-            if model in READY_OBJECTS:
-                return make_ready_object(
-                    model, name, T_world_base=T_world_base, parameters=parameters
-                )
+            if is_object_model(model):
+                return make_object(model, name, T_world_base=T_world_base,
+                                   parameters=parameters, project_dir=self.project_dir)
             return Robot.from_model_name(
                 name, model, T_world_base=T_world_base, project_dir=self.project_dir
             )
@@ -140,8 +139,15 @@ class ConfigurationCalls(LiveEdits):
         parameters: dict[str, Any] | None = None,
         motion: TrajectoryGenerator | None = None,
     ) -> SceneObject:
-        """Add an object (a ready one by name, or a :class:`SceneObject`), maybe moving."""
-        if isinstance(model, str) and model not in READY_OBJECTS:
+        """Add an object (a ready one by name, a mesh file, an all-fixed URDF, or a
+        :class:`SceneObject`), maybe moving."""
+        if isinstance(model, str) and not is_object_model(model) and model.endswith(".urdf"):
+            try:
+                model = make_object(model, name, T_world_base=T_world_base,
+                                    project_dir=self.project_dir)
+            except ValueError as error:
+                raise ConfigurationError(str(error)) from error
+        if isinstance(model, str) and not is_object_model(model):
             raise ConfigurationError(f"{model!r} is a robot model, not an object")
         body = self.add_robot(
             name, model, T_world_base=T_world_base, parameters=parameters, motion=motion

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from studio.collision.constraints import DistanceConstraints
 from studio.solvers.levels import PriorityLevel
 from studio.spatial import FloatArray
 from studio.tasks.constraint import ConstraintController
@@ -50,10 +51,10 @@ class LevelLayout:
     members: list[tuple[ConstraintController, ...]] = field(default_factory=list)
 
 
-def _new_level(members: tuple[ConstraintController, ...], n: int) -> PriorityLevel:
-    m = sum(cc.dimension for cc in members)
+def _new_level(members: tuple[ConstraintController, ...], n: int, extra: int) -> PriorityLevel:
+    m = sum(cc.dimension for cc in members) + extra
     level = PriorityLevel(np.zeros((m, n)), np.zeros(m), np.zeros(m))
-    if any(cc.has_ranges for cc in members):
+    if any(cc.has_ranges for cc in members) or extra:
         # only levels with range outputs carry inequality rows (WDLS fast path)
         level.inequality = np.zeros(m, dtype=bool)
         level.ydot_min = np.full(m, -np.inf)
@@ -80,25 +81,34 @@ def _slots(level: PriorityLevel, index: int,
 
 
 def layout_levels(
-    ccs: Iterable[ConstraintController], n: int, previous: LevelLayout | None = None
+    ccs: Iterable[ConstraintController], n: int, previous: LevelLayout | None = None,
+    collisions: DistanceConstraints | None = None,
 ) -> LevelLayout:
-    """Lay out the priority levels of ``ccs`` for ``n`` stacked joints; levels of
-    ``previous`` with the same CCs (and ``n``) are kept as they are."""
+    """Lay out the priority levels of ``ccs`` for ``n`` stacked joints, each level's
+    collision rows (``collisions``) after its CCs' rows; levels of ``previous`` with the
+    same CCs (and ``n``, and no collision rows) are kept as they are."""
     ccs = list(ccs)
     reuse: dict[tuple[int, ...], PriorityLevel] = {}
     if previous is not None:
         for members, level in zip(previous.members, previous.levels, strict=True):
-            if level.A.shape[1] == n:
+            if level.A.shape[1] == n and level.dimension == sum(c.dimension for c in members):
                 reuse[tuple(id(cc) for cc in members)] = level
+    priorities = {cc.priority for cc in ccs}
+    if collisions is not None:
+        priorities |= collisions.priorities()
     layout = LevelLayout()
-    for index, priority in enumerate(sorted({cc.priority for cc in ccs})):
+    for index, priority in enumerate(sorted(priorities)):
         members = tuple(cc for cc in ccs if cc.priority == priority)
-        level = reuse.get(tuple(id(cc) for cc in members)) or _new_level(members, n)
+        extra = collisions.rows_at(priority) if collisions is not None else 0
+        level = (None if extra else reuse.get(tuple(id(cc) for cc in members))) or (
+            _new_level(members, n, extra))
         layout.levels.append(level)
         layout.priorities.append(priority)
         layout.members.append(members)
         layout.slots.extend(_slots(level, index, members))
-        layout.row_labels.append(
-            [f"{cc.name}.{output}" for cc in members for output in cc.output_names]
-        )
+        labels = [f"{cc.name}.{output}" for cc in members for output in cc.output_names]
+        if extra and collisions is not None:
+            m_ccs = level.dimension - extra
+            labels += collisions.bind(priority, level, slice(m_ccs, level.dimension))
+        layout.row_labels.append(labels)
     return layout

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from studio.collision.constraints import DistanceConstraints
 from studio.engine.config import (
     CCCall,
     ConfigurationError,
@@ -70,6 +71,9 @@ class Structure:
     joint_limits: JointLimits | None
     #: the estimation (after configure, if any body has uncertainty coordinates)
     estimator: Estimator | None
+    #: collision pairs as distance constraints (docs/collisions.md)
+    collisions: DistanceConstraints
+    project_dir: Any
     _stage: Stage
     _layout: LevelLayout
     _initial_q: dict[str, FloatArray]
@@ -177,7 +181,8 @@ class Structure:
 
     def _relayout(self) -> None:
         """Lay the priority levels out again (unchanged levels are kept; in place)."""
-        layout = layout_levels(self.ccs.values(), self.scene.n_joints, self._layout)
+        layout = layout_levels(self.ccs.values(), self.scene.n_joints, self._layout,
+                               self.collisions)
         self._layout = layout
         self.levels[:] = layout.levels
         self.level_priorities[:] = layout.priorities
@@ -203,6 +208,7 @@ class Structure:
         ]
         for moving in self.moving_objects:
             moving.move_to(self.time)
+        self.collisions.set_moving_objects(self.moving_objects)
 
     def remake_estimation(self) -> None:
         """Make the estimation again from the uncertainty coordinates and sensors (the

@@ -18,6 +18,7 @@ from studio.application import (
     JointLimitOverride,
     JointLimitSettings,
 )
+from studio.collision.project import add_collision_pairs
 from studio.estimation.uncertainty import UncertaintyCoordinate
 from studio.project.chains import custom_chain
 from studio.project.errors import ProjectError
@@ -35,7 +36,7 @@ from studio.project.schema import (
 )
 from studio.project.yaml_io import project_file
 from studio.scene.motion import motion_from_spec
-from studio.scene.objects import SceneObject, make_ready_object
+from studio.scene.objects import SceneObject, make_object
 from studio.scene.robot import Robot
 from studio.spatial import pose_from_xyz_rpy
 from studio.tasks.trajectories import trajectory_from_spec
@@ -79,8 +80,8 @@ def load_body(spec: RobotSpec | ObjectSpec, project_dir: Path | None) -> Robot |
     T = pose_from_xyz_rpy(spec.base.xyz, spec.base.rpy)
     try:
         if isinstance(spec, ObjectSpec):
-            return make_ready_object(spec.model, spec.name, T_world_base=T,
-                                     parameters=spec.parameters)
+            return make_object(spec.model, spec.name, T_world_base=T,
+                               parameters=spec.parameters, project_dir=project_dir)
         return Robot.from_model_name(spec.name, spec.model, T_world_base=T,
                                      project_dir=project_dir)
     except ValueError as error:
@@ -245,6 +246,7 @@ def build_application(
                                             **a.parameters)
         for cc in cc_specs:
             app.add_constraint_controller(**cc_args(app, cc))
+        add_collision_pairs(app, spec.collisions)
         app.add_solver(**arguments)
         app.configure()
     except (ConfigurationError, LoopClosureError) as error:

@@ -276,6 +276,9 @@ def plan_edit(
         plan.add("replace the solver", _solver(new.solver), _solver(before.solver))
     if estimation_changed:
         plan.add("estimation", _estimation(new), _no_estimation)
+    if before.collisions != new.collisions:
+        raise ProjectError("collision pairs change with a reset, not while the application "
+                           "runs (POST /api/run/reset after saving)")
     if before.rate_hz != new.rate_hz:
         plan.add("rate", _call("set_rate_hz", new.rate_hz),
                  _call("set_rate_hz", before.rate_hz))
