@@ -45,21 +45,19 @@ LONG_FUNCTIONS_ALLOWED = {
 }
 
 #: Work under way elsewhere that splits these (module, or module::function): issue 15 the
-#: package import and the Lua reader, issue 18 the OSQP wrapper, issue 19/21 the headless
+#: package import and the Lua reader, issue 19/21 the headless
 #: run and the trajectories, issue 20 the 3D view.
 BEING_SPLIT = {
     "backend/routes/packages.py": "issue 15: package routes | import service | models",
     "studio/project/task_io.py": "issue 15: the package import service",
     "studio/project/lua_config.py": "issue 15",
     "studio/project/packages.py": "issue 15",
-    "studio/solvers/osqp_problem.py": "issue 18: OSQP wrapper | KKT polish | stacking",
     "studio/tasks/trajectories.py": "issue 21: generators | file-format reader",
     "backend/viewer.py": "issue 20: scene mirror | drawings | drags",
     "backend/routes/packages.py::_check_import": "issue 15",
     "studio/project/task_io.py::export_task": "issue 15",
     "studio/project/task_io.py::import_task": "issue 15",
     "studio/project/lua_config.py::project_from_configuration": "issue 15",
-    "studio/solvers/osqp_problem.py::PersistentQP.__init__": "issue 18",
     "studio/run.py::run_application": "issue 21: events | statistics | CSV | report",
     "backend/app.py::create_app": "issue 15",
 }
