@@ -19,7 +19,7 @@ from studio.sweep import cli as sweep_commands
 DEFAULT_PROJECT = Path(__file__).resolve().parent.parent / "projects" / "trace_line"
 
 
-def _positive_float(text: str) -> float:
+def positive_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
@@ -32,7 +32,7 @@ def _positive_float(text: str) -> float:
 _EVENT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
-def _event(text: str) -> tuple[float, str]:
+def event_argument(text: str) -> tuple[float, str]:
     """``T:NAME`` of ``run --event``: a time ≥ 0 [s] and an event name (``3.5:e_next``)."""
     time_text, colon, name = text.partition(":")
     if not colon:
@@ -137,18 +137,18 @@ def build_parser() -> argparse.ArgumentParser:
         "optionally write a JSON report and a CSV time series.",
     )
     run.add_argument("project", nargs="?", default=str(DEFAULT_PROJECT), metavar="PROJECT_DIR")
-    run.add_argument("--duration", type=_positive_float, default=10.0, metavar="S",
+    run.add_argument("--duration", type=positive_float, default=10.0, metavar="S",
                      help="simulated time [s] (default 10)")
-    run.add_argument("--rate", type=_positive_float, default=None, metavar="HZ",
+    run.add_argument("--rate", type=positive_float, default=None, metavar="HZ",
                      help="control rate [Hz] (default: the project's, usually 500)")
     run.add_argument("--out", metavar="F.json", help="write the JSON report here")
     run.add_argument("--series", metavar="F.csv", help="write a time series (CSV) here")
-    run.add_argument("--series-rate", type=_positive_float, default=100.0, metavar="HZ",
+    run.add_argument("--series-rate", type=positive_float, default=100.0, metavar="HZ",
                      help="sampling rate of the time series (default 100 Hz)")
     run.add_argument("--solver", default=None, metavar="NAME",
                      help=f"solver instead of the project's ({', '.join(SOLVERS)})")
     run.add_argument("--quiet", action="store_true", help="no progress output")
-    run.add_argument("--event", type=_event, action="append", default=[], metavar="T:NAME",
+    run.add_argument("--event", type=event_argument, action="append", default=[], metavar="T:NAME",
                      help="send the event NAME to the project's skills at time T [s] "
                      "(repeatable), e.g. --event 3:e_next")
     run.set_defaults(handler=_command_run)
@@ -167,7 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(the same as `itasc-studio bench-live`)",
     )
     bench.add_argument("--project", metavar="PROJECT_DIR", help="project of --live")
-    bench.add_argument("--duration", type=_positive_float, default=60.0, metavar="S",
+    bench.add_argument("--duration", type=positive_float, default=60.0, metavar="S",
                        help="real time of --live [s] (default 60)")
     bench.set_defaults(handler=_command_bench)
     project_commands.register(commands)  # validate, schema, export-task, import-task, import-lua

@@ -30,7 +30,9 @@ MAX_LONG_MODULES = 3
 LONG_FUNCTION = 80
 
 #: Private names of other libraries that have no public alias.
-PRIVATE_IMPORTS_ALLOWED = {"argparse._SubParsersAction"}
+PRIVATE_IMPORTS_ALLOWED = {"argparse._SubParsersAction",
+                           # a third-party module backend/viser_guard.py guards (issue 20)
+                           "viser.infra._infra"}
 
 #: Functions allowed over LONG_FUNCTION lines: documented hot paths, one reason each.
 LONG_FUNCTIONS_ALLOWED = {
@@ -48,18 +50,16 @@ LONG_FUNCTIONS_ALLOWED = {
 #: package import and the Lua reader, issue 19/21 the headless
 #: run and the trajectories, issue 20 the 3D view.
 BEING_SPLIT = {
-    "backend/routes/packages.py": "issue 15: package routes | import service | models",
     "studio/project/task_io.py": "issue 15: the package import service",
-    "studio/project/lua_config.py": "issue 15",
     "studio/project/packages.py": "issue 15",
     "studio/tasks/trajectories.py": "issue 21: generators | file-format reader",
     "backend/viewer.py": "issue 20: scene mirror | drawings | drags",
-    "backend/routes/packages.py::_check_import": "issue 15",
     "studio/project/task_io.py::export_task": "issue 15",
     "studio/project/task_io.py::import_task": "issue 15",
-    "studio/project/lua_config.py::project_from_configuration": "issue 15",
     "studio/run.py::run_application": "issue 21: events | statistics | CSV | report",
     "backend/app.py::create_app": "issue 15",
+    "studio/project/lua_convert.py::project_from_configuration": "issue 15",
+    "backend/package_import.py::dry_run_import": "issue 15",
 }
 
 

@@ -42,7 +42,7 @@ def _saved_arguments(args: argparse.Namespace) -> argparse.Namespace:
     saved = json.loads(saved_file.read_text(encoding="utf-8"))
     if args.out is not None and Path(args.out) != Path(args.resume):
         raise ParameterError("--resume DIR continues DIR: give no other --out")
-    from studio.cli import _event
+    from studio.cli import event_argument as _event
 
     args.out = args.resume
     args.project = args.project or saved["project"]
@@ -113,7 +113,8 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
 
 def register(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``sweep`` to the ``itasc-studio`` sub-commands."""
-    from studio.cli import _event, _positive_float
+    from studio.cli import event_argument as _event
+    from studio.cli import positive_float as _positive_float
 
     sweep = commands.add_parser(
         "sweep",
