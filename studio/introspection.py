@@ -296,6 +296,23 @@ def _task(app: Application, cc: ConstraintController) -> TaskIntrospection:
     )
 
 
+def _level_effects(contributions: list[LevelContribution], wq: FloatArray
+                   ) -> tuple[FloatArray, FloatArray]:
+    """``effect[k, h] = ‖√Wy_h (A_h Δq̇_k)‖`` over the equality rows of level h, and
+    ``wq_inner[k, h] = Δq̇_kᵀ Wq Δq̇_h``."""
+    count = len(contributions)
+    effect = np.zeros((count, count))
+    wq_inner = np.zeros((count, count))
+    for k, contribution in enumerate(contributions):
+        for h, other in enumerate(contributions):
+            # equality rows only: an inequality row asks nothing inside its bounds
+            equality = np.where(other.inequality, 0.0, np.sqrt(other.wy))
+            weighted = equality * (other.A @ contribution.delta_qdot)
+            effect[k, h] = float(np.linalg.norm(weighted))
+            wq_inner[k, h] = float(contribution.delta_qdot @ (wq * other.delta_qdot))
+    return effect, wq_inner
+
+
 def inspect_tick(app: Application, task: str) -> TickIntrospection:
     """The last tick of ``app`` seen from CC ``task`` (see the module docstring).
 
@@ -344,18 +361,9 @@ def inspect_tick(app: Application, task: str) -> TickIntrospection:
                 ),
             )
         )
-    count = len(contributions)
-    effect = np.zeros((count, count))
-    wq_inner = np.zeros((count, count))
     # a locked joint (wq = inf for WDLS) has δq̇ = 0 in every level: any finite weight will do
     wq = app.joint_weight_settings.for_solver(True)
-    for k, contribution in enumerate(contributions):
-        for h, other in enumerate(contributions):
-            # equality rows only: an inequality row asks nothing inside its bounds
-            equality = np.where(other.inequality, 0.0, np.sqrt(other.wy))
-            weighted = equality * (other.A @ contribution.delta_qdot)
-            effect[k, h] = float(np.linalg.norm(weighted))
-            wq_inner[k, h] = float(contribution.delta_qdot @ (wq * other.delta_qdot))
+    effect, wq_inner = _level_effects(contributions, wq)
     bounds = app.last_tick_bounds
     closures = {
         name: LoopClosure(

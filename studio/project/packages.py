@@ -1,3 +1,4 @@
+# Long module: the package format, its checks and reader are one contract, kept together.
 """Task packages: a task (a VKC and its constraint-controllers) that travels between projects.
 
 Layout of a package (a zip file; docs/packages.md)::

@@ -1,3 +1,4 @@
+# Long module: export and import of a task are each other's inverse, kept side by side.
 """Exporting a project's task as a package, and importing a package into a project.
 
 A *task* is one virtual kinematic chain together with every constraint-controller on it

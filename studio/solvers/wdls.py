@@ -1,3 +1,4 @@
+# Long module: the WDLS recursion of every tick is one documented hot path with its math.
 """The iTaSC 2.0 weighted damped least-squares (WDLS) priority solver.
 
 The solver of the iTaSC manual resolves the priority levels one after the other::

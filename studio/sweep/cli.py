@@ -42,7 +42,7 @@ def _saved_arguments(args: argparse.Namespace) -> argparse.Namespace:
     saved = json.loads(saved_file.read_text(encoding="utf-8"))
     if args.out is not None and Path(args.out) != Path(args.resume):
         raise ParameterError("--resume DIR continues DIR: give no other --out")
-    from studio.cli import _event
+    from studio.cli import event_argument as _event
 
     args.out = args.resume
     args.project = args.project or saved["project"]
@@ -113,7 +113,8 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
 
 def register(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``sweep`` to the ``itasc-studio`` sub-commands."""
-    from studio.cli import _event, _positive_float
+    from studio.cli import event_argument as _event
+    from studio.cli import positive_float as _positive_float
 
     sweep = commands.add_parser(
         "sweep",
@@ -135,7 +136,7 @@ def register(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
                        help="simulated time of each run [s] (default 10)")
     sweep.add_argument("--objective", default=None, metavar="EXPR",
                        help="the number to minimise, over the run report's fields, e.g. "
-                       "'max(tasks.*.rms_error)' (default: worst rms_error of the "
+                       "'max(tasks.*.by_unit.m.rms_error)' (default: worst rms_error of the "
                        "top-priority CCs with penalties)")
     sweep.add_argument("--threshold", type=float, default=None, metavar="X",
                        help="also count the runs whose objective is ≤ X")

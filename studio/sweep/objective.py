@@ -1,7 +1,8 @@
 """The objective of a sweep: one number per run, smaller is better.
 
 The default (:func:`default_objective`) is the worst ``rms_error`` of the top-priority CCs
-(the smallest ``priority`` among the CCs that were active), plus
+(the smallest ``priority`` among the CCs that were active), each unit kind apart (a CC on
+metres and radians gives one figure per unit, ``by_unit``; they are never summed), plus
 :data:`SATURATION_PENALTY` per joint-limit saturation and :data:`NON_FINITE_PENALTY` for a
 run whose joint velocities stopped being finite.
 
@@ -17,10 +18,11 @@ run whose joint velocities stopped being finite.
     field   := NAME { "." (NAME | INTEGER | "*") | "[" STRING "]" }
     FUNC    := abs | sqrt | min | max | sum | mean
 
-A field is a path into the report: ``tasks.CC_TraceLine.rms_error``,
+A field is a path into the report: ``tasks.CC_TraceLine.by_unit.m.rms_error``
+(``tasks.CC.rms_error`` where all of the CC's outputs share one unit),
 ``limit_saturations.total``, ``finite`` (1 or 0), ``estimation["Barrel.x"].final_error``
 (keys with dots in brackets). ``*`` takes every entry of a mapping
-(``max(tasks.*.max_error)``); such a field gives several values, which only ``min``,
+(``max(tasks.*.by_unit.m.max_error)``); such a field gives several values, which only ``min``,
 ``max``, ``sum`` and ``mean`` take.
 """
 
@@ -64,7 +66,9 @@ def default_objective(report: dict[str, Any]) -> float:
     worst = 0.0
     if tasks:
         top = min(t["priority"] for t in tasks)
-        worst = max(float(t["rms_error"]) for t in tasks if t["priority"] == top)
+        # each unit's norm apart (a CC on metres and radians counts both, never their sum)
+        worst = max((float(errors["rms_error"]) for t in tasks if t["priority"] == top
+                     for errors in t["by_unit"].values()), default=0.0)
     value = worst + SATURATION_PENALTY * float(report["limit_saturations"]["total"])
     if not report["finite"] or not math.isfinite(value):
         value = (worst if math.isfinite(worst) else 0.0) + NON_FINITE_PENALTY

@@ -2,7 +2,9 @@
 ``summary.json`` and ``sweep.json`` (the plan, read back by ``--resume``).
 
 ``results.csv`` columns: ``run``, one per parameter (the name as given), ``objective``,
-``CC:rms_error``, ``CC:max_error``, ``CC:final_error`` per CC, ``saturations``, ``finite``,
+``CC:rms_error``, ``CC:max_error``, ``CC:final_error`` per CC (per CC and unit,
+``CC[m]:…`` and ``CC[rad]:…``, for a CC whose outputs mix metres and radians),
+``saturations``, ``finite``,
 ``wall_s`` (the run in its worker [s]) and ``error`` (empty when the run succeeded; a
 failed run has an empty objective).
 """
@@ -57,9 +59,9 @@ class ResultRow:
         }
 
 
-def columns(plan: SweepPlan, cc_names: list[str]) -> list[str]:
-    """The header of results.csv."""
-    figures = [f"{cc}:{what}" for cc in cc_names for what in TASK_FIGURES]
+def columns(plan: SweepPlan, task_labels: list[str]) -> list[str]:
+    """The header of results.csv (``task_labels``: see :func:`worker.task_labels`)."""
+    figures = [f"{label}:{what}" for label in task_labels for what in TASK_FIGURES]
     return ["run", *plan.names, "objective", *figures, "saturations", "finite", "wall_s", "error"]
 
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from studio.project.io import load_project
+from studio.project.io import build_application, load_project
 from studio.project.schema import ProjectSpec
 from studio.sweep.engine import RayEngine
 from studio.sweep.objective import DEFAULT_OBJECTIVE, ObjectiveError, parse_objective
@@ -35,7 +35,7 @@ from studio.sweep.results import (
     row_of,
     write_json,
 )
-from studio.sweep.worker import ProjectFiles, pack_project
+from studio.sweep.worker import ProjectFiles, pack_project, task_labels
 
 __all__ = ["SweepProgress", "SweepSetup", "prepare_sweep", "run_sweep"]
 
@@ -49,6 +49,8 @@ class SweepSetup:
     plan: SweepPlan
     project: ProjectFiles
     cc_names: list[str]
+    #: the labels of the CCs' figures in results.csv (per unit where a CC mixes m and rad)
+    task_labels: list[str]
     duration_s: float
     events: list[tuple[float, str]]
     objective: str | None
@@ -72,6 +74,12 @@ def _cc_names(spec: ProjectSpec, project_dir: Path) -> list[str]:
     for task in spec.tasks:
         names += [cc.name for cc in expand_task(task, project_dir)[1]]
     return names
+
+
+def _task_labels(spec: ProjectSpec, project_dir: Path) -> list[str]:
+    """The labels of every CC's figures, from the units of its outputs (one build)."""
+    app = build_application(spec, project_dir)
+    return [label for cc in app.ccs.values() for label in task_labels(cc.name, cc.output_units)]
 
 
 def prepare_sweep(
@@ -114,7 +122,8 @@ def prepare_sweep(
     except ValueError as error:
         raise ParameterError(str(error)) from None
     return SweepSetup(
-        project_dir, base, plan, project, cc_names, duration_s, list(events or []), objective
+        project_dir, base, plan, project, cc_names, _task_labels(loaded, project_dir),
+        duration_s, list(events or []), objective
     )
 
 
@@ -168,7 +177,7 @@ def run_sweep(
     out = Path(out)
     _check_folder(out, setup, resume)
     plan = setup.plan
-    results = ResultsFile(out, columns(plan, setup.cc_names))
+    results = ResultsFile(out, columns(plan, setup.task_labels))
     rows = results.read(plan) if resume else {}
     todo = [
         (run.index, plan.spec_of(setup.base, run)) for run in plan.runs if run.index not in rows

@@ -19,6 +19,7 @@ import shutil
 import tempfile
 import time
 import traceback
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -89,6 +90,14 @@ def _folder(project: ProjectFiles) -> Path:
     return folder
 
 
+def task_labels(name: str, units: Iterable[str]) -> list[str]:
+    """The labels of a CC's figures in a sweep's results: its name when all its outputs
+    share one unit, else one per unit, ``CC[m]`` and ``CC[rad]`` (metres and radians are
+    never summed into one figure)."""
+    kinds = sorted(set(units))
+    return [name] if len(kinds) <= 1 else [f"{name}[{unit}]" for unit in kinds]
+
+
 @dataclass(frozen=True)
 class RunOutcome:
     """What a run sends back: the figures of its row (or the error) and its time.
@@ -147,15 +156,13 @@ def execute_run(
         where = f" ({Path(last[0].filename).name}:{last[0].lineno})" if last else ""
         return RunOutcome(index, math.nan, {}, 0, False, time.perf_counter() - started,
                           f"{type(error).__name__}: {message}{where}")
-    # a CC whose outputs mix units (m and rad) has its figures per unit: CC[m], CC[rad]
-    tasks = {
-        label: (float(e["rms_error"]), float(e["max_error"]), float(e["final_error"]))
-        for name, t in report["tasks"].items()
-        for label, e in (
-            [(name, t)] if "rms_error" in t
-            else [(f"{name}[{unit}]", u) for unit, u in t["by_unit"].items()]
-        )
-    }
+    tasks = {}
+    for name, entry in report["tasks"].items():
+        units = sorted(entry["by_unit"])
+        for label, unit in zip(task_labels(name, units), units, strict=True):
+            errors = entry["by_unit"][unit]
+            tasks[label] = (float(errors["rms_error"]), float(errors["max_error"]),
+                            float(errors["final_error"]))
     return RunOutcome(
         index,
         float(objective),

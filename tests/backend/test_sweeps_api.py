@@ -25,7 +25,9 @@ def module_client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestClie
     project = tmp_path_factory.mktemp("sweeps") / "trace_line"
     shutil.copytree(TRACE_LINE, project)
     app = create_app(Session.open(project))
-    with TestClient(app) as test_client:
+    # a loopback Host, as a browser on this machine sends (the guard refuses "testserver";
+    # the conftest's per-test patch does not reach a module-scoped client)
+    with TestClient(app, base_url="http://127.0.0.1") as test_client:
         yield test_client
     service = getattr(app.state, "sweeps", None)
     if service is not None:

@@ -16,17 +16,20 @@ from studio.sweep.objective import (
 )
 
 
+def _task(priority: int, rms: float, maximum: float, active_s: float) -> dict[str, Any]:
+    """A CC's entry as run reports write it: figures per unit (here all in metres), and at
+    the top too since the CC has a single unit kind."""
+    errors = {"rms_error": rms, "max_error": maximum, "final_error": 0.0}
+    return {"priority": priority, **errors, "active_s": active_s, "by_unit": {"m": errors}}
+
+
 def _report(**changes: Any) -> dict[str, Any]:
     report: dict[str, Any] = {
         "tasks": {
-            "A": {"priority": 1, "rms_error": 0.004, "max_error": 0.01, "final_error": 0.0,
-                  "active_s": 3.0},
-            "B": {"priority": 1, "rms_error": 0.002, "max_error": 0.03, "final_error": 0.0,
-                  "active_s": 3.0},
-            "C": {"priority": 2, "rms_error": 0.5, "max_error": 0.9, "final_error": 0.0,
-                  "active_s": 3.0},
-            "off": {"priority": 0, "rms_error": 0.0, "max_error": 0.0, "final_error": 0.0,
-                    "active_s": 0.0},
+            "A": _task(1, 0.004, 0.01, 3.0),
+            "B": _task(1, 0.002, 0.03, 3.0),
+            "C": _task(2, 0.5, 0.9, 3.0),
+            "off": _task(0, 0.0, 0.0, 0.0),
         },
         "limit_saturations": {"total": 0},
         "finite": True,
@@ -81,3 +84,12 @@ def test_fields_the_report_lacks_and_lists_are_errors_when_evaluated() -> None:
         parse_objective("tasks.D.rms_error")(_report())
     with pytest.raises(ObjectiveError, match="use min, max"):
         parse_objective("tasks.*.rms_error + 1")(_report())
+
+
+def test_default_takes_each_unit_apart_never_their_sum() -> None:
+    mixed = {"priority": 1, "active_s": 3.0, "outputs": {}, "by_unit": {
+        "m": {"rms_error": 0.004, "max_error": 0.01, "final_error": 0.0},
+        "rad": {"rms_error": 0.003, "max_error": 0.02, "final_error": 0.0},
+    }}
+    report = _report(tasks={"mixed": mixed})
+    assert default_objective(report) == pytest.approx(0.004)

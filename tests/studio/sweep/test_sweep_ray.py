@@ -46,10 +46,11 @@ def test_kp_sweep_rows_summary_and_best(engine: RayEngine, tmp_path: Path) -> No
     assert saved["runs"] == 4 and saved["failed"] == 0 and saved["runs_per_s"] > 0
     assert saved["best"]["params"] == {"CC_TraceLine.kp": float(best["CC_TraceLine.kp"])}
     assert saved["best"]["objective"] == float(best["objective"])
-    # the default objective: the one CC's rms error (no saturations); a larger kp tracks
-    # the moving line more closely
+    # the default objective: the one CC's worst rms error over its units (metres and
+    # radians apart; no saturations); a larger kp tracks the moving line more closely
     for row in rows:
-        assert float(row["objective"]) == float(row["CC_TraceLine:rms_error"])
+        assert float(row["objective"]) == max(float(row["CC_TraceLine[m]:rms_error"]),
+                                              float(row["CC_TraceLine[rad]:rms_error"]))
     by_kp = sorted(rows, key=lambda r: float(r["CC_TraceLine.kp"]))
     errors = [float(r["objective"]) for r in by_kp]
     assert errors == sorted(errors, reverse=True)
@@ -60,7 +61,7 @@ def test_a_failing_run_is_recorded_and_the_sweep_goes_on(engine: RayEngine, tmp_
     # a negative line speed passes the schema (trajectories are free-form) and fails to build
     setup = prepare_sweep(
         TRACE_LINE, ["CC_TraceLine.trajectory.speed=0.1,-1,0.2"], duration_s=0.5,
-        objective="tasks.CC_TraceLine.max_error",
+        objective="tasks.CC_TraceLine.by_unit.m.max_error",
     )
     summary = run_sweep(setup, engine, tmp_path)
     rows = {int(row["run"]): row for row in _rows(tmp_path)}
@@ -68,7 +69,7 @@ def test_a_failing_run_is_recorded_and_the_sweep_goes_on(engine: RayEngine, tmp_
     assert "speed" in rows[1]["error"] and rows[1]["objective"] == ""
     for index in (0, 2):
         assert rows[index]["error"] == ""
-        assert float(rows[index]["objective"]) == float(rows[index]["CC_TraceLine:max_error"])
+        assert float(rows[index]["objective"]) == float(rows[index]["CC_TraceLine[m]:max_error"])
     assert summary["failed"] == 1 and summary["runs"] == 3
     assert summary["best"]["params"]["CC_TraceLine.trajectory.speed"] in (0.1, 0.2)
 
