@@ -16,6 +16,8 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 UV_VERSION="0.13.15"
 export PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1   # the browser tests use Debian's chromium
 export UV_PYTHON_DOWNLOADS=never
+# uv trusts the platform's certificate store (as pip and curl do), not only its own bundle
+export UV_SYSTEM_CERTS="${UV_SYSTEM_CERTS:-1}"
 export UV_PYTHON="${PYTHON:-python3}"
 
 if command -v uv >/dev/null 2>&1; then
