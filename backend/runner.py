@@ -245,9 +245,11 @@ class Runner:
 
     def replace_skills(self, skills: SkillsHook | None) -> None:
         """Run ``skills`` from now (a running session starts them at once; skills that
-        continue a carried-over run start as a no-op)."""
+        continue a carried-over run start as a no-op). The scene version moves on: what the
+        studio shows of the skills (their FSMs, the skills-off banner) is asked again."""
         self.skills = skills
         self._skills_started = False
+        self.scene_version += 1
         if self.state is RunState.RUNNING:
             self._start_skills()
 
