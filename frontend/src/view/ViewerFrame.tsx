@@ -77,6 +77,9 @@ export function ViewerHost({ active, selection, tokenQuery, unloaded = false }: 
   useEffect(() => {
     const listener = () => redraw((n) => n + 1);
     listeners.add(listener);
+    // a slot that registered before this effect ran (a sibling's effects can run first)
+    // notified nobody: draw once more to find it
+    listener();
     return () => { listeners.delete(listener); };
   }, []);
 
