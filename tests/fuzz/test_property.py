@@ -4,7 +4,7 @@ exception (a traceback), no hang, bounded memory."""
 
 from __future__ import annotations
 
-import resource
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -40,12 +40,41 @@ def pieces(alphabet: list[str], most: int) -> st.SearchStrategy[str]:
     return st.lists(st.sampled_from(alphabet) | st.text(max_size=4), max_size=most).map("".join)
 
 
-def _max_rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+def _status_mb(field: str) -> float:
+    """A memory figure of this process from /proc/self/status (VmHWM, VmRSS) [MB]."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(field + ":"):
+            return int(line.split()[1]) / 1024
+    raise LookupError(field)
 
 
-#: The process's peak memory when this module was imported [MB].
-MEMORY_BEFORE_MB = _max_rss_mb()
+def _reset_peak() -> bool:
+    """Resets the process's peak resident size (Linux: ``5`` into clear_refs)."""
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+    except OSError:
+        return False
+    return True
+
+
+@dataclass(frozen=True)
+class MemoryMark:
+    """A memory figure taken before the fuzzers: which /proc field, and its value [MB]."""
+
+    field: str
+    mb: float
+
+
+@pytest.fixture(scope="module", autouse=True)
+def memory_at_start() -> MemoryMark:
+    """Memory before the first fuzzer of this module runs [MB].
+
+    The worker process ran other test files before this one (xdist), so its lifetime
+    peak says nothing about the fuzzers: the peak is reset here when the kernel allows,
+    and otherwise the resident size is compared.
+    """
+    field = "VmHWM" if _reset_peak() else "VmRSS"
+    return MemoryMark(field, _status_mb(field))
 
 
 @settings(max_examples=150, deadline=None, derandomize=True,
@@ -92,6 +121,6 @@ def test_lua_import_never_raises_anything_but_lua_errors(
         assert all(isinstance(a, str | float) for a in call.args)
 
 
-def test_the_fuzzers_memory_stayed_bounded() -> None:
+def test_the_fuzzers_memory_stayed_bounded(memory_at_start: MemoryMark) -> None:
     """Runs after the fuzzers of this module (file order): the process grew < 300 MB."""
-    assert _max_rss_mb() - MEMORY_BEFORE_MB < 300
+    assert _status_mb(memory_at_start.field) - memory_at_start.mb < 300
