@@ -8,7 +8,10 @@
 * small modules: at most :data:`MAX_LONG_MODULES` modules over :data:`LONG_MODULE` lines,
   each saying why in a ``# Long module:`` comment at its top;
 * short functions: none over :data:`LONG_FUNCTION` lines except the documented hot paths
-  of :data:`LONG_FUNCTIONS_ALLOWED`.
+  of :data:`LONG_FUNCTIONS_ALLOWED`;
+* layers, not loops: no import cycle among the modules of ``studio/`` through their
+  module-level imports (those under ``if TYPE_CHECKING:`` aside), and none inside
+  ``studio/project/`` even through imports deferred into functions.
 
 :data:`BEING_SPLIT` lists modules and functions that other open work is splitting now;
 each entry must still be too long (a stale entry fails), so the list only shrinks.
@@ -180,3 +183,126 @@ def test_being_split_entries_are_not_stale(entry: str) -> None:
         assert lengths.get(entry, 0) > LONG_FUNCTION, f"{entry} is short now: drop it"
     else:
         assert _long_modules().get(entry, 0) > LONG_MODULE, f"{entry} is short now: drop it"
+
+
+# ================================================================== import cycles
+def _module_names(root: Path, package: str) -> dict[str, Path]:
+    """Dotted module name → file, for every module of ``root/package``."""
+    names: dict[str, Path] = {}
+    for path in sorted((root / package).rglob("*.py")):
+        parts = list(path.relative_to(root).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts.pop()
+        names[".".join(parts)] = path
+    return names
+
+
+def _imported(node: ast.Import | ast.ImportFrom, module: str, is_package: bool) -> list[str]:
+    """The dotted names an import statement of ``module`` may load (modules or attributes)."""
+    if isinstance(node, ast.Import):
+        return [alias.name for alias in node.names]
+    base = node.module or ""
+    if node.level:  # relative: from the package the module is in (or is)
+        package = module.split(".")
+        drop = node.level - 1 if is_package else node.level
+        anchor = package[: len(package) - drop] if drop else package
+        base = ".".join([*anchor, *([base] if base else [])])
+    return [base, *(f"{base}.{alias.name}" for alias in node.names)]
+
+
+def _import_nodes(tree: ast.Module, deferred: bool) -> Iterator[ast.Import | ast.ImportFrom]:
+    """The import statements that run on import (or, with ``deferred``, anywhere), never
+    those under ``if TYPE_CHECKING:``."""
+    def walk(nodes: list[ast.stmt]) -> Iterator[ast.Import | ast.ImportFrom]:
+        for node in nodes:
+            if isinstance(node, ast.Import | ast.ImportFrom):
+                yield node
+            elif isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+                yield from walk(node.orelse)
+            elif isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and not deferred:
+                continue
+            else:
+                for field in ("body", "orelse", "finalbody"):
+                    inner = getattr(node, field, None)
+                    if isinstance(inner, list):
+                        yield from walk([n for n in inner if isinstance(n, ast.stmt)])
+                for handler in getattr(node, "handlers", []):
+                    yield from walk(handler.body)
+    yield from walk(tree.body)
+
+
+def import_graph(root: Path, package: str, *, deferred: bool = False) -> dict[str, set[str]]:
+    """Module → the modules of ``package`` it imports (module-level imports, or all of them
+    with ``deferred``). Importing ``a.b`` also runs ``a/__init__``; a package's own
+    submodules imported by its ``__init__`` count like any other import."""
+    names = _module_names(root, package)
+    graph: dict[str, set[str]] = {}
+    for module, path in names.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+        targets: set[str] = set()
+        for node in _import_nodes(tree, deferred):
+            for name in _imported(node, module, path.name == "__init__.py"):
+                if name in names:
+                    targets.add(name)
+        graph[module] = targets - {module}
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import cycle of ``graph`` as ``[a, b, ..., a]`` (None: the graph has none)."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(module: str) -> list[str] | None:
+        state[module] = 1
+        path.append(module)
+        for target in sorted(graph.get(module, ())):
+            if state.get(target) == 1:
+                return [*path[path.index(target):], target]
+            if target not in state and (cycle := visit(target)) is not None:
+                return cycle
+        path.pop()
+        state[module] = 2
+        return None
+
+    for module in sorted(graph):
+        if module not in state and (cycle := visit(module)) is not None:
+            return cycle
+    return None
+
+
+def test_no_import_cycle_among_studio_modules() -> None:
+    cycle = find_cycle(import_graph(ROOT, "studio"))
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_no_import_cycle_in_the_project_package_even_deferred() -> None:
+    """``studio/project`` once hid a cycle (io -> validation -> yaml_io -> validation)
+    behind imports inside functions; it is layered now, deferred imports included."""
+    graph = import_graph(ROOT, "studio", deferred=True)
+    project = {m: {t for t in targets if t.startswith("studio.project")}
+               for m, targets in graph.items() if m.startswith("studio.project")}
+    cycle = find_cycle(project)
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_the_cycle_rule_finds_a_cycle(tmp_path: Path) -> None:
+    """The rule itself, on a tiny package: a -> b -> c -> a at module level is found and
+    named; a deferred import (inside a function) or one under TYPE_CHECKING is not a
+    module-level cycle, but the deferred one is found with ``deferred=True``."""
+    package = tmp_path / "pkg"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "a.py").write_text("from pkg import b\n")
+    (package / "b.py").write_text("from .c import thing\n")
+    (package / "c.py").write_text("import pkg.a\nthing = 1\n")
+    assert find_cycle(import_graph(tmp_path, "pkg")) == ["pkg.a", "pkg.b", "pkg.c", "pkg.a"]
+
+    (package / "c.py").write_text(
+        "from typing import TYPE_CHECKING\n"
+        "if TYPE_CHECKING:\n    from pkg import a\n"
+        "def late() -> None:\n    from pkg.a import x\n"
+        "thing = 1\n")
+    assert find_cycle(import_graph(tmp_path, "pkg")) is None
+    assert find_cycle(import_graph(tmp_path, "pkg", deferred=True)) == [
+        "pkg.a", "pkg.b", "pkg.c", "pkg.a"]

@@ -21,6 +21,7 @@ from studio.application import (
 from studio.collision.project import add_collision_pairs
 from studio.estimation.uncertainty import UncertaintyCoordinate
 from studio.project.chains import custom_chain
+from studio.project.cross_checks import raise_for_spec
 from studio.project.errors import ProjectError
 from studio.project.schema import (
     CUSTOM_CHAIN,
@@ -236,8 +237,6 @@ def build_application(
         ProjectValidationError: the cross-reference checks found problems (all of them).
         ProjectError: the project cannot be built (the message names the file and why).
     """
-    from studio.project.validation import raise_for_spec
-
     if check:
         raise_for_spec(spec, project_dir)
     where = project_file(project_dir) if project_dir is not None else spec.name

@@ -19,13 +19,15 @@ from typing import TypeVar
 
 from pydantic import BaseModel
 
-from studio.project.errors import DataPath
+from studio.project.errors import DataPath, ProjectIssue, ProjectValidationError
 from studio.project.parts import Parts
+from studio.project.paths import PROJECT_FILE
 from studio.project.schema import (
     CUSTOM_CHAIN,
     CCSpec,
     ObjectSpec,
     PackageTaskSpec,
+    ProjectSpec,
     RobotSpec,
     VKCSpec,
 )
@@ -35,7 +37,8 @@ Report = Callable[[DataPath, str, bool], None]
 
 M = TypeVar("M", bound=BaseModel)
 
-__all__ = ["BodyInfo", "Parts", "Report", "check_parts", "robot_info"]
+__all__ = ["BodyInfo", "Parts", "Report", "check_parts", "check_spec", "raise_for_spec",
+           "robot_info"]
 
 
 @dataclass(frozen=True)
@@ -454,3 +457,23 @@ class _Checker:
 def check_parts(parts: Parts, project_dir: Path | None, report: Report) -> None:
     """Run the cross-reference checks on ``parts``, reporting each problem."""
     _Checker(parts, project_dir, report).run()
+
+
+def check_spec(spec: ProjectSpec, project_dir: Path | None = None) -> list[ProjectIssue]:
+    """Cross-reference problems of a valid spec (no positions: the spec has no file)."""
+    file = str(project_dir / PROJECT_FILE) if project_dir is not None else spec.name
+    issues: list[ProjectIssue] = []
+
+    def report(path: DataPath, message: str, key: bool = False) -> None:
+        issues.append(ProjectIssue(file, message, path))
+
+    check_parts(Parts.of_spec(spec), project_dir, report)
+    return issues
+
+
+def raise_for_spec(spec: ProjectSpec, project_dir: Path | None = None) -> None:
+    """Raise :class:`ProjectValidationError` with every cross-reference problem of ``spec``
+    (nothing when there is none)."""
+    issues = check_spec(spec, project_dir)
+    if issues:
+        raise ProjectValidationError(issues)

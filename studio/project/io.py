@@ -10,6 +10,7 @@ from studio.application import Application
 from studio.project.build import build_application, joint_limit_settings
 from studio.project.errors import ProjectError, ProjectIssue, ProjectValidationError
 from studio.project.schema import ProjectSpec
+from studio.project.validation import load_document
 from studio.project.yaml_io import PROJECT_FILE, ProjectDocument, project_file
 
 __all__ = [
@@ -37,8 +38,6 @@ def load_project(project_dir: Path) -> ProjectSpec:
         ProjectError: the file is missing or unreadable.
         ProjectValidationError: every problem of the project, at ``file:line:column``.
     """
-    from studio.project.validation import load_document
-
     doc, spec = load_document(Path(project_dir))
     for message in doc.migrations:
         logger.warning("%s: %s (saved on the next save)", doc.path, message)

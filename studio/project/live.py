@@ -34,6 +34,7 @@ from studio.project.build import (
     uncertainty_of,
     vkc_args,
 )
+from studio.project.cross_checks import raise_for_spec
 from studio.project.errors import ProjectError
 from studio.project.renames import Renames
 from studio.project.schema import (
@@ -226,8 +227,6 @@ def plan_edit(
         ProjectError: a task package or a body's model cannot be read.
         ConfigurationError: an element's arguments are invalid.
     """
-    from studio.project.validation import raise_for_spec
-
     if check:
         raise_for_spec(new, project_dir)
     renames = renames or Renames()

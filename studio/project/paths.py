@@ -21,6 +21,9 @@ from pydantic import AfterValidator
 
 from studio.project.errors import ProjectError
 
+#: The project file's name inside a project folder.
+PROJECT_FILE = "project.yaml"
+
 
 class PathOutsideProjectError(ProjectError):
     """A path that leaves the project folder (or is not a relative path at all)."""

@@ -18,79 +18,27 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from pydantic import ValidationError
 
-from studio.project.cross_checks import BodyInfo, Parts, Report, check_parts, robot_info
-from studio.project.errors import DataPath, ProjectIssue, ProjectValidationError
-from studio.project.schema import (
-    ProjectSpec,
+from studio.application import Application
+from studio.project.build import build_application
+from studio.project.cross_checks import (
+    BodyInfo,
+    Parts,
+    Report,
+    check_parts,
+    check_spec,
+    raise_for_spec,
+    robot_info,
 )
-from studio.project.yaml_io import PROJECT_FILE, ProjectDocument
-
-if TYPE_CHECKING:
-    from studio.application import Application
+from studio.project.errors import DataPath, ProjectError, ProjectIssue, ProjectValidationError
+from studio.project.schema import ProjectSpec
+from studio.project.schema_check import schema_issues, spec_of_document
+from studio.project.yaml_io import ProjectDocument
 
 __all__ = ["BodyInfo", "Report", "check_spec", "format_issues", "load_document",
            "raise_for_spec", "robot_info", "spec_of_document", "validate_document"]
-
-
-# ============================================================================ schema pass
-def _schema_errors(error: ValidationError, doc: ProjectDocument) -> list[ProjectIssue]:
-    """pydantic's errors as issues at their YAML positions (union alternatives merged)."""
-    grouped: dict[tuple[DataPath, bool], list[str]] = {}
-    for entry in error.errors():
-        loc = tuple(entry["loc"])
-        key = entry["type"] == "extra_forbidden"
-        path = loc if key else doc.issue(loc, "").path
-        message = entry["msg"]
-        if message.startswith("Value error, "):
-            message = message[len("Value error, ") :]
-        if key:
-            message = "unknown key (not part of the format)"
-        elif entry["type"] == "missing":
-            message = f"missing key {loc[-1]!r}" if loc else "missing"
-        messages = grouped.setdefault((path, key), [])
-        if message not in messages:
-            messages.append(message)
-    issues = []
-    for (path, key), messages in grouped.items():
-        issue = doc.issue(path, " or ".join(messages), key=key)
-        issues.append(issue)
-    return issues
-
-
-def spec_of_document(doc: ProjectDocument) -> ProjectSpec:
-    """The document's :class:`ProjectSpec` (schema checks only).
-
-    Raises:
-        ProjectValidationError: every schema error, at its position.
-    """
-    try:
-        return ProjectSpec.model_validate(doc.plain())
-    except ValidationError as error:
-        raise ProjectValidationError(_schema_errors(error, doc)) from None
-
-
-def check_spec(spec: ProjectSpec, project_dir: Path | None = None) -> list[ProjectIssue]:
-    """Cross-reference problems of a valid spec (no positions: the spec has no file)."""
-    file = str(project_dir / PROJECT_FILE) if project_dir is not None else spec.name
-    issues: list[ProjectIssue] = []
-
-    def report(path: DataPath, message: str, key: bool = False) -> None:
-        issues.append(ProjectIssue(file, message, path))
-
-    check_parts(Parts.of_spec(spec), project_dir, report)
-    return issues
-
-
-def raise_for_spec(spec: ProjectSpec, project_dir: Path | None = None) -> None:
-    """Raise :class:`ProjectValidationError` with every cross-reference problem of ``spec``
-    (nothing when there is none)."""
-    issues = check_spec(spec, project_dir)
-    if issues:
-        raise ProjectValidationError(issues)
 
 
 # ============================================================================ the whole
@@ -105,7 +53,7 @@ def validate_document(doc: ProjectDocument, *, build: bool = False) -> list[Proj
         spec = ProjectSpec.model_validate(data)
         parts = Parts.of_spec(spec)
     except ValidationError as error:
-        issues.extend(_schema_errors(error, doc))
+        issues.extend(schema_issues(error, doc))
         parts = Parts.of_data(data)
 
     def report(path: DataPath, message: str, key: bool = False) -> None:
@@ -121,9 +69,6 @@ def _built_issues(spec: ProjectSpec, doc: ProjectDocument, *, build: bool) -> li
     """Build the application once (when the skills need it or ``build``): the skill files'
     problems, then (with ``build``) the build's own failure, placed at the component its
     message names."""
-    from studio.project.build import build_application
-    from studio.project.errors import ProjectError
-
     has_skills = (doc.project_dir / spec.skills).exists()
     if not has_skills and not build:
         return []

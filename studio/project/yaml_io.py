@@ -30,10 +30,10 @@ from studio.project.limits import (
     reader_problem,
 )
 from studio.project.migrations import MigrationError, migrate
+from studio.project.paths import PROJECT_FILE as PROJECT_FILE
 from studio.project.schema import ProjectSpec
+from studio.project.schema_check import spec_of_document
 from studio.project.text_edit import append_block, append_item, splice_value
-
-PROJECT_FILE = "project.yaml"
 
 #: Indentations tried, in order, to reproduce a file exactly: (mapping, sequence, offset).
 INDENTATIONS: tuple[tuple[int, int, int], ...] = (
@@ -251,15 +251,7 @@ class ProjectDocument:
         Raises:
             ProjectValidationError: every schema error, at its position.
         """
-        from studio.project.validation import spec_of_document
-
         return spec_of_document(self)
-
-    def issues(self) -> list[ProjectIssue]:
-        """Every problem of the project (schema and cross-references), all at once."""
-        from studio.project.validation import validate_document
-
-        return validate_document(self)
 
     def position(self, path: Sequence[str | int], *, key: bool = False) -> tuple[int, int]:
         """Line and column of ``path`` (see :func:`position`)."""
