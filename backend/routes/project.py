@@ -1,11 +1,13 @@
-"""The project: read, replace, validate, save, and the JSON Schema of its format."""
+"""The project: read, replace, validate, save, the JSON Schema of its format and the
+solvers its ``solver.type`` can name (``GET /api/project/solvers``, from the engine's
+registry :data:`studio.solvers.SOLVERS`)."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from fastapi import APIRouter, Body
-from pydantic import ValidationError
+from pydantic import BaseModel, Field, ValidationError
 from starlette.concurrency import run_in_threadpool
 
 from backend.errors import ERROR_RESPONSES
@@ -14,6 +16,7 @@ from backend.routes import SessionDep
 from backend.session import build_parts
 from studio.project.io import ProjectError
 from studio.project.schema import ProjectSpec
+from studio.solvers import solver_kinds
 
 router = APIRouter(prefix="/api/project", tags=["project"], responses=ERROR_RESPONSES)
 
@@ -67,3 +70,23 @@ async def save_project(session: SessionDep, body: SaveRequest | None = None) -> 
 async def project_schema() -> dict[str, Any]:
     """The JSON Schema of ``project.yaml`` (pydantic's ``ProjectSpec``)."""
     return ProjectSpec.model_json_schema()
+
+
+class SolverEntry(BaseModel):
+    """A solver a project can use (``solver.type``) and what it supports."""
+
+    name: str = Field(examples=["cascade_qp"])
+    summary: str = Field(description="one line on what it solves")
+    priorities: str = Field(examples=["strict"], description=(
+        "strict: a lower level never disturbs a higher one; weighted: the levels below the "
+        "first trade off by their weights"))
+    joint_velocity_bounds: bool = Field(description="joint limits are enforced")
+    inequalities: bool = Field(description="range outputs and collision pairs kept exactly")
+
+
+@router.get("/solvers", summary="The solvers a project can use")
+async def project_solvers() -> list[SolverEntry]:
+    """Every solver of the engine's registry, in the order the studio offers them."""
+    return [SolverEntry(name=k.name, summary=k.summary, priorities=k.priorities,
+                        joint_velocity_bounds=k.joint_velocity_bounds,
+                        inequalities=k.inequalities) for k in solver_kinds()]

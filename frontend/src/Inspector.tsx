@@ -1,7 +1,7 @@
 // The inspector: the selected element's definition (draft, from the JSON Schema) and,
 // for a running constraint-controller, live tuning of Kp, weights, activation, setpoint.
 import { useEffect, useMemo, useRef, useState } from "react";
-import { api, type CcSpec, type ProjectSpec } from "./api";
+import { api, type CcSpec, type ProjectSpec, type SolverEntry } from "./api";
 import { buildFields, CUSTOM_CHAIN, featuresOf, nameInUse, type AddKind } from "./AddDialog";
 import { same } from "./draft";
 import { fieldPath, fieldsFromSchema, Form, formValues, parseForm, type FieldDef, type FormValues } from "./forms";
@@ -262,18 +262,42 @@ function SetpointSliders({ ctx, cc, outputs, yd, setError }: { ctx: StudioContex
   );
 }
 
+/** The solver types the engine offers, read once from its registry (a solver added there
+ * is listed here with no edit of the studio). */
+let solverList: Promise<SolverEntry[]> | null = null;
+function useSolvers(): SolverEntry[] | null {
+  const [solvers, setSolvers] = useState<SolverEntry[] | null>(null);
+  useEffect(() => {
+    let alive = true;
+    solverList ??= api<SolverEntry[]>("GET", "/api/project/solvers").catch((e) => { solverList = null; throw e; });
+    solverList.then((list) => { if (alive) setSolvers(list); }).catch(() => undefined);
+    return () => { alive = false; };
+  }, []);
+  return solvers;
+}
+
+function supportsText(solver: SolverEntry): string {
+  const kept = [solver.joint_velocity_bounds && "joint limits", solver.inequalities && "range outputs and collision pairs"].filter(Boolean);
+  return kept.length ? `It keeps ${kept.join(" and ")}.` : "It keeps no joint limits and no inequalities (outside its range an output is pulled to the nearest bound).";
+}
+
 function SolverInspector({ ctx }: { ctx: StudioContext }) {
   const type = ctx.draft.solver.type ?? "wdls";
+  const solvers = useSolvers();
+  const names = solvers ? solvers.map((s) => s.name) : [type];
+  if (!names.includes(type)) names.push(type);
+  const chosen = solvers?.find((s) => s.name === type);
+  const priorities = chosen?.priorities ?? ctx.catalog?.solvers?.[type];
   return (
     <div data-testid="inspector">
       <h3>{ctx.draft.solver.name} <span className="muted">solver</span></h3>
       <div className="field"><label htmlFor="solver-type">type</label>
-        <div className="control"><select id="solver-type" value={type} onChange={(e) => ctx.edit((s) => { s.solver.type = e.target.value; s.solver.options = {}; return s; }, `solver type ${e.target.value}`)}>
-          {["wdls", "weighted_qp", "cascade_qp"].map((t) => <option key={t}>{t}</option>)}</select>
-          <div className="help">wdls: the manual's weighted damped least squares; the QP solvers honour joint limits and ranges</div></div>
+        <div className="control"><select id="solver-type" data-testid="solver-type" data-loaded={solvers ? "true" : "false"} value={type} onChange={(e) => ctx.edit((s) => { s.solver.type = e.target.value; s.solver.options = {}; return s; }, `solver type ${e.target.value}`)}>
+          {names.map((t) => <option key={t}>{t}</option>)}</select>
+          <div className="help" data-testid="solver-summary">{chosen ? `${chosen.summary} ${supportsText(chosen)}` : solvers ? "unknown to this engine" : ""}</div></div>
       </div>
-      {ctx.catalog?.solvers?.[type] && <div className="field" data-testid="solver-priorities"><label>priorities</label>
-        <div className="control"><b>{ctx.catalog.solvers[type]}</b><div className="help">{ctx.catalog.solvers[type] === "strict" ? "a lower priority level never disturbs a higher one (it works in their null space)" : "below level 1 the levels trade off by their weights: a lower level can disturb a higher one"}</div></div></div>}
+      {priorities && <div className="field" data-testid="solver-priorities"><label>priorities</label>
+        <div className="control"><b>{priorities}</b><div className="help">{priorities === "strict" ? "a lower priority level never disturbs a higher one (it works in their null space)" : "below level 1 the levels trade off by their weights: a lower level can disturb a higher one"}</div></div></div>}
     </div>
   );
 }

@@ -40,6 +40,13 @@ export interface Catalog {
   solvers?: Record<string, string>;
 }
 
+/** A solver of the engine's registry (`GET /api/project/solvers`): `solver.type` and what
+ * it supports. */
+export interface SolverEntry {
+  name: string; summary: string; priorities: string;
+  joint_velocity_bounds: boolean; inequalities: boolean;
+}
+
 export interface ProjectEntry { name: string; open: boolean; description: string }
 export interface OpenedProject { name: string; project: ProjectSpec }
 export interface SavePreview { before: string; after: string; diff: string }

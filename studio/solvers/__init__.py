@@ -6,7 +6,9 @@ application, the project schema's check, the catalogue and the front end read it
 
 from __future__ import annotations
 
-from typing import Any
+import inspect
+from dataclasses import dataclass
+from typing import Any, Literal
 
 from studio.solvers.base import PrioritySolver
 from studio.solvers.cascade_qp import CascadeQPSolver
@@ -22,6 +24,38 @@ SOLVERS: dict[str, type[PrioritySolver]] = {
 
 #: The solver names, in :data:`SOLVERS`'s order.
 SOLVER_NAMES: tuple[str, ...] = tuple(SOLVERS)
+
+
+@dataclass(frozen=True)
+class SolverKind:
+    """What a solver of :data:`SOLVERS` offers, as forms and the studio show it."""
+
+    #: ``solver.type`` in a project.
+    name: str
+    #: The first line of the solver class's docstring.
+    summary: str
+    #: ``strict`` (a lower level works in the higher levels' null space) or ``weighted``.
+    priorities: Literal["strict", "weighted"]
+    #: Whether joint-velocity bounds (joint limits) are enforced.
+    joint_velocity_bounds: bool
+    #: Whether inequality rows (range outputs, collision pairs) are kept exactly.
+    inequalities: bool
+
+
+def solver_kinds() -> list[SolverKind]:
+    """Every solver of :data:`SOLVERS`, in its order, with what it supports (read from the
+    solver classes' attributes)."""
+    kinds = []
+    for name, solver in SOLVERS.items():
+        doc = inspect.getdoc(solver) or ""
+        kinds.append(SolverKind(
+            name=name,
+            summary=doc.strip().splitlines()[0] if doc.strip() else name,
+            priorities=solver.priorities,
+            joint_velocity_bounds=solver.supports_bounds,
+            inequalities=solver.supports_distance_constraints,
+        ))
+    return kinds
 
 
 def make_solver(kind: str, **options: Any) -> PrioritySolver:

@@ -116,6 +116,35 @@ def test_project_read_schema_validate(client: TestClient) -> None:
     assert not client.post("/api/project/validate", json={"nom": 1}).json()["valid"]
 
 
+def test_the_solvers_come_from_the_engines_registry(
+    client: TestClient, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``GET /api/project/solvers`` lists :data:`studio.solvers.SOLVERS` in its order with
+    what each supports; a solver added to the registry is listed with no other change."""
+    import studio.solvers as solvers
+    from studio.solvers.weighted_qp import WeightedQPSolver
+
+    listed = client.get("/api/project/solvers").json()
+    assert [s["name"] for s in listed] == list(solvers.SOLVERS)
+    by_name = {s["name"]: s for s in listed}
+    assert by_name["wdls"]["priorities"] == "strict"
+    assert by_name["wdls"]["joint_velocity_bounds"] is False
+    assert by_name["weighted_qp"]["priorities"] == "weighted"
+    assert by_name["cascade_qp"]["inequalities"] is True
+    assert by_name["cascade_qp"]["joint_velocity_bounds"] is True
+
+    class BoxSolver(WeightedQPSolver):
+        """A made-up solver that only a test registers."""
+
+        priorities = "strict"
+
+    monkeypatch.setitem(solvers.SOLVERS, "box_qp", BoxSolver)
+    added = client.get("/api/project/solvers").json()[-1]
+    assert added == {"name": "box_qp", "summary": "A made-up solver that only a test registers.",
+                     "priorities": "strict", "joint_velocity_bounds": True,
+                     "inequalities": True}
+
+
 def test_replace_project_keeps_the_robots_where_they_are(client: TestClient) -> None:
     client.post("/api/run/step", json={"count": 50})
     q_before = client.get("/api/run").json()

@@ -291,3 +291,33 @@ def test_newcomer_starts_tunes_and_saves(newcomer_root: Any, newcomer_page: Any,
     assert cc["priority"] == 2 and cc["kp"] == pytest.approx(5.0)
     assert data["robots"][0]["q"] == pytest.approx(START_Q, abs=0.02)
     page.get_by_test_id("stop").click()
+
+
+def test_the_solver_select_lists_the_engines_registry(
+    newcomer_root: Any, browser: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The solver types offered are :data:`studio.solvers.SOLVERS`' names, in its order: a
+    solver registered in the engine (here one only this test adds) is offered with its
+    summary, and no edit of the studio."""
+    import studio.solvers as solvers
+    from studio.solvers.cascade_qp import CascadeQPSolver
+
+    class ExtraSolver(CascadeQPSolver):
+        """A solver only this test registers."""
+
+    monkeypatch.setitem(solvers.SOLVERS, "extra_qp", ExtraSolver)
+    page = new_page(browser)
+    try:
+        page.goto(newcomer_root.url + "/")
+        page.locator('[data-tree="solver:Solver"]').click()
+        select = page.locator('#solver-type[data-loaded="true"]')
+        select.wait_for()
+        offered = [o.inner_text() for o in select.locator("option").all()]
+        assert offered == list(solvers.SOLVERS), offered
+        select.select_option("extra_qp")
+        summary = page.get_by_test_id("solver-summary")
+        summary.get_by_text("A solver only this test registers.", exact=False).wait_for()
+        assert "joint limits" in summary.inner_text()
+        assert page.get_by_test_id("solver-priorities").locator("b").inner_text() == "strict"
+    finally:
+        page.close()
