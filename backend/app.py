@@ -5,11 +5,11 @@ from __future__ import annotations
 import html
 import os
 from collections.abc import AsyncIterator, Callable, Sequence
-from contextlib import asynccontextmanager
+from contextlib import AbstractAsyncContextManager, asynccontextmanager
 from pathlib import Path
 from typing import Protocol
 
-from fastapi import FastAPI, Request, WebSocket
+from fastapi import APIRouter, FastAPI, Request, WebSocket
 from fastapi.responses import FileResponse, HTMLResponse, Response
 from fastapi.staticfiles import StaticFiles
 
@@ -117,6 +117,44 @@ def create_app(
             there is no token (the guard refuses others: DNS rebinding).
     """
 
+    app = FastAPI(
+        title="iTaSC Studio",
+        version=backend.__version__,
+        description="Live iTaSC engine sessions: run control, live edits, the project, "
+        "and a WebSocket stream at `/api/live`. Errors are "
+        '`{"error": {"code", "message", "path"}}`. When the server was started with a token, '
+        "send it as `Authorization: Bearer TOKEN` (or `?token=TOKEN` on the WebSocket).",
+        lifespan=session_lifespan(session, services),
+    )
+    app.state.session = session
+    install_error_handlers(app)
+    for router in ROUTERS:
+        app.include_router(router)
+    replay_routes.record(session)  # every run is recorded from now on
+    install_live_stream(app, session)
+    if viewer_port is not None:
+        install_viewer_proxy(app, viewer_port)
+    install_frontend(app, frontend_dir,
+                     landing_page(session.spec.name, viewer_url, viewer_port is not None))
+    app.add_middleware(GuardMiddleware, token=token, max_body_bytes=max_body_bytes,
+                       allow_hosts=tuple(allow_hosts))
+    return app
+
+
+#: The REST routers, in the order the OpenAPI docs list them.
+ROUTERS: tuple[APIRouter, ...] = (
+    run.router, project.router, elements.router, joint_weight_routes.router, studio.router,
+    start_pose.router, packages.router, teaching.router, skills.router, sweeps.router,
+    viewer_routes.router, collision_routes.router, replay_routes.router,
+)
+
+
+def session_lifespan(
+    session: Session, services: Sequence[Service]
+) -> Callable[[FastAPI], AbstractAsyncContextManager[None]]:
+    """The app's lifespan: the session's runner, then each service, started with the app;
+    closed with it in the reverse order."""
+
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
         session.start()
@@ -129,31 +167,11 @@ def create_app(
                 service.close()
             session.close()
 
-    app = FastAPI(
-        title="iTaSC Studio",
-        version=backend.__version__,
-        description="Live iTaSC engine sessions: run control, live edits, the project, "
-        "and a WebSocket stream at `/api/live`. Errors are "
-        '`{"error": {"code", "message", "path"}}`. When the server was started with a token, '
-        "send it as `Authorization: Bearer TOKEN` (or `?token=TOKEN` on the WebSocket).",
-        lifespan=lifespan,
-    )
-    app.state.session = session
-    install_error_handlers(app)
-    app.include_router(run.router)
-    app.include_router(project.router)
-    app.include_router(elements.router)
-    app.include_router(joint_weight_routes.router)
-    app.include_router(studio.router)
-    app.include_router(start_pose.router)
-    app.include_router(packages.router)
-    app.include_router(teaching.router)
-    app.include_router(skills.router)
-    app.include_router(sweeps.router)
-    app.include_router(viewer_routes.router)
-    app.include_router(collision_routes.router)
-    app.include_router(replay_routes.router)
-    replay_routes.record(session)  # every run is recorded from now on
+    return lifespan
+
+
+def install_live_stream(app: FastAPI, session: Session) -> None:
+    """``/api/live``: the WebSocket stream of the session (see :mod:`backend.live`)."""
     encoder = FrameEncoder()
 
     @app.websocket("/api/live")
@@ -161,9 +179,11 @@ def create_app(
         """The live stream (see :mod:`backend.live`)."""
         await serve_live(websocket, session, encoder)
 
-    if viewer_port is not None:
-        install_viewer_proxy(app, viewer_port)
-    page = landing_page(session.spec.name, viewer_url, viewer_port is not None)
+
+def install_frontend(app: FastAPI, frontend_dir: Path | None, page: str) -> None:
+    """Serve the built browser studio at ``/`` (its ``assets/`` at ``/assets``), or ``page``
+    while ``frontend_dir`` has no ``index.html``; a token presented with the page is set
+    as a cookie, so that its assets and fetches carry it."""
     built = frontend_dir / "index.html" if frontend_dir is not None else None
     if frontend_dir is not None and (frontend_dir / "assets").is_dir():
         app.mount("/assets", StaticFiles(directory=frontend_dir / "assets"), name="assets")
@@ -174,10 +194,6 @@ def create_app(
             return HTMLResponse(page)
         response: Response = FileResponse(built, headers={"Cache-Control": "no-cache"})
         token = presented_token(request.scope)
-        if token is not None:  # the page's assets and fetches then carry it
+        if token is not None:
             response.set_cookie(TOKEN_COOKIE, token, httponly=True, samesite="strict")
         return response
-
-    app.add_middleware(GuardMiddleware, token=token, max_body_bytes=max_body_bytes,
-                       allow_hosts=tuple(allow_hosts))
-    return app

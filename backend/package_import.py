@@ -4,8 +4,8 @@ project, and importing it into the project folder as one disk transaction.
 :class:`DiskState` records what an import may change (``project.yaml``, its backup,
 ``packages/NAME``, the task FSM file) before anything is written and restores it when the
 import or the session's rebuild fails; :func:`import_upload` is the transaction,
-:func:`dry_run_import` the check of ``POST /api/packages/check`` (nothing written). The
-routes (``backend/routes/packages.py``) only parse the request and call these.
+:mod:`backend.package_check` the dry run of ``POST /api/packages/check`` (nothing
+written). The routes (``backend/routes/packages.py``) only parse the request and call these.
 """
 
 from __future__ import annotations
@@ -21,22 +21,18 @@ import yaml
 
 from backend.commands import CommandError
 from backend.package_library import relative_message
-from backend.package_models import FieldProblem, ImportCheck, ImportPreview
 from studio.project.errors import ProjectError
 from studio.project.io import PROJECT_FILE
 from studio.project.packages import (
     PACKAGES_FOLDER,
-    ROLES,
     Package,
     PackageError,
-    check_parameter,
     expand_package,
     expand_task,
     read_package_isolated,
-    valid_task_name,
 )
 from studio.project.schema import CCSpec, PackageTaskSpec, ProjectSpec, VKCSpec
-from studio.project.task_io import import_task, plan_fsm
+from studio.project.task_io import import_task
 from studio.project.yaml_io import ProjectDocument
 
 #: Longest ``set`` value accepted (a YAML scalar or a short list).
@@ -260,124 +256,3 @@ def import_upload(
         raise
     fsm = result.fsm.relative_to(project_dir).as_posix() if result.fsm is not None else None
     return Imported(entry, result.updated_from, vkc, ccs, fsm, state)
-
-
-def bind_problems(items: Sequence[str]) -> tuple[dict[str, str], list[FieldProblem]]:
-    """Role → frame from ``bind`` fields, and the problems of the fields themselves."""
-    try:
-        return parse_bind(items), []
-    except CommandError as error:
-        return {}, [FieldProblem(path="body.bind", message=str(error))]
-
-
-def dry_run_import(
-    spec: ProjectSpec,
-    project_dir: Path,
-    package: Package,
-    name: str,
-    bind_items: Sequence[str],
-    set_items: Sequence[str],
-    update: bool,
-) -> ImportCheck:
-    """Every problem an import of ``package`` as ``name`` would meet, at its field: the
-    name (pattern, taken, clashing components, a task FSM file of another task), each role
-    (unbound, unknown frame), each parameter (unknown, wrong type, out of bounds); or, when
-    there is none, what the import would add. Nothing is written."""
-    errors: list[FieldProblem] = []
-    if not valid_task_name(name):
-        errors.append(FieldProblem(
-            path="body.as_name",
-            message="the task's name must be an identifier: letters, digits and _, not "
-            "starting with a digit",
-        ))
-    old = next((t for t in spec.tasks if t.name == name), None)
-    if old is not None and not update:
-        errors.append(FieldProblem(
-            path="body.as_name",
-            message=f"a task {name!r} is already imported (version {old.version}; this "
-            f"package is {package.manifest.version}): choose another name, or replace it",
-        ))
-    bind, problems = bind_problems(bind_items)
-    errors += problems
-    values: dict[str, Any] = {}
-    for item in set_items:
-        try:
-            values.update(parse_set([item]))
-        except CommandError as error:
-            key = item.partition("=")[0].strip()
-            errors.append(FieldProblem(path=f"body.set.{key}" if key else "body.set",
-                                       message=str(error)))
-    if old is not None and update:
-        bind = {**old.bind, **bind}
-        values = {**old.set, **values}
-    frames = [f.name for f in spec.object_frames]
-    for role in ROLES:
-        described = package.manifest.roles[role].description
-        if role not in bind:
-            errors.append(FieldProblem(
-                path=f"body.bind.{role}",
-                message=f"choose the object frame for role {role} ({described})",
-            ))
-        elif bind[role] not in frames:
-            errors.append(FieldProblem(
-                path=f"body.bind.{role}",
-                message=f"{bind[role]!r} is no object frame of this project "
-                f"(object frames: {', '.join(frames) or 'none'})",
-            ))
-    for extra in sorted(set(bind) - set(ROLES)):
-        errors.append(FieldProblem(path="body.bind",
-                                   message=f"the package has no role {extra!r} (roles: o1, o2)"))
-    for key, value in values.items():
-        schema = package.parameters.get(key)
-        if schema is None:
-            errors.append(FieldProblem(
-                path=f"body.set.{key}",
-                message=f"the package has no parameter {key!r} "
-                f"(parameters: {', '.join(package.parameters) or 'none'})",
-            ))
-            continue
-        problem = check_parameter(key, value, schema)
-        if problem is not None:
-            errors.append(FieldProblem(path=f"body.set.{key}", message=problem))
-    if errors:
-        return ImportCheck(valid=False, errors=errors)
-    try:
-        vkc, ccs = expand_package(package, name, bind, values, frames)
-    except PackageError as error:
-        head = [str(p) for p in error.path]
-        where = ("body." + ".".join(head)) if head and head[0] in ("bind", "set") else "body.file"
-        return ImportCheck(valid=False, errors=[FieldProblem(path=where, message=str(error))])
-    try:
-        check_against_session(spec, project_dir, package, name, bind, values, update)
-        previous = old if update else None
-        fsm = plan_fsm(ProjectDocument.load(project_dir), spec, package, name, previous,
-                        {c.name for c in ccs})
-    except CommandError as error:
-        return ImportCheck(valid=False, errors=[FieldProblem(
-            path=error.path or "body.as_name", message=str(error))])
-    except PackageError as error:
-        message = relative_message(str(error), project_dir).replace("with --as", "")
-        return ImportCheck(valid=False, errors=[FieldProblem(path="body.as_name",
-                                                             message=message)])
-    except ProjectError as error:
-        return ImportCheck(valid=False, errors=[FieldProblem(
-            path="", message="the project file cannot be read: "
-            + relative_message(str(error), project_dir))])
-    entry = PackageTaskSpec(
-        name=name, package=f"{PACKAGES_FOLDER}/{name}", version=package.manifest.version,
-        bind={role: bind[role] for role in ROLES}, set=values,
-    )
-    fsm_path = None
-    if fsm is not None and fsm.data is not None:
-        fsm_path = fsm.path.relative_to(project_dir).as_posix()
-    files = [f"{PACKAGES_FOLDER}/{name}/{f}" for f in sorted(package.files)]
-    files.append(f"{PROJECT_FILE} (tasks: entry {name})")
-    if fsm is not None:
-        files.append(fsm.path.relative_to(project_dir).as_posix()
-                     + (" (removed)" if fsm.data is None else ""))
-    return ImportCheck(valid=True, preview=ImportPreview(
-        entry=entry, updated_from=old.version if old is not None and update else None,
-        vkc=vkc, constraint_controllers=ccs, fsm=fsm_path, files=files,
-    ))
-
-

@@ -246,89 +246,109 @@ def run_application(
         app.configure()
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ValueError(f"duration must be a positive number of seconds, got {duration_s}")
-    pending = _checked_events(events)
-    session = ProjectSkills(app, skills) if skills is not None else None
-    if session is not None:
-        session.start()
-    steps = max(1, round(duration_s * app.rate_hz))
-    statistics = _Statistics(app)
-    recorder = SeriesRecorder(app) if series_rate_hz is not None else None
-    collisions = (
-        CollisionStatistics(app.collisions, list(app.ccs.values()), app.dt)
-        if app.collisions.active
-        else None
-    )
-    if collisions is not None and recorder is not None:
-        recorder.header += collisions.series_header()
-    series_every = (
-        max(1, round(app.rate_hz / series_rate_hz)) if series_rate_hz is not None else 0
-    )
-    warnings, logged_events, pending = _event_warnings(session, pending)
-    tick_ns = np.zeros(steps, dtype=np.int64)
-    skills_ns = np.zeros(steps if session is not None else 0, dtype=np.int64)
-    next_event = 0
-    progress_every = max(1, steps // 50)
-    perf_counter_ns = time.perf_counter_ns
+    run = _HeadlessRun(app, max(1, round(duration_s * app.rate_hz)), series_rate_hz,
+                       _checked_events(events), skills)
     wall_start = time.perf_counter()
-    finite = True
-    step = 0
-    for step in range(steps):
-        started = perf_counter_ns()
-        ticking = session is None or session.supervisor.running
-        qdot = app.tick() if ticking else stand_still(app)
-        tick_ns[step] = perf_counter_ns() - started
-        statistics.record()
-        if collisions is not None and ticking:
-            collisions.record()
-        if recorder is not None and step % series_every == 0:
-            recorder.record(qdot, collisions.series_row() if collisions is not None else ())
-        if session is not None:
-            # the sub-FSM part of the iTaSC Running state, after the algorithm coordination
-            while next_event < len(pending) and (
-                pending[next_event][0] <= app.time + EVENT_TIME_TOLERANCE
-            ):
-                session.post_event(pending[next_event][1], "cli")
-                next_event += 1
-            step_started = perf_counter_ns()
-            session.supervisor.step(app.time)
-            step_ns = perf_counter_ns() - step_started
-            skills_ns[step] = step_ns
-            tick_ns[step] += step_ns
-        if not np.all(np.isfinite(qdot)):
-            finite = False
-            warnings.append(f"non-finite joint velocities at t = {app.time:.4f} s; run stopped")
-            break
-        if progress is not None and step % progress_every == 0:
-            progress(step, steps, time.perf_counter() - wall_start)
-    done = step + 1
+    done = run.loop(progress, wall_start)
     if progress is not None:
-        progress(done, steps, time.perf_counter() - wall_start)
-    warnings += statistics.warnings()
-    fsm: dict[str, list[dict[str, Any]]] = {
-        "fsm_trace": [],
-        "events": [record.to_dict() for record in logged_events],
-    }
-    skills_us: dict[str, float] | None = None
-    if session is not None:
-        if next_event < len(pending):
-            late = ", ".join(f"{t:g}:{name}" for t, name in pending[next_event:])
-            warnings.append(f"events after the end of the run were not sent: {late}")
-        session.stop()
-        fsm = session.report()
-        skills_us = duration_summary(skills_ns[:done])
-    report = _report(
-        app, project_name, done, time.perf_counter() - wall_start, tick_ns[:done], statistics
-    )
-    report.update(
-        {
-            "finite": finite,
-            "collisions": collisions.report() if collisions is not None else {},
+        progress(done, run.steps, time.perf_counter() - wall_start)
+    report = _report(app, project_name, done, time.perf_counter() - wall_start,
+                     run.tick_ns[:done], run.statistics)
+    report.update(run.finish(done))
+    if run.recorder is None:
+        return RunResult(report)
+    return RunResult(report, run.recorder.header, run.recorder.rows)
+
+
+class _HeadlessRun:
+    """The state of one headless run: what it records each tick and the events to send."""
+
+    def __init__(self, app: Application, steps: int, series_rate_hz: float | None,
+                 pending: list[tuple[float, str]], skills: Supervisor | None) -> None:
+        self.app = app
+        self.steps = steps
+        self.session = ProjectSkills(app, skills) if skills is not None else None
+        if self.session is not None:
+            self.session.start()
+        self.statistics = _Statistics(app)
+        self.recorder = SeriesRecorder(app) if series_rate_hz is not None else None
+        self.collisions = (
+            CollisionStatistics(app.collisions, list(app.ccs.values()), app.dt)
+            if app.collisions.active
+            else None
+        )
+        if self.collisions is not None and self.recorder is not None:
+            self.recorder.header += self.collisions.series_header()
+        self.series_every = (
+            max(1, round(app.rate_hz / series_rate_hz)) if series_rate_hz is not None else 0
+        )
+        self.warnings, self.logged_events, self.pending = _event_warnings(self.session, pending)
+        self.next_event = 0
+        self.tick_ns = np.zeros(steps, dtype=np.int64)
+        self.skills_ns = np.zeros(steps if self.session is not None else 0, dtype=np.int64)
+        self.finite = True
+
+    def loop(self, progress: ProgressCallback | None, wall_start: float) -> int:
+        """Tick until the end (or non-finite joint velocities); the number of ticks done."""
+        app, session, statistics = self.app, self.session, self.statistics
+        recorder, collisions, tick_ns = self.recorder, self.collisions, self.tick_ns
+        progress_every = max(1, self.steps // 50)
+        perf_counter_ns = time.perf_counter_ns
+        step = 0
+        for step in range(self.steps):
+            started = perf_counter_ns()
+            ticking = session is None or session.supervisor.running
+            qdot = app.tick() if ticking else stand_still(app)
+            tick_ns[step] = perf_counter_ns() - started
+            statistics.record()
+            if collisions is not None and ticking:
+                collisions.record()
+            if recorder is not None and step % self.series_every == 0:
+                recorder.record(qdot, collisions.series_row() if collisions is not None else ())
+            if session is not None:
+                tick_ns[step] += self.step_skills(session, step)
+            if not np.all(np.isfinite(qdot)):
+                self.finite = False
+                self.warnings.append(
+                    f"non-finite joint velocities at t = {app.time:.4f} s; run stopped")
+                break
+            if progress is not None and step % progress_every == 0:
+                progress(step, self.steps, time.perf_counter() - wall_start)
+        return step + 1
+
+    def step_skills(self, session: ProjectSkills, step: int) -> int:
+        """Send the events whose time has come, then step the supervisor (the sub-FSM part
+        of the iTaSC Running state, after the algorithm coordination); its time [ns]."""
+        pending, time_now = self.pending, self.app.time + EVENT_TIME_TOLERANCE
+        while self.next_event < len(pending) and pending[self.next_event][0] <= time_now:
+            session.post_event(pending[self.next_event][1], "cli")
+            self.next_event += 1
+        started = time.perf_counter_ns()
+        session.supervisor.step(self.app.time)
+        step_ns = time.perf_counter_ns() - started
+        self.skills_ns[step] = step_ns
+        return step_ns
+
+    def finish(self, done: int) -> dict[str, Any]:
+        """Stop the skills; the report's keys of the run itself (warnings, FSM trace, …)."""
+        warnings = self.warnings + self.statistics.warnings()
+        fsm: dict[str, list[dict[str, Any]]] = {
+            "fsm_trace": [],
+            "events": [record.to_dict() for record in self.logged_events],
+        }
+        skills_us: dict[str, float] | None = None
+        if self.session is not None:
+            if self.next_event < len(self.pending):
+                late = ", ".join(f"{t:g}:{name}" for t, name in self.pending[self.next_event:])
+                warnings.append(f"events after the end of the run were not sent: {late}")
+            self.session.stop()
+            fsm = self.session.report()
+            skills_us = duration_summary(self.skills_ns[:done])
+        return {
+            "finite": self.finite,
+            "collisions": self.collisions.report() if self.collisions is not None else {},
             "skills_us": skills_us,
             "fsm_trace": fsm["fsm_trace"],
             "events": fsm["events"],
             "warnings": warnings,
         }
-    )
-    if recorder is None:
-        return RunResult(report)
-    return RunResult(report, recorder.header, recorder.rows)

@@ -55,10 +55,6 @@ LONG_FUNCTIONS_ALLOWED = {
 BEING_SPLIT = {
     "studio/project/task_io.py::export_task": "issue 15",
     "studio/project/task_io.py::import_task": "issue 15",
-    "studio/run.py::run_application": "issue 21: events | statistics | CSV | report",
-    "backend/app.py::create_app": "issue 15",
-    "studio/project/lua_convert.py::project_from_configuration": "issue 15",
-    "backend/package_import.py::dry_run_import": "issue 15",
 }
 
 

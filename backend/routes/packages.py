@@ -32,8 +32,8 @@ from starlette.concurrency import run_in_threadpool
 from backend.commands import CommandError
 from backend.errors import ERROR_RESPONSES
 from backend.models import NAME_PATTERN, ImportedTask, TaskLive, TaskView
+from backend.package_check import dry_run_import
 from backend.package_import import (
-    dry_run_import,
     import_upload,
     parse_bind,
     parse_set,

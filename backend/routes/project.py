@@ -7,15 +7,15 @@ from __future__ import annotations
 from typing import Any
 
 from fastapi import APIRouter, Body
-from pydantic import BaseModel, Field, ValidationError
+from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
 from backend.errors import ERROR_RESPONSES
 from backend.models import SaveRequest, SaveResult, Validation
 from backend.routes import SessionDep
-from backend.session import build_parts
-from studio.project.io import ProjectError
+from studio.project.errors import ProjectError
 from studio.project.schema import ProjectSpec
+from studio.project.validation import issue_messages, validate_data
 from studio.solvers import solver_kinds
 
 router = APIRouter(prefix="/api/project", tags=["project"], responses=ERROR_RESPONSES)
@@ -41,21 +41,19 @@ async def validate_project(
     session: SessionDep,
     data: dict[str, Any] = Body(examples=[{"name": "empty", "robots": []}]),  # noqa: B008
 ) -> Validation:
-    """Check a project (schema, then building it); the running project is not touched."""
+    """Check a project as ``itasc-studio validate`` does (schema, cross-references, skill
+    files, building it), against the session's folder and its renames not yet saved; the
+    running project is not touched. ``errors`` are ``path: message`` (a skill file's
+    problem: ``file:line:column: message``)."""
+    project_dir = session.project_dir
     try:
-        spec = ProjectSpec.model_validate(data)
-    except ValidationError as error:
-        return Validation(
-            valid=False,
-            errors=[f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in error.errors()],
-        )
-    try:
-        await run_in_threadpool(build_parts, spec, session.project_dir, session.skill_renames)
+        issues = await run_in_threadpool(validate_data, data, project_dir,
+                                        renames=session.skill_renames)
     except ProjectError as error:
         return Validation(valid=False, errors=str(error).splitlines())
     except Exception as error:  # an engine bug on a strange project is still a verdict
         return Validation(valid=False, errors=[f"{type(error).__name__}: {error}"])
-    return Validation(valid=True)
+    return Validation(valid=not issues, errors=issue_messages(issues, project_dir))
 
 
 @router.post("/save", summary="Save the project in its folder")

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from studio.project.cross_checks import BodyInfo, robot_info
 from studio.project.lua_sandbox import Call, Configuration, LuaImportError
 
 #: Defaults of what the file does not say.
@@ -109,99 +110,132 @@ def project_from_configuration(
     Raises:
         LuaImportError: every problem, one per line (``file:line: message``).
     """
-    from studio.project.validation import BodyInfo, robot_info
-    from studio.scene.objects import READY_OBJECTS, make_ready_object
+    converter = _Converter(config, robots, dict(segments or {}), project_dir,
+                           choices or ImportChoices())
+    converter.bodies()
+    converter.object_frames()
+    converter.vkcs()
+    converter.ccs()
+    converter.solver()
+    if converter.problems:
+        raise LuaImportError("\n".join(converter.problems))
+    return converter.data
 
-    segments = dict(segments or {})
-    choices = choices or ImportChoices()
-    chains = dict(choices.chains or {})
-    problems: list[str] = []
-    where = config.file
 
-    def problem(call: Call, message: str) -> None:
-        problems.append(f"{where}:{call.line}: {call.function}: {message}")
+class _Converter:
+    """The project data being made from a configuration's calls, and the problems found
+    (every one, so that the user fixes them all at once)."""
 
-    data: dict[str, Any] = {
-        "format": 1,
-        "name": Path(config.file).stem,
-        "description": f"imported from {Path(config.file).name} (iTaSC 2.0 configuration)",
-        "rate_hz": DEFAULT_RATE_HZ,
-        "robots": [],
-        "objects": [],
-        "object_frames": [],
-        "virtual_kinematic_chains": [],
-        "constraint_controllers": [],
-    }
-    infos: dict[str, BodyInfo] = {}
-    for call in config.of("addRobot"):
+    def __init__(self, config: Configuration, robots: Mapping[str, str],
+                 segments: dict[str, str], project_dir: Path | None,
+                 choices: ImportChoices) -> None:
+        self.config = config
+        self.robots = robots
+        self.segments = segments  # what is left matches no addObjectFrame
+        self.project_dir = project_dir
+        self.choices = choices
+        self.chains = dict(choices.chains or {})  # what is left matches no VKC
+        self.problems: list[str] = []
+        self.where = config.file
+        self.infos: dict[str, BodyInfo] = {}
+        self.data: dict[str, Any] = {
+            "format": 1,
+            "name": Path(config.file).stem,
+            "description": f"imported from {Path(config.file).name} (iTaSC 2.0 configuration)",
+            "rate_hz": DEFAULT_RATE_HZ,
+            "robots": [],
+            "objects": [],
+            "object_frames": [],
+            "virtual_kinematic_chains": [],
+            "constraint_controllers": [],
+        }
+
+    def problem(self, call: Call, message: str) -> None:
+        self.problems.append(f"{self.where}:{call.line}: {call.function}: {message}")
+
+    def bodies(self) -> None:
+        """``addRobot``: a robot, or an object when its model is a ready object."""
+        for call in self.config.of("addRobot"):
+            self.body(call)
+        unused = sorted(set(self.robots) - {call.args[0] for call in self.config.of("addRobot")})
+        if unused:
+            self.problems.append(
+                f"{self.where}: --robots names {', '.join(unused)}, which the file does not add")
+
+    def body(self, call: Call) -> None:
+        from studio.scene.objects import READY_OBJECTS, make_ready_object
+
         name = call.args[0]
         values = [float(v) for v in call.args[1:13]]
         if not all(math.isfinite(v) for v in values):
-            problem(call, f"the location of {name!r} must be finite numbers")
-            continue
+            self.problem(call, f"the location of {name!r} must be finite numbers")
+            return
         try:
-            rpy = _rpy(values[:9], f"{where}:{call.line}")
+            rpy = _rpy(values[:9], f"{self.where}:{call.line}")
         except LuaImportError as error:
-            problems.append(f"{error}")
-            continue
+            self.problems.append(f"{error}")
+            return
         base = {"xyz": [v + 0.0 for v in values[9:12]], "rpy": rpy}
-        model = robots.get(name)
+        model = self.robots.get(name)
         if model is None:
-            problem(call, f"no model for robot component {name!r}: give --robots {name}=MODEL")
-            continue
+            self.problem(call, f"no model for robot component {name!r}: give --robots "
+                         f"{name}=MODEL")
+            return
         if model in READY_OBJECTS:
-            infos[name] = BodyInfo(tuple(make_ready_object(model, name).segment_names()))
-            data["objects"].append({"name": name, "model": model, "base": base})
-        else:
-            try:
-                infos[name] = robot_info(model, project_dir)
-            except (ValueError, OSError) as error:
-                problem(call, f"robot {name!r}: {error}")
+            self.infos[name] = BodyInfo(tuple(make_ready_object(model, name).segment_names()))
+            self.data["objects"].append({"name": name, "model": model, "base": base})
+            return
+        try:
+            self.infos[name] = robot_info(model, self.project_dir)
+        except (ValueError, OSError) as error:
+            self.problem(call, f"robot {name!r}: {error}")
+            return
+        self.data["robots"].append({"name": name, "model": model, "base": base})
+
+    def object_frames(self) -> None:
+        """``addObjectFrame``: a frame on a body's segment (renamed by ``--segment``)."""
+        for call in self.config.of("addObjectFrame"):
+            name, segment, body = call.args
+            key = f"{body}.{segment}"
+            mapped = self.segments.pop(key, segment)
+            info = self.infos.get(body)
+            if info is None:
+                if body not in self.robots:
+                    self.problem(call, f"unknown robot {body!r} (add it with addRobot first)")
                 continue
-            data["robots"].append({"name": name, "model": model, "base": base})
-    unused = sorted(set(robots) - {call.args[0] for call in config.of("addRobot")})
-    if unused:
-        problems.append(f"{where}: --robots names {', '.join(unused)}, which the file does not add")
-    for call in config.of("addObjectFrame"):
-        name, segment, body = call.args
-        key = f"{body}.{segment}"
-        mapped = segments.pop(key, segment)
-        info = infos.get(body)
-        if info is None:
-            if body not in robots:
-                problem(call, f"unknown robot {body!r} (add it with addRobot first)")
-            continue
-        if mapped not in info.segments:
-            hint = (
-                f" (--segment {key}=...)" if mapped == segment else f" (mapped by --segment {key})"
+            if mapped not in info.segments:
+                hint = (f" (--segment {key}=...)" if mapped == segment
+                        else f" (mapped by --segment {key})")
+                self.problem(call, f"{body!r} has no segment {mapped!r}{hint}; its links and "
+                             f"frames are: {', '.join(info.segments)}")
+                continue
+            self.data["object_frames"].append({"name": name, "body": body, "segment": mapped})
+        if self.segments:
+            self.problems.append(
+                f"{self.where}: --segment {', '.join(sorted(self.segments))} matches no "
+                "addObjectFrame of the file"
             )
-            problem(
-                call,
-                f"{body!r} has no segment {mapped!r}{hint}; its links and frames are: "
-                f"{', '.join(info.segments)}",
+
+    def vkcs(self) -> None:
+        """``addVirtualKinematicChain``: its chain from ``--vkc`` (default cartesian)."""
+        for call in self.config.of("addVirtualKinematicChain"):
+            name, o1, o2 = call.args
+            self.data["virtual_kinematic_chains"].append(
+                {"name": name, "o1": o1, "o2": o2, "chain": self.chains.pop(name, DEFAULT_CHAIN)}
             )
-            continue
-        data["object_frames"].append({"name": name, "body": body, "segment": mapped})
-    if segments:
-        problems.append(
-            f"{where}: --segment {', '.join(sorted(segments))} matches no "
-            "addObjectFrame of the file"
-        )
-    for call in config.of("addVirtualKinematicChain"):
-        name, o1, o2 = call.args
-        data["virtual_kinematic_chains"].append(
-            {"name": name, "o1": o1, "o2": o2, "chain": chains.pop(name, DEFAULT_CHAIN)}
-        )
-    if chains:
-        problems.append(f"{where}: --vkc {', '.join(sorted(chains))} matches no "
-                        "addVirtualKinematicChain of the file")
-    for call in config.of("addConstraintController"):
-        name, o1, o2, vkc, priority = call.args
-        if float(priority) != int(priority) or int(priority) < 1:
-            problem(call, f"the priority must be a whole number >= 1, got {priority}")
-            continue
-        data["constraint_controllers"].append(
-            {
+        if self.chains:
+            self.problems.append(f"{self.where}: --vkc {', '.join(sorted(self.chains))} matches "
+                                 "no addVirtualKinematicChain of the file")
+
+    def ccs(self) -> None:
+        """``addConstraintController``: its priority; gains and activation assumed."""
+        choices = self.choices
+        for call in self.config.of("addConstraintController"):
+            name, o1, o2, vkc, priority = call.args
+            if float(priority) != int(priority) or int(priority) < 1:
+                self.problem(call, f"the priority must be a whole number >= 1, got {priority}")
+                continue
+            self.data["constraint_controllers"].append({
                 "name": name,
                 "vkc": vkc,
                 "o1": o1,
@@ -209,16 +243,15 @@ def project_from_configuration(
                 "priority": int(priority),
                 "kp": DEFAULT_KP if choices.kp is None else float(choices.kp),
                 "active": True if choices.active is None else choices.active,
-            }
-        )
-    solvers = config.of("addSolver")
-    if len(solvers) > 1:
-        problem(solvers[1], "only one solver is supported")
-    data["solver"] = {"name": solvers[0].args[0] if solvers else "Solver",
-                      "type": DEFAULT_SOLVER}
-    if problems:
-        raise LuaImportError("\n".join(problems))
-    return data
+            })
+
+    def solver(self) -> None:
+        """``addSolver``: one, named as in the file, of the default type."""
+        solvers = self.config.of("addSolver")
+        if len(solvers) > 1:
+            self.problem(solvers[1], "only one solver is supported")
+        self.data["solver"] = {"name": solvers[0].args[0] if solvers else "Solver",
+                               "type": DEFAULT_SOLVER}
 
 
 def project_text(

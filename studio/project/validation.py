@@ -16,8 +16,9 @@ as defined, so one typo gives one error and not a cascade.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from pydantic import ValidationError
 
@@ -33,18 +34,34 @@ from studio.project.cross_checks import (
     robot_info,
 )
 from studio.project.errors import DataPath, ProjectError, ProjectIssue, ProjectValidationError
+from studio.project.paths import PROJECT_FILE
 from studio.project.schema import ProjectSpec
 from studio.project.schema_check import schema_issues, spec_of_document
 from studio.project.yaml_io import ProjectDocument
 
-__all__ = ["BodyInfo", "Report", "check_spec", "format_issues", "load_document",
-           "raise_for_spec", "robot_info", "spec_of_document", "validate_document"]
+__all__ = ["BodyInfo", "Report", "check_spec", "format_issues", "issue_messages",
+           "load_document", "raise_for_spec", "robot_info", "spec_of_document",
+           "validate_data", "validate_document"]
 
 
 # ============================================================================ the whole
-def validate_document(doc: ProjectDocument, *, build: bool = False) -> list[ProjectIssue]:
+def validate_document(
+    doc: ProjectDocument,
+    *,
+    build: bool = False,
+    renames: Mapping[str, str] | None = None,
+    skills: bool = True,
+) -> list[ProjectIssue]:
     """Every problem of a project document: schema, cross-references, skill files and,
     with ``build=True`` and no problem so far, building (and configuring) the application.
+
+    This is the one validation of a project: ``itasc-studio validate``, loading a project,
+    the studio's ``POST /api/project/validate`` (:meth:`ProjectDocument.of_data`), the
+    package import's check and the task import all call it. ``renames`` (old → new CC/VKC
+    names of a session not yet saved) renames the skill files' references as they are
+    read (:func:`studio.skills.references.renamed_texts`; nothing is written).
+    ``skills=False`` leaves the skill files out (the package import's dry run: the task's
+    FSM file is not in place yet; the import checks them with it).
     """
     issues: list[ProjectIssue] = []
     data = doc.plain()
@@ -61,15 +78,46 @@ def validate_document(doc: ProjectDocument, *, build: bool = False) -> list[Proj
 
     check_parts(parts, doc.project_dir, report)
     if spec is not None and not issues:
-        issues.extend(_built_issues(spec, doc, build=build))
+        issues.extend(_built_issues(spec, doc, build=build, renames=renames, skills=skills))
     return sorted(issues, key=lambda i: (i.file, i.line, i.column, i.message))
 
 
-def _built_issues(spec: ProjectSpec, doc: ProjectDocument, *, build: bool) -> list[ProjectIssue]:
+def validate_data(data: Mapping[str, Any], project_dir: Path, *,
+                  renames: Mapping[str, str] | None = None,
+                  skills: bool = True) -> list[ProjectIssue]:
+    """Every problem of the project ``data`` (plain, e.g. sent as JSON) as if it were the
+    project file of ``project_dir``: :func:`validate_document` with ``build=True``.
+
+    Raises:
+        ProjectValidationError: ``data`` is no mapping, or of a format that cannot be
+            upgraded.
+    """
+    document = ProjectDocument.of_data(project_dir / PROJECT_FILE, data)
+    return validate_document(document, build=True, renames=renames, skills=skills)
+
+
+def issue_messages(issues: Sequence[ProjectIssue], project_dir: Path) -> list[str]:
+    """The issues of :func:`validate_data` as an API says them: ``path: message`` for the
+    project itself (its lines are those of the data sent, of no use to the sender), and
+    ``file:line:column: message`` for other files (relative to the project folder)."""
+    project_file = str(project_dir / PROJECT_FILE)
+    messages = []
+    for issue in issues:
+        if issue.file == project_file:
+            dotted = ".".join(str(part) for part in issue.path)
+            messages.append(f"{dotted}: {issue.message}" if dotted else issue.message)
+        else:
+            messages.append(str(issue).replace(f"{project_dir}/", ""))
+    return messages
+
+
+def _built_issues(spec: ProjectSpec, doc: ProjectDocument, *, build: bool,
+                  renames: Mapping[str, str] | None = None,
+                  skills: bool = True) -> list[ProjectIssue]:
     """Build the application once (when the skills need it or ``build``): the skill files'
     problems, then (with ``build``) the build's own failure, placed at the component its
     message names."""
-    has_skills = (doc.project_dir / spec.skills).exists()
+    has_skills = skills and (doc.project_dir / spec.skills).exists()
     if not has_skills and not build:
         return []
     try:
@@ -81,17 +129,20 @@ def _built_issues(spec: ProjectSpec, doc: ProjectDocument, *, build: bool) -> li
             return []
         message = str(error).removeprefix(f"{doc.file}: ")
         return [doc.issue(_named_path(doc, message), message)]
-    return skill_issues(spec, doc, app) if has_skills else []
+    return skill_issues(spec, doc, app, renames=renames) if has_skills else []
 
 
-def skill_issues(spec: ProjectSpec, doc: ProjectDocument, app: Application) -> list[ProjectIssue]:
+def skill_issues(spec: ProjectSpec, doc: ProjectDocument, app: Application, *,
+                 renames: Mapping[str, str] | None = None) -> list[ProjectIssue]:
     """Problems of the project's skill files (``skills:`` folder) against the application
-    ``app`` built from ``spec``, at their positions."""
+    ``app`` built from ``spec``, at their positions (references renamed by ``renames``)."""
     from studio.skills.project import check_project_skills
+    from studio.skills.references import renamed_texts
 
     folder = doc.project_dir / spec.skills
+    texts = renamed_texts(folder, renames) if renames else None
     issues = []
-    for issue in check_project_skills(doc.project_dir, app, folder=spec.skills):
+    for issue in check_project_skills(doc.project_dir, app, folder=spec.skills, texts=texts):
         pos = issue.pos
         if pos is not None:
             issues.append(ProjectIssue(pos.file, issue.message, (), pos.line, pos.column))

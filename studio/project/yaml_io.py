@@ -228,6 +228,17 @@ class ProjectDocument:
             raise ProjectError(f"{path}: cannot read the project file: {error}") from error
         return cls(path, text)
 
+    @classmethod
+    def of_data(cls, path: Path, data: Mapping[str, Any]) -> ProjectDocument:
+        """A document of plain ``data`` (a project sent as JSON) as if it were the file
+        ``path``: its issues name the data paths (their lines are those of ``data``
+        written as YAML).
+
+        Raises:
+            ProjectValidationError: not a mapping, or a format that cannot be upgraded.
+        """
+        return cls(path, dump_yaml(dict(data)))
+
     @property
     def project_dir(self) -> Path:
         """The folder of the project."""

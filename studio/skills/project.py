@@ -115,11 +115,16 @@ def load_project_skills(
 
 
 def check_project_skills(
-    project_dir: str | Path, app: Application, *, folder: str | Path | None = None
+    project_dir: str | Path,
+    app: Application,
+    *,
+    folder: str | Path | None = None,
+    texts: Mapping[str, str] | None = None,
 ) -> list[Issue]:
-    """Every problem of the project's skills (empty: valid, or no skills at all)."""
+    """Every problem of the project's skills (empty: valid, or no skills at all);
+    ``texts`` as in :func:`load_project_skills` (files read in place of the disk's)."""
     try:
-        load_project_skills(project_dir, app, folder=folder)
+        load_project_skills(project_dir, app, folder=folder, texts=texts)
     except SkillFileError as error:
         return list(error.issues)
     return []
