@@ -1,14 +1,16 @@
 """Validation of a project: every problem at once, each at its ``file:line:column``.
 
-Two passes, both before anything is built:
+:func:`validate_document` is the one validation of a project (the command line, loading,
+the back end's routes and the package import call it). Two passes before anything is
+built, then (once, when the skills need it or asked) the build:
 
-1. **schema** — pydantic (:class:`~studio.project.schema.ProjectSpec`); each error's
-   location is mapped back to the YAML position of the value (or of the key, for unknown
-   keys); the alternatives of a union are merged into one message;
-2. **cross-references** — :func:`check_spec` on the parts that passed the schema: duplicate
-   names, unknown bodies, segments that the URDF or object does not have, unknown object
-   frames, chains and VKCs, CC outputs that the VKC (or the robots) do not have, vector
-   lengths, trajectories, joint-limit overrides, missing URDF files, package tasks.
+1. **schema** — :mod:`studio.project.schema_check`: pydantic's errors, each at the YAML
+   position of the value (or of the key, for unknown keys), a union's alternatives merged;
+2. **cross-references** — :mod:`studio.project.cross_checks` on the parts that passed the
+   schema: duplicate names, unknown bodies, segments that the URDF or object does not
+   have, unknown object frames, chains and VKCs, CC outputs that the VKC (or the robots)
+   do not have, vector lengths, trajectories, joint-limit overrides, missing URDF files,
+   package tasks.
 
 Items that failed the schema are left out of the second pass, but their names still count
 as defined, so one typo gives one error and not a cascade.
