@@ -1,14 +1,16 @@
 """Validation of a project: every problem at once, each at its ``file:line:column``.
 
-Two passes, both before anything is built:
+:func:`validate_document` is the one validation of a project (the command line, loading,
+the back end's routes and the package import call it). Two passes before anything is
+built, then (once, when the skills need it or asked) the build:
 
-1. **schema** — pydantic (:class:`~studio.project.schema.ProjectSpec`); each error's
-   location is mapped back to the YAML position of the value (or of the key, for unknown
-   keys); the alternatives of a union are merged into one message;
-2. **cross-references** — :func:`check_spec` on the parts that passed the schema: duplicate
-   names, unknown bodies, segments that the URDF or object does not have, unknown object
-   frames, chains and VKCs, CC outputs that the VKC (or the robots) do not have, vector
-   lengths, trajectories, joint-limit overrides, missing URDF files, package tasks.
+1. **schema** — :mod:`studio.project.schema_check`: pydantic's errors, each at the YAML
+   position of the value (or of the key, for unknown keys), a union's alternatives merged;
+2. **cross-references** — :mod:`studio.project.cross_checks` on the parts that passed the
+   schema: duplicate names, unknown bodies, segments that the URDF or object does not
+   have, unknown object frames, chains and VKCs, CC outputs that the VKC (or the robots)
+   do not have, vector lengths, trajectories, joint-limit overrides, missing URDF files,
+   package tasks.
 
 Items that failed the schema are left out of the second pass, but their names still count
 as defined, so one typo gives one error and not a cascade.
@@ -16,87 +18,52 @@ as defined, so one typo gives one error and not a cascade.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 from pydantic import ValidationError
 
-from studio.project.cross_checks import BodyInfo, Parts, Report, check_parts, robot_info
-from studio.project.errors import DataPath, ProjectIssue, ProjectValidationError
-from studio.project.schema import (
-    ProjectSpec,
+from studio.application import Application
+from studio.project.build import build_application
+from studio.project.cross_checks import (
+    BodyInfo,
+    Parts,
+    Report,
+    check_parts,
+    check_spec,
+    raise_for_spec,
+    robot_info,
 )
-from studio.project.yaml_io import PROJECT_FILE, ProjectDocument
+from studio.project.errors import DataPath, ProjectError, ProjectIssue, ProjectValidationError
+from studio.project.paths import PROJECT_FILE
+from studio.project.schema import ProjectSpec
+from studio.project.schema_check import schema_issues, spec_of_document
+from studio.project.yaml_io import ProjectDocument
 
-if TYPE_CHECKING:
-    from studio.application import Application
-
-__all__ = ["BodyInfo", "Report", "check_spec", "format_issues", "load_document",
-           "raise_for_spec", "robot_info", "spec_of_document", "validate_document"]
-
-
-# ============================================================================ schema pass
-def _schema_errors(error: ValidationError, doc: ProjectDocument) -> list[ProjectIssue]:
-    """pydantic's errors as issues at their YAML positions (union alternatives merged)."""
-    grouped: dict[tuple[DataPath, bool], list[str]] = {}
-    for entry in error.errors():
-        loc = tuple(entry["loc"])
-        key = entry["type"] == "extra_forbidden"
-        path = loc if key else doc.issue(loc, "").path
-        message = entry["msg"]
-        if message.startswith("Value error, "):
-            message = message[len("Value error, ") :]
-        if key:
-            message = "unknown key (not part of the format)"
-        elif entry["type"] == "missing":
-            message = f"missing key {loc[-1]!r}" if loc else "missing"
-        messages = grouped.setdefault((path, key), [])
-        if message not in messages:
-            messages.append(message)
-    issues = []
-    for (path, key), messages in grouped.items():
-        issue = doc.issue(path, " or ".join(messages), key=key)
-        issues.append(issue)
-    return issues
-
-
-def spec_of_document(doc: ProjectDocument) -> ProjectSpec:
-    """The document's :class:`ProjectSpec` (schema checks only).
-
-    Raises:
-        ProjectValidationError: every schema error, at its position.
-    """
-    try:
-        return ProjectSpec.model_validate(doc.plain())
-    except ValidationError as error:
-        raise ProjectValidationError(_schema_errors(error, doc)) from None
-
-
-def check_spec(spec: ProjectSpec, project_dir: Path | None = None) -> list[ProjectIssue]:
-    """Cross-reference problems of a valid spec (no positions: the spec has no file)."""
-    file = str(project_dir / PROJECT_FILE) if project_dir is not None else spec.name
-    issues: list[ProjectIssue] = []
-
-    def report(path: DataPath, message: str, key: bool = False) -> None:
-        issues.append(ProjectIssue(file, message, path))
-
-    check_parts(Parts.of_spec(spec), project_dir, report)
-    return issues
-
-
-def raise_for_spec(spec: ProjectSpec, project_dir: Path | None = None) -> None:
-    """Raise :class:`ProjectValidationError` with every cross-reference problem of ``spec``
-    (nothing when there is none)."""
-    issues = check_spec(spec, project_dir)
-    if issues:
-        raise ProjectValidationError(issues)
+__all__ = ["BodyInfo", "Report", "check_spec", "format_issues", "issue_messages",
+           "load_document", "raise_for_spec", "robot_info", "spec_of_document",
+           "validate_data", "validate_document"]
 
 
 # ============================================================================ the whole
-def validate_document(doc: ProjectDocument, *, build: bool = False) -> list[ProjectIssue]:
+def validate_document(
+    doc: ProjectDocument,
+    *,
+    build: bool = False,
+    renames: Mapping[str, str] | None = None,
+    skills: bool = True,
+) -> list[ProjectIssue]:
     """Every problem of a project document: schema, cross-references, skill files and,
     with ``build=True`` and no problem so far, building (and configuring) the application.
+
+    This is the one validation of a project: ``itasc-studio validate``, loading a project,
+    the studio's ``POST /api/project/validate`` (:meth:`ProjectDocument.of_data`), the
+    package import's check and the task import all call it. ``renames`` (old → new CC/VKC
+    names of a session not yet saved) renames the skill files' references as they are
+    read (:func:`studio.skills.references.renamed_texts`; nothing is written).
+    ``skills=False`` leaves the skill files out (the package import's dry run: the task's
+    FSM file is not in place yet; the import checks them with it).
     """
     issues: list[ProjectIssue] = []
     data = doc.plain()
@@ -105,7 +72,7 @@ def validate_document(doc: ProjectDocument, *, build: bool = False) -> list[Proj
         spec = ProjectSpec.model_validate(data)
         parts = Parts.of_spec(spec)
     except ValidationError as error:
-        issues.extend(_schema_errors(error, doc))
+        issues.extend(schema_issues(error, doc))
         parts = Parts.of_data(data)
 
     def report(path: DataPath, message: str, key: bool = False) -> None:
@@ -113,18 +80,46 @@ def validate_document(doc: ProjectDocument, *, build: bool = False) -> list[Proj
 
     check_parts(parts, doc.project_dir, report)
     if spec is not None and not issues:
-        issues.extend(_built_issues(spec, doc, build=build))
+        issues.extend(_built_issues(spec, doc, build=build, renames=renames, skills=skills))
     return sorted(issues, key=lambda i: (i.file, i.line, i.column, i.message))
 
 
-def _built_issues(spec: ProjectSpec, doc: ProjectDocument, *, build: bool) -> list[ProjectIssue]:
+def validate_data(data: Mapping[str, Any], project_dir: Path, *,
+                  renames: Mapping[str, str] | None = None,
+                  skills: bool = True) -> list[ProjectIssue]:
+    """Every problem of the project ``data`` (plain, e.g. sent as JSON) as if it were the
+    project file of ``project_dir``: :func:`validate_document` with ``build=True``.
+
+    Raises:
+        ProjectValidationError: ``data`` is no mapping, or of a format that cannot be
+            upgraded.
+    """
+    document = ProjectDocument.of_data(project_dir / PROJECT_FILE, data)
+    return validate_document(document, build=True, renames=renames, skills=skills)
+
+
+def issue_messages(issues: Sequence[ProjectIssue], project_dir: Path) -> list[str]:
+    """The issues of :func:`validate_data` as an API says them: ``path: message`` for the
+    project itself (its lines are those of the data sent, of no use to the sender), and
+    ``file:line:column: message`` for other files (relative to the project folder)."""
+    project_file = str(project_dir / PROJECT_FILE)
+    messages = []
+    for issue in issues:
+        if issue.file == project_file:
+            dotted = ".".join(str(part) for part in issue.path)
+            messages.append(f"{dotted}: {issue.message}" if dotted else issue.message)
+        else:
+            messages.append(str(issue).replace(f"{project_dir}/", ""))
+    return messages
+
+
+def _built_issues(spec: ProjectSpec, doc: ProjectDocument, *, build: bool,
+                  renames: Mapping[str, str] | None = None,
+                  skills: bool = True) -> list[ProjectIssue]:
     """Build the application once (when the skills need it or ``build``): the skill files'
     problems, then (with ``build``) the build's own failure, placed at the component its
     message names."""
-    from studio.project.build import build_application
-    from studio.project.errors import ProjectError
-
-    has_skills = (doc.project_dir / spec.skills).exists()
+    has_skills = skills and (doc.project_dir / spec.skills).exists()
     if not has_skills and not build:
         return []
     try:
@@ -136,17 +131,20 @@ def _built_issues(spec: ProjectSpec, doc: ProjectDocument, *, build: bool) -> li
             return []
         message = str(error).removeprefix(f"{doc.file}: ")
         return [doc.issue(_named_path(doc, message), message)]
-    return skill_issues(spec, doc, app) if has_skills else []
+    return skill_issues(spec, doc, app, renames=renames) if has_skills else []
 
 
-def skill_issues(spec: ProjectSpec, doc: ProjectDocument, app: Application) -> list[ProjectIssue]:
+def skill_issues(spec: ProjectSpec, doc: ProjectDocument, app: Application, *,
+                 renames: Mapping[str, str] | None = None) -> list[ProjectIssue]:
     """Problems of the project's skill files (``skills:`` folder) against the application
-    ``app`` built from ``spec``, at their positions."""
+    ``app`` built from ``spec``, at their positions (references renamed by ``renames``)."""
     from studio.skills.project import check_project_skills
+    from studio.skills.references import renamed_texts
 
     folder = doc.project_dir / spec.skills
+    texts = renamed_texts(folder, renames) if renames else None
     issues = []
-    for issue in check_project_skills(doc.project_dir, app, folder=spec.skills):
+    for issue in check_project_skills(doc.project_dir, app, folder=spec.skills, texts=texts):
         pos = issue.pos
         if pos is not None:
             issues.append(ProjectIssue(pos.file, issue.message, (), pos.line, pos.column))
