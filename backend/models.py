@@ -192,7 +192,8 @@ class ImportedTask(BaseModel):
     updated_from: str | None = Field(
         default=None, examples=[None], description="the version replaced (with update)"
     )
-    vkc: VKCSpec = Field(description="the VKC the package expanded into")
+    vkc: VKCSpec | None = Field(description="the VKC the package expanded into (null: a "
+                                "task on a robot's joints only)")
     tasks: list[TaskView] = Field(description="its constraint-controllers, with live values")
     fsm: str | None = Field(
         default=None, examples=["packages/Line/fsm/line.yaml"],

@@ -27,6 +27,7 @@ from studio.project.packages import (
     PACKAGES_FOLDER,
     Package,
     PackageError,
+    component_names,
     expand_package,
     expand_task,
     read_package_isolated,
@@ -151,7 +152,7 @@ class DiskState:
 class Imported:
     entry: PackageTaskSpec
     updated_from: str | None
-    vkc: VKCSpec
+    vkc: VKCSpec | None
     ccs: list[CCSpec]
     fsm: str | None
     state: DiskState
@@ -179,7 +180,8 @@ def check_against_session(
         values = {**old.set, **values}
     try:
         vkc, ccs = expand_package(package, name, bind, values,
-                                  [f.name for f in spec.object_frames])
+                                  [f.name for f in spec.object_frames],
+                                  [r.name for r in spec.robots])
     except PackageError as error:
         raise CommandError(str(error), path=api_path(error)) from None
     taken = (
@@ -194,8 +196,8 @@ def check_against_session(
                 other_vkc, other_ccs = expand_task(other, project_dir)
             except PackageError:
                 continue  # the session could not build it either; its own problem
-            taken |= {other_vkc.name, *(c.name for c in other_ccs)}
-    clashes = sorted({vkc.name, *(c.name for c in ccs)} & taken)
+            taken |= set(component_names(other_vkc, other_ccs))
+    clashes = sorted(set(component_names(vkc, ccs)) & taken)
     if clashes:
         raise CommandError(
             f"importing as {name!r} would create {', '.join(clashes)}, which the running "

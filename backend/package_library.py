@@ -17,6 +17,7 @@ from studio.project.errors import ProjectError, ProjectValidationError
 from studio.project.io import PROJECT_FILE
 from studio.project.packages import (
     PACKAGES_FOLDER,
+    ROBOT_ROLE,
     Package,
     PackageError,
     package_folder,
@@ -134,14 +135,16 @@ def known_address(spec: ProjectSpec, session: Session, name: str) -> None:
 def package_info(package: Package, id_: str, source: Literal["project", "upload"],
                   imported_as: Sequence[str] = ()) -> PackageInfo:
     manifest = package.manifest
-    chain = str(manifest.vkc.get("chain", "cartesian"))
-    vkc_name = str(manifest.vkc.get("name", "VKC_{task}"))
+    vkc = manifest.vkc or {}
+    chain = str(vkc.get("chain", "cartesian"))
+    vkc_name = str(vkc.get("name", "VKC_{task}"))
     roles = {
         role: RoleInfo(
             description=spec.description,
-            end=f"{'start' if manifest.vkc.get('o1', 'o1') == role else 'end'} of "
-            f"{vkc_name} ({chain})",
-        )
+            end=f"{'start' if vkc.get('o1', 'o1') == role else 'end'} of {vkc_name} ({chain})",
+        ) if role != ROBOT_ROLE else RoleInfo(
+            description=spec.description, kind="robot",
+            end="the robot whose joints the CCs constrain (robot.JOINT)")
         for role, spec in manifest.roles.items()
     }
     readme = package.files.get("README.md", b"").decode("utf-8", errors="replace")

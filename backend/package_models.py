@@ -12,11 +12,13 @@ PACKAGE_FILE_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$"
 
 
 class RoleInfo(BaseModel):
-    """A role of a package: the object frame of the importing project it binds to."""
+    """A role of a package: the object frame (or robot) of the importing project it binds
+    to."""
 
     description: str = Field(examples=["object frame where the VKC starts"])
-    kind: Literal["object_frame"] = Field(
-        default="object_frame", description="what the role is bound to: an object frame"
+    kind: Literal["object_frame", "robot"] = Field(
+        default="object_frame",
+        description="what the role is bound to: an object frame (o1, o2) or a robot (robot)",
     )
     end: str = Field(examples=["o1 of VKC_{task} (cartesian)"],
                      description="where the role sits in the package's VKC")
@@ -40,7 +42,9 @@ class PackageInfo(BaseModel):
         "minimum, maximum, description, x-unit, x-target)"
     )
     defaults: dict[str, Any] = Field(description="params/defaults.yaml")
-    vkc: dict[str, Any] = Field(description="the VKC, names as templates ({task})")
+    vkc: dict[str, Any] | None = Field(
+        description="the VKC, names as templates ({task}); null: CCs on the joints of the "
+        "role robot only")
     constraint_controllers: list[dict[str, Any]] = Field(
         description="the CCs, names as templates ({task})"
     )
@@ -78,7 +82,7 @@ class ImportPreview(BaseModel):
 
     entry: PackageTaskSpec
     updated_from: str | None = None
-    vkc: VKCSpec
+    vkc: VKCSpec | None
     constraint_controllers: list[CCSpec]
     fsm: str | None = Field(default=None, examples=["skills/tasks/Line.yaml"],
                             description="where the task FSM would be installed")

@@ -109,7 +109,8 @@ def scene_tasks(spec: ProjectSpec, project_dir: Path) -> tuple[list[VKCSpec], li
             vkc, task_ccs = expand_task(task, project_dir)
         except PackageError:
             continue
-        vkcs.append(vkc)
+        if vkc is not None:
+            vkcs.append(vkc)
         ccs.extend(task_ccs)
     return vkcs, ccs
 

@@ -71,7 +71,8 @@ def expanded_tasks(spec: ProjectSpec, project_dir: Path | None) -> tuple[list[VK
         except PackageError as error:
             where = project_file(project_dir) if project_dir is not None else spec.name
             raise ProjectError(f"{where}: task {task.name!r}: {error}") from error
-        vkc_specs.append(vkc_spec)
+        if vkc_spec is not None:
+            vkc_specs.append(vkc_spec)
         cc_specs.extend(task_ccs)
     return vkc_specs, cc_specs
 

@@ -105,7 +105,8 @@ def command_export_task(args: argparse.Namespace) -> int:
 
 
 def command_import_task(args: argparse.Namespace) -> int:
-    """``itasc-studio import-task PROJECT_DIR task.zip --as NAME --bind o1=F --bind o2=F``."""
+    """``itasc-studio import-task PROJECT_DIR task.zip --as NAME --bind o1=F --bind o2=F``
+    (``--bind robot=R`` for a package with the role robot)."""
     from studio.project.task_io import import_task, parse_assignments
 
     bind = parse_assignments(args.bind, "bind")
@@ -193,7 +194,9 @@ def _register_export(commands: argparse._SubParsersAction[argparse.ArgumentParse
         "as a task package zip whose object frames are the roles o1 and o2.",
     )
     export.add_argument("project", metavar="PROJECT_DIR")
-    export.add_argument("task", metavar="TASK", help="a VKC name or a CC name")
+    export.add_argument("task", metavar="TASK",
+                        help="a VKC name, a CC name, or a CC on joints only (its robot "
+                        "becomes the role robot)")
     export.add_argument("-o", "--out", required=True, metavar="task.zip")
     export.add_argument("--version", default="1.0.0", help="package version (default 1.0.0)")
     export.add_argument(
@@ -221,7 +224,8 @@ def _register_import(commands: argparse._SubParsersAction[argparse.ArgumentParse
         action="append",
         default=[],
         metavar="ROLE=FRAME",
-        help="bind role o1 or o2 to an object frame (both are needed)",
+        help="bind role o1 or o2 to an object frame, role robot to a robot (every role "
+        "of the package is needed)",
     )
     imp.add_argument(
         "--set",

@@ -414,16 +414,19 @@ class _Checker:
         for index, vkc in vkcs:
             self.vkc(vkc, ("virtual_kinematic_chains", index))
         expanded: list[tuple[int, PackageTaskSpec, list[CCSpec]]] = []
+        robots = ({r.name for _, r in self.parts.robots}
+                  | self.parts.invalid_names.get("robots", set()))
         for index, task in self.parts.tasks:
             path: DataPath = ("tasks", index)
             try:
                 vkc_spec, cc_specs = expand_task(
-                    task, self.project_dir, self.frames | self.invalid_frames
+                    task, self.project_dir, self.frames | self.invalid_frames, robots
                 )
             except PackageError as error:
                 self.error((*path, *error.path), str(error))
                 continue
-            self.vkc(vkc_spec, (), where=path)
+            if vkc_spec is not None:
+                self.vkc(vkc_spec, (), where=path)
             expanded.append((index, task, cc_specs))
         for index, cc in self.parts.constraint_controllers:
             self.cc(cc, ("constraint_controllers", index))

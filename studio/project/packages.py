@@ -3,18 +3,23 @@
 
 Layout of a package (a zip file; docs/packages.md)::
 
-    task.yaml            manifest: format, kind, name, version, description, roles (o1, o2),
-                         the VKC, the constraint-controllers (with their trajectories), fsm
+    task.yaml            manifest: format, kind, name, version, description, roles (o1, o2
+                         and/or robot), the VKC (if any), the constraint-controllers (with
+                         their trajectories), fsm
     params/defaults.yaml default values of the parameters
     params/schema.json   JSON Schema of the parameters (bounds, units, descriptions)
     fsm/<task>.yaml      the task FSM (optional; a skill file of docs/skills.md)
     README.md            what it does and how to import it
 
 Names of the package are templates: ``{task}`` stands for the name the task gets in the
-importing project (``--as NAME``). A package is data only: it is read with safe YAML and
-JSON parsers, nothing in it is executed, and every zip is checked before anything is
-written (no absolute paths, no ``..``, no links, no duplicate entries, at most
-:data:`MAX_ENTRIES` entries and :data:`MAX_UNPACKED_BYTES` unpacked).
+importing project (``--as NAME``). The roles are what the importing project binds: ``o1``
+and ``o2``, the object frames where the VKC starts and ends, and ``robot``, the robot whose
+joints the CCs constrain (their outputs and ranges are written ``robot.JOINT``; a package of
+a joint-only CC, such as a posture task, has no VKC and only this role). A package is
+data only: it is read with safe YAML and JSON parsers, nothing in it is executed, and
+every zip is checked before anything is written (no absolute paths, no ``..``, no links,
+no duplicate entries, at most :data:`MAX_ENTRIES` entries and :data:`MAX_UNPACKED_BYTES`
+unpacked).
 """
 
 from __future__ import annotations
@@ -48,7 +53,10 @@ DEFAULTS = "params/defaults.yaml"
 PARAMS_SCHEMA = "params/schema.json"
 README = "README.md"
 PACKAGES_FOLDER = "packages"
+#: The roles of a VKC's ends: object frames of the importing project.
 ROLES = ("o1", "o2")
+#: The role of the robot whose joints the CCs constrain: a robot of the importing project.
+ROBOT_ROLE = "robot"
 TASK = "{task}"
 MAX_ENTRIES = 1000
 MAX_UNPACKED_BYTES = 10 * 1024 * 1024
@@ -88,7 +96,8 @@ class PackageManifest(_Strict):
     version: str = Field(pattern=r"^\d+(\.\d+){0,2}$")
     description: str = ""
     roles: dict[str, RoleSpec]
-    vkc: dict[str, Any]
+    #: None: the CCs constrain the joints of the role ``robot`` only (no VKC)
+    vkc: dict[str, Any] | None = None
     constraint_controllers: list[dict[str, Any]] = Field(min_length=1)
     fsm: str | None = None
 
@@ -103,10 +112,38 @@ class Package:
     files: dict[str, bytes] = field(default_factory=dict)
 
     @property
+    def roles(self) -> tuple[str, ...]:
+        """The package's roles in their order (``o1``, ``o2`` and/or ``robot``)."""
+        return package_roles(self.manifest)
+
+    @property
     def parameters(self) -> dict[str, dict[str, Any]]:
         """The parameters' JSON Schema entries, by name."""
         properties: dict[str, dict[str, Any]] = self.schema.get("properties", {})
         return properties
+
+
+def robot_joint(output: str) -> str | None:
+    """The joint of a package's ``robot.JOINT`` output (None: not a joint of the role)."""
+    head, dot, joint = output.partition(".")
+    return joint if dot and head == ROBOT_ROLE and joint else None
+
+
+def package_roles(manifest: PackageManifest) -> tuple[str, ...]:
+    """The roles a manifest's content needs: ``o1``, ``o2`` for a VKC, ``robot`` when a CC
+    constrains ``robot.JOINT`` outputs or ranges."""
+    joints = any(
+        robot_joint(output) is not None
+        for cc in manifest.constraint_controllers
+        for output in [*(cc.get("outputs") or []), *(cc.get("ranges") or {})]
+        if isinstance(output, str)
+    )
+    return (ROLES if manifest.vkc is not None else ()) + ((ROBOT_ROLE,) if joints else ())
+
+
+def component_names(vkc: VKCSpec | None, ccs: Sequence[CCSpec]) -> list[str]:
+    """The names a task adds to a project: its VKC (if any) and its CCs."""
+    return ([vkc.name] if vkc is not None else []) + [cc.name for cc in ccs]
 
 
 def version_tuple(version: str) -> tuple[int, ...]:
@@ -260,9 +297,16 @@ def parse_package(files: Mapping[str, bytes], where: str) -> Package:
     except ValidationError as error:
         lines = [f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in error.errors()]
         raise PackageError(f"{where}/{MANIFEST}: " + "; ".join(lines)) from None
-    if set(manifest.roles) != set(ROLES):
+    needed = package_roles(manifest)
+    if not needed:
         raise PackageError(
-            f"{where}/{MANIFEST}: roles must be o1 and o2, got {sorted(manifest.roles)}"
+            f"{where}/{MANIFEST}: no vkc and no CC on joints of the role {ROBOT_ROLE} "
+            "(robot.JOINT outputs): the task constrains nothing"
+        )
+    if set(manifest.roles) != set(needed):
+        raise PackageError(
+            f"{where}/{MANIFEST}: roles must be {' and '.join(needed)}, got "
+            f"{sorted(manifest.roles)}"
         )
     defaults: dict[str, Any] = {}
     if DEFAULTS in files:
@@ -393,32 +437,64 @@ def _substitute(value: Any, task: str) -> Any:
     return value
 
 
+def check_binding(
+    roles: Sequence[str],
+    bind: Mapping[str, str],
+    frames: Iterable[str] | None = None,
+    robots: Iterable[str] | None = None,
+) -> None:
+    """That ``bind`` gives every role, each to an object frame (``o1``, ``o2``) or robot
+    (``robot``) of the project (``frames``/``robots`` None: not checked).
+
+    Raises:
+        PackageError: a role is unbound, unknown, or bound to an unknown frame or robot.
+    """
+    if set(bind) != set(roles):
+        missing = [r for r in roles if r not in bind]
+        extra = [r for r in bind if r not in roles]
+        detail = f"missing {', '.join(missing)}" if missing else f"unknown {', '.join(extra)}"
+        raise PackageError(f"bind must give the roles {' and '.join(roles)} ({detail})",
+                           ("bind",))
+    for role in roles:
+        kind, known = ("robot", robots) if role == ROBOT_ROLE else ("object frame", frames)
+        names = set(known) if known is not None else None
+        if names is not None and bind[role] not in names:
+            raise PackageError(
+                f"role {role} is bound to unknown {kind} {bind[role]!r} "
+                f"({kind}s: {', '.join(sorted(names)) or 'none'})",
+                ("bind", role),
+            )
+
+
+def _bind_joints(raw: dict[str, Any], robot: str) -> None:
+    """``robot.JOINT`` outputs and ranges of a CC entry → ``ROBOT.JOINT`` of the project."""
+
+    def bound(output: Any) -> Any:
+        joint = robot_joint(output) if isinstance(output, str) else None
+        return output if joint is None else f"{robot}.{joint}"
+
+    if isinstance(raw.get("outputs"), list):
+        raw["outputs"] = [bound(o) for o in raw["outputs"]]
+    if isinstance(raw.get("ranges"), dict):
+        raw["ranges"] = {bound(o): r for o, r in raw["ranges"].items()}
+
+
 def expand_package(
     package: Package,
     name: str,
     bind: Mapping[str, str],
     values: Mapping[str, Any],
     frames: Iterable[str] | None = None,
-) -> tuple[VKCSpec, list[CCSpec]]:
-    """The VKC and CCs of ``package`` imported as task ``name`` (roles bound, values set).
+    robots: Iterable[str] | None = None,
+) -> tuple[VKCSpec | None, list[CCSpec]]:
+    """The VKC (None: a joint-only task) and CCs of ``package`` imported as task ``name``
+    (roles bound, values set).
 
     Raises:
-        PackageError: a role is unbound or bound to an unknown frame, a parameter is
-            unknown or out of its bounds, or the result is not a valid VKC/CC.
+        PackageError: a role is unbound or bound to an unknown frame or robot, a parameter
+            is unknown or out of its bounds, or the result is not a valid VKC/CC.
     """
-    if set(bind) != set(ROLES):
-        missing = [r for r in ROLES if r not in bind]
-        extra = [r for r in bind if r not in ROLES]
-        detail = f"missing {', '.join(missing)}" if missing else f"unknown {', '.join(extra)}"
-        raise PackageError(f"bind must give the roles o1 and o2 ({detail})", ("bind",))
-    known = set(frames) if frames is not None else None
-    for role in ROLES:
-        if known is not None and bind[role] not in known:
-            raise PackageError(
-                f"role {role} is bound to unknown object frame {bind[role]!r} "
-                f"(object frames: {', '.join(sorted(known)) or 'none'})",
-                ("bind", role),
-            )
+    check_binding(package.roles, bind, frames, robots)
     content: dict[str, Any] = {
         "vkc": copy.deepcopy(package.manifest.vkc),
         "constraint_controllers": copy.deepcopy(package.manifest.constraint_controllers),
@@ -446,14 +522,19 @@ def expand_package(
             ) from None
     content = _substitute(content, name)
     vkc_raw = content["vkc"]
-    vkc_raw["o1"], vkc_raw["o2"] = bind[vkc_raw.get("o1", "o1")], bind[vkc_raw.get("o2", "o2")]
     try:
-        vkc = VKCSpec.model_validate(vkc_raw)
+        vkc = None
+        if vkc_raw is not None:
+            vkc_raw["o1"] = bind[vkc_raw.get("o1", "o1")]
+            vkc_raw["o2"] = bind[vkc_raw.get("o2", "o2")]
+            vkc = VKCSpec.model_validate(vkc_raw)
         ccs = []
         for raw in content["constraint_controllers"]:
             for role in ROLES:
                 if raw.get(role) in ROLES:
                     raw[role] = bind[raw[role]]
+            if ROBOT_ROLE in bind:
+                _bind_joints(raw, bind[ROBOT_ROLE])
             ccs.append(CCSpec.model_validate(raw))
     except (ValidationError, KeyError) as error:
         raise PackageError(f"the package's task is invalid: {error}", ("package",)) from None
@@ -487,9 +568,11 @@ def package_folder(task: PackageTaskSpec, project_dir: Path | None) -> Path:
 
 
 def expand_task(
-    task: PackageTaskSpec, project_dir: Path | None, frames: Iterable[str] | None = None
-) -> tuple[VKCSpec, list[CCSpec]]:
-    """The VKC and CCs of a project's ``tasks:`` entry, from its package folder."""
+    task: PackageTaskSpec, project_dir: Path | None, frames: Iterable[str] | None = None,
+    robots: Iterable[str] | None = None,
+) -> tuple[VKCSpec | None, list[CCSpec]]:
+    """The VKC (None: a joint-only task) and CCs of a project's ``tasks:`` entry, from its
+    package folder."""
     folder = package_folder(task, project_dir)
     if not folder.is_dir():
         raise PackageError(f"package folder not found: {folder}", ("package",))
@@ -503,7 +586,7 @@ def expand_task(
             f"records {task.version}",
             ("version",),
         )
-    return expand_package(package, task.name, task.bind, task.set, frames)
+    return expand_package(package, task.name, task.bind, task.set, frames, robots)
 
 
 # ================================================================================ writing
@@ -562,6 +645,8 @@ def dump_yaml_text(data: Any) -> str:
 __all__: Sequence[str] = (
     "MAX_ENTRIES",
     "MAX_UNPACKED_BYTES",
+    "ROBOT_ROLE",
+    "ROLES",
     "Package",
     "PackageError",
     "PackageManifest",

@@ -1,6 +1,7 @@
-"""The laser-tracing application round-trips through task packages: each of its laser
-tasks exports (VKC, CCs and its task FSM, which touches only its own task), and a copy of
-the project whose laser tasks are imported from those packages runs exactly like it."""
+"""The laser-tracing application round-trips through task packages: each of its tasks
+exports (a laser task: VKC, CCs and its task FSM, which touches only its own task; a
+posture: its CC on the joints of the role robot), and a copy of the project whose every
+task is imported from those packages runs exactly like it."""
 
 from __future__ import annotations
 
@@ -18,10 +19,14 @@ from studio.run import run_application
 from studio.skills.project import load_project_skills
 
 LASER = Path(__file__).parents[3] / "projects" / "laser_tracing"
-#: task name → (its VKC in the project, the FSM file, the roles' object frames)
-TASKS = {
-    "LaserOnTable": ("VKC_LaserOnTable", "trace_on_table.yaml", ("table_top", "laser_left")),
-    "LaserOnBarrel": ("VKC_LaserOnBarrel", "trace_on_barrel.yaml", ("barrel_axis", "laser_right")),
+#: task name → (its VKC or CC in the project, the FSM file, the roles' binding)
+TASKS: dict[str, tuple[str, str | None, dict[str, str]]] = {
+    "LaserOnTable": ("VKC_LaserOnTable", "trace_on_table.yaml",
+                     {"o1": "table_top", "o2": "laser_left"}),
+    "LaserOnBarrel": ("VKC_LaserOnBarrel", "trace_on_barrel.yaml",
+                      {"o1": "barrel_axis", "o2": "laser_right"}),
+    "PostureLeft": ("CC_PostureLeft", None, {"robot": "LeftArm"}),
+    "PostureRight": ("CC_PostureRight", None, {"robot": "RightArm"}),
 }
 DURATION = 7.0  # both composite states with a trace (e_next at 2 s), then HoldStill
 
@@ -33,7 +38,7 @@ def _run(project: Path) -> dict[str, Any]:
 
 
 def _rebuilt(tmp_path: Path) -> tuple[Path, dict[str, str]]:
-    """A copy of laser_tracing whose laser tasks come from packages exported from it, and
+    """A copy of laser_tracing whose every task comes from a package exported from it, and
     the CC names of the original → of the copy."""
     original = tmp_path / "laser_tracing"
     shutil.copytree(LASER, original)
@@ -44,29 +49,39 @@ def _rebuilt(tmp_path: Path) -> tuple[Path, dict[str, str]]:
     copy = tmp_path / "rebuilt"
     shutil.copytree(LASER, copy)
     spec = load_project(copy)
-    exported_vkcs = {vkc for vkc, _, _ in TASKS.values()}
+    exported = {address for address, _, _ in TASKS.values()}
     kept = spec.model_copy(update={
         "virtual_kinematic_chains": [
-            v for v in spec.virtual_kinematic_chains if v.name not in exported_vkcs
+            v for v in spec.virtual_kinematic_chains if v.name not in exported
         ],
         "constraint_controllers": [
-            c for c in spec.constraint_controllers if c.vkc not in exported_vkcs
+            c for c in spec.constraint_controllers
+            if c.vkc not in exported and c.name not in exported
         ],
     })
+    assert not kept.virtual_kinematic_chains and not kept.constraint_controllers
     (copy / "project.yaml").write_text(
         yaml.safe_dump(kept.model_dump(mode="json", exclude_none=True), sort_keys=False)
     )
     for _, fsm, _ in TASKS.values():
-        (copy / "skills" / "tasks" / fsm).unlink()
-    # the composite task's monitor watches CC_LaserOnTable, which the first package brings:
-    # it waits outside until both are imported (an import checks the whole project)
+        if fsm is not None:
+            (copy / "skills" / "tasks" / fsm).unlink()
+    # an import checks the whole project, skills included: the composite task fades
+    # CC_PostureLeft/Right, so it waits outside until the postures are imported; its
+    # monitor watches CC_LaserOnTable, so it waits until both laser tasks are (whose task
+    # FSMs need the composite task's events)
     composite = copy / "skills" / "composite_task.yaml"
     text = composite.read_text()
+    composite.unlink()
+    postures = [task for task, (_, fsm, _) in TASKS.items() if fsm is None]
+    lasers = [task for task in TASKS if task not in postures]
+    for task in postures:
+        import_task(copy, packages[task], task, TASKS[task][2])
     document = yaml.safe_load(text)
     document.pop("monitors")
     composite.write_text(yaml.safe_dump(document, sort_keys=False))
-    for task, (_, _, (o1, o2)) in TASKS.items():
-        import_task(copy, packages[task], task, {"o1": o1, "o2": o2})
+    for task in lasers:
+        import_task(copy, packages[task], task, TASKS[task][2])
     composite.write_text(text)
     app = open_project(copy)
     renamed = {}
@@ -79,12 +94,12 @@ def _rebuilt(tmp_path: Path) -> tuple[Path, dict[str, str]]:
 
 @pytest.mark.slow
 def test_every_laser_task_exports(tmp_path: Path) -> None:
-    for task, (vkc, fsm, _) in TASKS.items():
-        for address in [vkc, *(c.name for c in load_project(LASER).constraint_controllers
-                                if c.vkc == vkc)]:
+    for task, (first, fsm, _) in TASKS.items():
+        for address in [first, *(c.name for c in load_project(LASER).constraint_controllers
+                                  if c.vkc == first)]:
             export_task(LASER, address, tmp_path / f"{task}-{address}.zip")
-        assert (tmp_path / f"{task}-{vkc}.zip").stat().st_size > 0
-        assert (LASER / "skills" / "tasks" / fsm).exists()
+        assert (tmp_path / f"{task}-{first}.zip").stat().st_size > 0
+        assert fsm is None or (LASER / "skills" / "tasks" / fsm).exists()
 
 
 @pytest.mark.slow

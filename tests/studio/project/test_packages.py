@@ -149,31 +149,25 @@ def test_a_name_clash_is_refused(package: Path, trace_line_copy: Path) -> None:
     assert snapshot(trace_line_copy) == before
 
 
-def test_export_refuses_tasks_that_refer_to_the_scene(
-    trace_line_copy: Path, tmp_path: Path
-) -> None:
-    path = trace_line_copy / "project.yaml"
-    text = path.read_text().replace(
-        "    outputs: [x, y, z, rx, ry, rz]", "    outputs: [x, y, z, rx, ry, Robot.panda_joint1]"
-    )
-    path.write_text(text)
-    with pytest.raises(PackageError, match=r"refers to joint 'Robot\.panda_joint1' of the scene"):
-        export_task(trace_line_copy, "CC_TraceLine", tmp_path / "x.zip")
-    assert not (tmp_path / "x.zip").exists()
+def test_export_refuses_an_unknown_task(trace_line_copy: Path, tmp_path: Path) -> None:
+    # joint outputs no longer refuse an export: they become the role robot
+    # (tests/studio/project/test_robot_role.py)
     with pytest.raises(PackageError, match="no task 'CC_Nope'"):
         export_task(trace_line_copy, "CC_Nope", tmp_path / "x.zip")
+    assert not (tmp_path / "x.zip").exists()
 
 
-def test_export_refuses_a_cc_on_joints_only(
+def test_the_cli_exports_a_cc_on_joints_only(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     joint_cc = "  - name: CC_Joint\n    priority: 2\n    outputs: [Robot.panda_joint1]\n"
     text = (TRACE_LINE / "project.yaml").read_text()
     text = text.replace("solver:\n", joint_cc + "    kp: 1.0\n\nsolver:\n")
     folder = write_project(tmp_path / "joints", text)
-    assert main(["export-task", str(folder), "CC_Joint", "-o", str(tmp_path / "j.zip")]) == 1
-    err = capsys.readouterr().err
-    assert "has no VKC: it constrains robot joints" in err and "Traceback" not in err
+    assert main(["export-task", str(folder), "CC_Joint", "-o", str(tmp_path / "j.zip")]) == 0
+    out = capsys.readouterr().out
+    assert "Joint" in out
+    assert read_package_zip(tmp_path / "j.zip").roles == ("robot",)
 
 
 def test_the_task_fsm_travels_with_the_package(trace_line_copy: Path, tmp_path: Path) -> None:
