@@ -52,10 +52,7 @@ LONG_FUNCTIONS_ALLOWED = {
 #: Work under way elsewhere that splits these (module, or module::function): issue 15 the
 #: package import and the Lua reader, issue 19/21 the headless
 #: run and the trajectories, issue 20 the 3D view.
-BEING_SPLIT = {
-    "studio/project/task_io.py::export_task": "issue 15",
-    "studio/project/task_io.py::import_task": "issue 15",
-}
+BEING_SPLIT: dict[str, str] = {}
 
 
 def _sources() -> Iterator[tuple[str, str, ast.Module]]:
