@@ -156,6 +156,14 @@ class TaskLive(BaseModel):
     weight: list[float] = Field(description="Wy = Wy_global · Wy_local")
     kp: list[float]
     active: bool
+    outputs: list[str] = Field(default_factory=list, examples=[["x", "y", "z", "rx", "ry", "rz"]],
+                               description="the output names, in the order of y, yd, error")
+    units: list[str] = Field(default_factory=list, examples=[["m", "m", "m", "rad", "rad", "rad"]],
+                             description="the SI unit of each output: m or rad")
+    error_by_unit: dict[str, float] = Field(
+        default_factory=dict, examples=[{"m": 0.0012, "rad": 0.004}],
+        description="‖yd − y‖ over the outputs of each unit (never summed across units)",
+    )
 
 
 class TaskView(BaseModel):

@@ -40,6 +40,8 @@ class TaskSnapshot:
     weight: FloatArray
     kp: FloatArray
     active: bool
+    #: the SI unit of each output (``m`` or ``rad``; empty: not known, e.g. an old recording)
+    units: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -230,6 +232,7 @@ class SnapshotTaker:
                 cc.wy_global * cc.wy_local,
                 cc.kp.copy(),
                 cc.active,
+                tuple(cc.output_units),
             )
             for cc in app.ccs.values()
         )

@@ -38,7 +38,7 @@ def task_to_dict(task: TaskSnapshot) -> dict[str, Any]:
         "name": task.name, "priority": task.priority, "outputs": list(task.outputs),
         "y": task.y.tolist(), "yd": task.yd.tolist(), "error": task.error.tolist(),
         "weight": np.asarray(task.weight, dtype=float).tolist(), "kp": task.kp.tolist(),
-        "active": bool(task.active),
+        "active": bool(task.active), "units": list(task.units),
     }
 
 
@@ -72,6 +72,7 @@ def frame_from_dict(data: dict[str, Any], rate_hz: float) -> LiveFrame:
             np.asarray(t["y"], dtype=float), np.asarray(t["yd"], dtype=float),
             np.asarray(t["error"], dtype=float), np.asarray(t["weight"], dtype=float),
             np.asarray(t["kp"], dtype=float), bool(t["active"]),
+            tuple(str(u) for u in t.get("units", ())),
         )
         for t in data["tasks"]
     )

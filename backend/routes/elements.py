@@ -7,6 +7,7 @@ remove) rebuild the application while the robots hold still.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Annotated
 
 import numpy as np
@@ -60,12 +61,23 @@ def _frame_view(session: Session, spec: ObjectFrameSpec) -> ObjectFrameView:
     return ObjectFrameView(spec=spec, pose=_pose(T) if T is not None else Pose())
 
 
+def error_by_unit(error: np.ndarray, units: Sequence[str]) -> dict[str, float]:
+    """``‖e_u‖ = √(Σ_{i: unit_i = u} e_i²)`` for each unit ``u`` of the outputs (``m``,
+    ``rad``): a CC's error norm per unit kind, never one norm over metres and radians."""
+    kinds = np.asarray(units)
+    return {unit: float(np.linalg.norm(error[kinds == unit]))
+            for unit in sorted(set(units))}
+
+
 def _task_view(session: Session, spec: CCSpec) -> TaskView:
     for task in session.frame.snapshot.tasks:
         if task.name == spec.name:
+            units = list(task.units)
             live = TaskLive(
                 y=task.y.tolist(), yd=task.yd.tolist(), error=task.error.tolist(),
                 weight=task.weight.tolist(), kp=task.kp.tolist(), active=task.active,
+                outputs=list(task.outputs), units=units,
+                error_by_unit=error_by_unit(task.error, units) if units else {},
             )
             return TaskView(spec=spec, live=live)
     return TaskView(spec=spec)
