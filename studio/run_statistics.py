@@ -30,6 +30,17 @@ RANGE_TOLERANCE = 1e-6
 SLACK_TOLERANCE = 1e-6
 
 
+def unit_kinds(units: list[str]) -> tuple[list[str], FloatArray]:
+    """The unit kinds of a CC's outputs (sorted) and the (m × k) 0/1 matrix whose entry
+    (i, k) is 1 when output i is of kind k: ``(e * e) @ matrix`` are the squared error
+    norms per kind, ``‖e_u‖² = Σ_{i∈O_u} e_i²``."""
+    kinds = sorted(set(units))
+    matrix: FloatArray = np.array(
+        [[1.0 if unit == kind else 0.0 for kind in kinds] for unit in units]
+    ).reshape(len(units), len(kinds))
+    return kinds, matrix
+
+
 def error_summary(rms: float, maximum: float, final: float) -> dict[str, float]:
     """The three error figures of the report, under their report names."""
     return {"rms_error": rms, "max_error": maximum, "final_error": final}
@@ -41,12 +52,8 @@ class TaskStatistics:
     def __init__(self, cc: ConstraintController) -> None:
         self.cc = cc
         self.units = cc.output_units
-        self.unit_kinds = sorted(set(self.units))
+        self.unit_kinds, self._unit_matrix = unit_kinds(self.units)
         m = cc.dimension
-        # (m × k) 0/1 matrix: output i is of unit kind k (squared norms per kind = e² @ it)
-        self._unit_matrix: FloatArray = np.array(
-            [[1.0 if unit == kind else 0.0 for kind in self.unit_kinds] for unit in self.units]
-        ).reshape(m, len(self.unit_kinds))
         self.sum_squared: FloatArray = np.zeros(m)
         self.maximum: FloatArray = np.zeros(m)
         self.final: FloatArray = np.zeros(m)

@@ -8,38 +8,75 @@ measured. The section::
                       "inside_s"}},
      "min_distance", "min_pair", "violations", "queries_per_tick", "overflow_ticks",
      "failed_queries",
-     "gave_way": {CC name: {"max_error", "rms_error_inside", "rms_error_outside"}}}
+     "gave_way": {CC name: {"inside_s", "by_unit": {unit: {"max_error",
+                                                           "rms_error_inside",
+                                                           "rms_error_outside"}}}}}
 
 ``violations`` counts ticks where a pair was closer than its ``d_s`` by more than
 :data:`VIOLATION_TOLERANCE`; ``inside_s`` is the time it spent inside ``d_i``. ``gave_way``
 tells how far each active CC was from its setpoint while some pair was inside its ``d_i``
 (when the distance constraints may have pushed it away) and how well it was followed the
-rest of the time. A distance is exact while a pair is within its ``d_i`` (plus the culling
-bound's slack); a pair that was never that close reports the culling bound, a lower bound.
+rest of the time, per unit kind (``m``, ``rad``) as in the run report's tasks: with the
+outputs ``O_u`` of unit ``u``, ``‖e_u‖ = √(Σ_{i∈O_u} e_i²)``, its maximum and its rms over
+the ticks inside (outside); metres and radians are never summed. A CC whose outputs share
+one unit also has the three figures at the top of its entry. A distance is exact while a
+pair is within its ``d_i`` (plus the culling bound's slack); a pair that was never that
+close reports the culling bound, a lower bound.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from studio.collision.constraints import DistanceConstraints
+from studio.run_statistics import unit_kinds
+from studio.spatial import FloatArray
 from studio.tasks.constraint import ConstraintController
 
 #: How far below ``d_s`` [m] a distance must be to count as a violation.
 VIOLATION_TOLERANCE = 1e-3
 
 
-@dataclass
 class _ErrorSums:
-    inside_sq: float = 0.0
-    inside_ticks: int = 0
-    outside_sq: float = 0.0
-    outside_ticks: int = 0
-    inside_max: float = 0.0
+    """One CC's squared error norms per unit kind, summed inside and outside ``d_i``."""
+
+    def __init__(self, units: list[str]) -> None:
+        self.kinds, self.matrix = unit_kinds(units)
+        k = len(self.kinds)
+        self.inside_sq: FloatArray = np.zeros(k)
+        self.outside_sq: FloatArray = np.zeros(k)
+        self.inside_max: FloatArray = np.zeros(k)
+        self.inside_ticks = 0
+        self.outside_ticks = 0
+
+    def add(self, error: FloatArray, near: bool) -> None:
+        squared = (error * error) @ self.matrix
+        if near:
+            self.inside_sq += squared
+            np.maximum(self.inside_max, np.sqrt(squared), out=self.inside_max)
+            self.inside_ticks += 1
+        else:
+            self.outside_sq += squared
+            self.outside_ticks += 1
+
+    def report(self, dt: float) -> dict[str, Any]:
+        by_unit = {
+            kind: {
+                "max_error": float(self.inside_max[k]),
+                "rms_error_inside": _rms(float(self.inside_sq[k]), self.inside_ticks),
+                "rms_error_outside": _rms(float(self.outside_sq[k]), self.outside_ticks),
+            }
+            for k, kind in enumerate(self.kinds)
+        }
+        entry: dict[str, Any] = {"inside_s": self.inside_ticks * dt}
+        if len(by_unit) == 1:
+            (single,) = by_unit.values()
+            entry.update(single)
+        entry["by_unit"] = by_unit
+        return entry
 
 
 class CollisionStatistics:
@@ -56,7 +93,7 @@ class CollisionStatistics:
         self.inside_ticks = np.zeros(count, dtype=np.int64)
         self.any_violation_ticks = 0
         self.ticks = 0
-        self.errors = {cc.name: _ErrorSums() for cc in ccs}
+        self.errors = {cc.name: _ErrorSums(cc.output_units) for cc in ccs}
         self._d_s = np.array([p.d_s for p in constraints.pairs])
         self._d_i = np.array([p.d_i for p in constraints.pairs])
 
@@ -74,15 +111,7 @@ class CollisionStatistics:
         for cc in self.ccs:
             if cc.wy_global <= 0.0:
                 continue
-            error = float(np.sqrt(cc.error @ cc.error))
-            sums = self.errors[cc.name]
-            if near:
-                sums.inside_sq += error * error
-                sums.inside_ticks += 1
-                sums.inside_max = max(sums.inside_max, error)
-            else:
-                sums.outside_sq += error * error
-                sums.outside_ticks += 1
+            self.errors[cc.name].add(cc.error, near)
 
     def series_header(self) -> list[str]:
         """Time-series columns: ``collision:<pair>:distance`` per pair."""
@@ -111,15 +140,7 @@ class CollisionStatistics:
             min_distance, min_pair = _number(self.minimum[best]), constraints.pairs[best].name
         else:
             min_distance, min_pair = None, None
-        gave_way = {
-            name: {
-                "max_error": sums.inside_max,
-                "rms_error_inside": _rms(sums.inside_sq, sums.inside_ticks),
-                "rms_error_outside": _rms(sums.outside_sq, sums.outside_ticks),
-                "inside_s": sums.inside_ticks * self.dt,
-            }
-            for name, sums in self.errors.items()
-        }
+        gave_way = {name: sums.report(self.dt) for name, sums in self.errors.items()}
         return {
             "pairs": pairs,
             "min_distance": min_distance,

@@ -38,7 +38,10 @@ def test_line_is_exact_while_the_box_is_away_and_gives_way_while_it_passes(
     report: dict[str, Any],
 ) -> None:
     line = report["collisions"]["gave_way"]["CC_TraceLine"]
-    assert line["rms_error_outside"] < 1e-3
-    assert line["max_error"] > 0.01  # it had to give way
+    # per unit kind: the line's position [m] and its orientation [rad], never one norm
+    assert set(line["by_unit"]) == {"m", "rad"} and "rms_error_outside" not in line
+    for unit in ("m", "rad"):
+        assert line["by_unit"][unit]["rms_error_outside"] < 1e-3, unit
+    assert line["by_unit"]["m"]["max_error"] > 0.01  # it had to give way
     assert line["inside_s"] > 1.0
     assert report["finite"]
