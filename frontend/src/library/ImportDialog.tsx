@@ -1,5 +1,5 @@
-// Import a task package: name the task, bind each role to an object frame of the running
-// project, set its parameters (a form from the package's JSON Schema), see what will be
+// Import a task package: name the task, bind each role to an object frame (o1, o2) or the
+// robot (robot) of the running project, set its parameters (a form from the package's JSON Schema), see what will be
 // added (a dry run on the back end, POST /api/packages/check), then import
 // (POST /api/packages/import). Problems are shown at their field in plain words.
 import { useEffect, useMemo, useRef, useState } from "react";
@@ -9,8 +9,6 @@ import type { StudioContext } from "../App";
 import { postForm } from "./http";
 import { defaultValues, parameterFields, parameterSettings } from "./params";
 import type { ImportCheck, ImportedTask, LibraryPackage, TaskEntry } from "./types";
-
-const ROLES = ["o1", "o2"];
 
 function taskEntries(spec: ProjectSpec | null): TaskEntry[] {
   return ((spec?.tasks as TaskEntry[] | undefined) ?? []);
@@ -43,6 +41,7 @@ export function ImportDialog({ ctx, pkg, close, imported }: { ctx: StudioContext
   const { info } = pkg;
   const project = ctx.running ?? ctx.draft;
   const frames = project.object_frames;
+  const ROLES = Object.keys(info.roles);
   const [asName, setAsName] = useState(() => freeName(info.name, project));
   const [roles, setRoles] = useState<FormValues>(() => Object.fromEntries(ROLES.map((r) => [r, ""])));
   const fields = useMemo(() => parameterFields(info), [info]);
@@ -77,11 +76,14 @@ export function ImportDialog({ ctx, pkg, close, imported }: { ctx: StudioContext
 
   const placed = place([...(check?.errors ?? []), ...(failure ? [failure] : [])]);
   const nameFields: FieldDef[] = [{ key: "as_name", label: "Task name", kind: "text", required: true, help: `its VKC becomes VKC_${asName || "NAME"}, its constraint-controllers CC_${asName || "NAME"} (the package's {task})` }];
-  const roleFields: FieldDef[] = ROLES.map((r) => ({
-    key: r, label: `${r} (role)`, kind: "select", required: true,
-    options: frames.map((f) => f.name),
-    help: `${info.roles[r]?.description ?? ""}: an object frame of this project, the ${(info.roles[r]?.end ?? "").replace(/\{task\}/g, asName || "NAME")}`,
-  }));
+  const roleFields: FieldDef[] = ROLES.map((r) => {
+    const robot = info.roles[r]?.kind === "robot";
+    return {
+      key: r, label: `${r} (role)`, kind: "select", required: true,
+      options: robot ? project.robots.map((b) => b.name) : frames.map((f) => f.name),
+      help: `${info.roles[r]?.description ?? ""}: ${robot ? "a robot" : "an object frame"} of this project, the ${(info.roles[r]?.end ?? "").replace(/\{task\}/g, asName || "NAME")}`,
+    };
+  });
   const paramErrors = { ...placed.params, ...local.errors };
   const localProblems = Object.keys(local.errors).length;
   const ready = Boolean(check?.valid) && !localProblems && !checking && !importing && check !== null && asked.current === key;
@@ -110,7 +112,7 @@ export function ImportDialog({ ctx, pkg, close, imported }: { ctx: StudioContext
         {existing && <label className="inline replace"><input type="checkbox" checked={update} onChange={(e) => setUpdate(e.target.checked)} data-testid="import-update" /> replace the imported task {existing.name} (version {existing.version}; its bindings and settings are kept unless changed here)</label>}
       </div>
       <div className="section">
-        <div className="section-head">Roles → object frames</div>
+        <div className="section-head">Roles → {ROLES.includes("robot") ? "robot, object frames" : "object frames"}</div>
         <Form idPrefix="import-role" fields={roleFields} values={roles} errors={placed.roles} onChange={(k, v) => setRoles((r) => ({ ...r, [k]: v }))} />
         {draftOnly.length > 0 && <p className="muted">Not running yet, so not offered: {draftOnly.join(", ")} (Configure first).</p>}
       </div>
@@ -122,7 +124,7 @@ export function ImportDialog({ ctx, pkg, close, imported }: { ctx: StudioContext
         <div className="section-head">What will be added {checking && <span className="muted">checking…</span>}</div>
         {preview && !localProblems ? (
           <ul className="preview">
-            <li><span className="icon icon-vkc" />VKC <b>{preview.vkc.name}</b> ({preview.vkc.chain ?? "cartesian"}: {preview.vkc.o1} → {preview.vkc.o2})</li>
+            {preview.vkc && <li><span className="icon icon-vkc" />VKC <b>{preview.vkc.name}</b> ({preview.vkc.chain ?? "cartesian"}: {preview.vkc.o1} → {preview.vkc.o2})</li>}
             {preview.constraint_controllers.map((c) => <li key={c.name}><span className="icon icon-cc" />CC <b>{c.name}</b> (priority {c.priority ?? 1}, outputs {(c.outputs ?? []).join(" ") || "all"}{c.trajectory ? `, ${String(c.trajectory.type)} trajectory` : ""})</li>)}
             <li>task FSM: {preview.fsm ? <>installed as <code>{preview.fsm}</code></> : "none"}</li>
             <li>project.yaml: a <code>tasks:</code> entry {preview.entry.name}{preview.updated_from ? ` (updated from version ${preview.updated_from})` : ""}</li>

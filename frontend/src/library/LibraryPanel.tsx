@@ -79,7 +79,7 @@ export function LibraryPanel({ ctx }: WorkspaceProps) {
       return { ...spec, tasks: list };
     }, `imported task ${entry.name} from a package`);
     try { await ctx.reloadSaved(); } catch (e) { ctx.log("error", `reading the project again: ${message(e)}`); }
-    const what = [task.vkc.name, ...task.tasks.map((t) => t.spec.name)].join(", ");
+    const what = [...(task.vkc ? [task.vkc.name] : []), ...task.tasks.map((t) => t.spec.name)].join(", ");
     const fsm = task.fsm ? `; task FSM ${task.fsm}` : "";
     setNotice(`${task.updated_from ? `updated ${entry.name} from version ${task.updated_from} to ${entry.version}` : `imported ${entry.name}`}: ${what}${fsm}`);
     ctx.log("info", `library: imported ${entry.name} (${what}) from package ${entry.package} ${entry.version}`);
@@ -96,7 +96,7 @@ export function LibraryPanel({ ctx }: WorkspaceProps) {
     <div className="library" data-testid="library">
       <section className="library-column">
         <h3><Term term="task">Tasks</Term> of {project.name}</h3>
-        <p className="muted">A task is a VKC with every constraint-controller on it. Its package names no frame of this project: the VKC's two object frames become the roles o1 and o2. The export takes the running project{ctx.running ? "" : " (not loaded yet)"}; Configure first to include draft changes.</p>
+        <p className="muted">A task is a VKC with every constraint-controller on it, or a CC on a robot's joints. Its package names no frame or robot of this project: the VKC's two object frames become the roles o1 and o2, the robot whose joints it constrains the role robot. The export takes the running project{ctx.running ? "" : " (not loaded yet)"}; Configure first to include draft changes.</p>
         <label className="inline">package version <input className="num" value={version} onChange={(e) => setVersion(e.target.value)} data-testid="export-version" /></label>
         <table className="library-table">
           <thead><tr><th>task</th><th>chain: o1 → o2</th><th>constraint-controllers</th><th /></tr></thead>
@@ -113,7 +113,7 @@ export function LibraryPanel({ ctx }: WorkspaceProps) {
               );
             })}
             {project.constraint_controllers.filter((c) => !c.vkc).map((c) => (
-              <tr key={c.name} className="muted"><td><span className="icon icon-cc" />{c.name}</td><td>robot joints</td><td>{c.name}</td><td title="a CC on robot joints belongs to the scene: it cannot be a package">not shareable</td></tr>
+              <tr key={c.name} data-task={c.name}><td><span className="icon icon-cc" />{c.name}</td><td>robot joints (role robot)</td><td>{c.name}</td><td><button className="small" onClick={() => exportTask(c.name)} data-testid={`export-${c.name}`} title="Download the CC as a package zip: its robot becomes the role robot">Export as package</button></td></tr>
             ))}
             {tasksOf(project).map((t) => {
               const ccs = importedCcs(ctx, t.name);
@@ -121,7 +121,7 @@ export function LibraryPanel({ ctx }: WorkspaceProps) {
               return (
                 <tr key={`task-${t.name}`} data-task={t.name} data-testid={`imported-${t.name}`}>
                   <td><span className="icon icon-package" />{t.name} <span className="mark pkg" title={`imported from ${t.package}`}>package {t.version}</span></td>
-                  <td>o1 → {t.bind.o1}, o2 → {t.bind.o2}</td>
+                  <td>{Object.entries(t.bind).map(([role, name]) => `${role} → ${name}`).join(", ")}</td>
                   <td>{ccs.join(", ")}{running ? <span className="mark live" data-testid={`running-${t.name}`}>running: ‖e‖ = {Math.hypot(...running.e).toFixed(4)}</span> : null}</td>
                   <td><button className="small" onClick={async () => { const p = disk?.packages.find((x) => x.id === t.package); if (p) { const l = await openDisk(p); if (l) saveBlob(l.file, l.filename); } }} title="Download the package it came from">Download package</button></td>
                 </tr>
@@ -150,7 +150,7 @@ export function LibraryPanel({ ctx }: WorkspaceProps) {
               </div>
               {pkg.description && <div className="muted">{pkg.description}</div>}
               <div className="package-body">
-                VKC {pkg.vkc.name} ({pkg.vkc.chain ?? "cartesian"}); CCs {pkg.constraint_controllers.map((c) => c.name).join(", ")}; roles {Object.entries(pkg.roles).map(([r, i]) => `${r}: ${i.description}`).join("; ")}; parameters {Object.keys(pkg.parameters.properties ?? {}).join(", ") || "none"}{pkg.fsm ? `; task FSM ${pkg.fsm}` : ""}
+                {pkg.vkc ? `VKC ${pkg.vkc.name} (${pkg.vkc.chain ?? "cartesian"}); ` : "no VKC (joints of the role robot); "}CCs {pkg.constraint_controllers.map((c) => c.name).join(", ")}; roles {Object.entries(pkg.roles).map(([r, i]) => `${r}: ${i.description}`).join("; ")}; parameters {Object.keys(pkg.parameters.properties ?? {}).join(", ") || "none"}{pkg.fsm ? `; task FSM ${pkg.fsm}` : ""}
               </div>
             </li>
           ))}
