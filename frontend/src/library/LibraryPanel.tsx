@@ -18,6 +18,12 @@ function tasksOf(spec: ProjectSpec): TaskEntry[] {
   return (spec.tasks as TaskEntry[] | undefined) ?? [];
 }
 
+/** ‖e‖ per unit kind (m, rad) of a CC's live error: never one norm over metres and radians. */
+function errorByUnit(e: number[], units: string[] | undefined): string {
+  if (!units || units.length !== e.length) return "(units not known yet)";
+  return [...new Set(units)].sort().map((u) => `‖e‖ = ${Math.hypot(...e.filter((_, i) => units[i] === u)).toFixed(4)} ${u}`).join(", ");
+}
+
 export function LibraryPanel({ ctx }: WorkspaceProps) {
   const project = ctx.running ?? ctx.draft;
   const [disk, setDisk] = useState<PackageList | null>(null);
@@ -122,7 +128,7 @@ export function LibraryPanel({ ctx }: WorkspaceProps) {
                 <tr key={`task-${t.name}`} data-task={t.name} data-testid={`imported-${t.name}`}>
                   <td><span className="icon icon-package" />{t.name} <span className="mark pkg" title={`imported from ${t.package}`}>package {t.version}</span></td>
                   <td>{Object.entries(t.bind).map(([role, name]) => `${role} → ${name}`).join(", ")}</td>
-                  <td>{ccs.join(", ")}{running ? <span className="mark live" data-testid={`running-${t.name}`}>running: ‖e‖ = {Math.hypot(...running.e).toFixed(4)}</span> : null}</td>
+                  <td>{ccs.join(", ")}{running ? <span className="mark live" data-testid={`running-${t.name}`}>running: {errorByUnit(running.e, ctx.live.hello?.units?.[ccs.find((c) => live[c]) ?? ""])}</span> : null}</td>
                   <td><button className="small" onClick={async () => { const p = disk?.packages.find((x) => x.id === t.package); if (p) { const l = await openDisk(p); if (l) saveBlob(l.file, l.filename); } }} title="Download the package it came from">Download package</button></td>
                 </tr>
               );
