@@ -118,8 +118,11 @@ def test_export_errors(client: TestClient) -> None:
     assert bad_version.status_code == 422 and error_of(bad_version)["path"] == "query.version"
     on_joints = {"name": "CC_Joints", "priority": 2, "outputs": ["Robot.panda_joint1"]}
     assert client.post("/api/tasks", json=on_joints).status_code == 201
-    refused = client.get("/api/tasks/CC_Joints/package")
-    assert refused.status_code == 422 and "no VKC" in error_of(refused)["message"]
+    # a CC on joints exports: its robot is the role robot (test_packages_robot_role_api.py)
+    with zipfile.ZipFile(io.BytesIO(export(client, "CC_Joints"))) as archive:
+        manifest = yaml.safe_load(archive.read("task.yaml"))
+    assert set(manifest["roles"]) == {"robot"}
+    assert manifest["constraint_controllers"][0]["outputs"] == ["robot.panda_joint1"]
 
 
 # --------------------------------------------------------------------------------- import
