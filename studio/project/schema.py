@@ -434,7 +434,8 @@ class PackageTaskSpec(_Strict):
     )
     version: str = Field(min_length=1, description="the package version that was imported")
     bind: dict[Name, Name] = Field(
-        default_factory=dict, description="role (o1, o2) -> object frame of this project"
+        default_factory=dict,
+        description="role -> its name in this project: o1, o2 -> object frame, robot -> robot",
     )
     set: Data = Field(
         default_factory=dict, description="parameter -> value, instead of the package default"
