@@ -21,7 +21,7 @@ from backend.package_models import FieldProblem, ImportCheck, ImportPreview
 from studio.project.errors import ProjectError
 from studio.project.packages import (
     PACKAGES_FOLDER,
-    ROLES,
+    ROBOT_ROLE,
     Package,
     PackageError,
     check_parameter,
@@ -80,13 +80,15 @@ def dry_run_import(
         bind = {**previous.bind, **bind}
         values = {**previous.set, **values}
     errors = [*name_problems(name, old, package, update), *problems, *value_problems,
-              *role_problems(package, bind, [f.name for f in spec.object_frames]),
+              *role_problems(package, bind, [f.name for f in spec.object_frames],
+                             [r.name for r in spec.robots]),
               *parameter_problems(package, values)]
     if errors:
         return ImportCheck(valid=False, errors=errors)
     try:
         vkc, ccs = expand_package(package, name, bind, values,
-                                  [f.name for f in spec.object_frames])
+                                  [f.name for f in spec.object_frames],
+                                  [r.name for r in spec.robots])
     except PackageError as error:
         head = [str(p) for p in error.path]
         where = ("body." + ".".join(head)) if head and head[0] in ("bind", "set") else "body.file"
@@ -102,7 +104,7 @@ def dry_run_import(
         return ImportCheck(valid=False, errors=errors)
     entry = PackageTaskSpec(
         name=name, package=f"{PACKAGES_FOLDER}/{name}", version=package.manifest.version,
-        bind={role: bind[role] for role in ROLES}, set=values,
+        bind={role: bind[role] for role in package.roles}, set=values,
     )
     return ImportCheck(valid=True, preview=ImportPreview(
         entry=entry, updated_from=previous.version if previous is not None else None,
@@ -144,26 +146,29 @@ def set_problems(items: Sequence[str]) -> tuple[dict[str, Any], list[FieldProble
     return values, errors
 
 
-def role_problems(package: Package, bind: Mapping[str, str],
-                  frames: Sequence[str]) -> list[FieldProblem]:
-    """Each role bound to an object frame of the project; no role the package lacks."""
+def role_problems(package: Package, bind: Mapping[str, str], frames: Sequence[str],
+                  robots: Sequence[str] = ()) -> list[FieldProblem]:
+    """Each role bound to an object frame (``o1``, ``o2``) or robot (``robot``) of the
+    project; no role the package lacks."""
     errors = []
-    for role in ROLES:
+    for role in package.roles:
         described = package.manifest.roles[role].description
+        kind, known = ("robot", robots) if role == ROBOT_ROLE else ("object frame", frames)
         if role not in bind:
             errors.append(FieldProblem(
                 path=f"body.bind.{role}",
-                message=f"choose the object frame for role {role} ({described})",
+                message=f"choose the {kind} for role {role} ({described})",
             ))
-        elif bind[role] not in frames:
+        elif bind[role] not in known:
             errors.append(FieldProblem(
                 path=f"body.bind.{role}",
-                message=f"{bind[role]!r} is no object frame of this project "
-                f"(object frames: {', '.join(frames) or 'none'})",
+                message=f"{bind[role]!r} is no {kind} of this project "
+                f"({kind}s: {', '.join(known) or 'none'})",
             ))
-    for extra in sorted(set(bind) - set(ROLES)):
-        errors.append(FieldProblem(path="body.bind",
-                                   message=f"the package has no role {extra!r} (roles: o1, o2)"))
+    for extra in sorted(set(bind) - set(package.roles)):
+        errors.append(FieldProblem(
+            path="body.bind",
+            message=f"the package has no role {extra!r} (roles: {', '.join(package.roles)})"))
     return errors
 
 
@@ -197,7 +202,7 @@ def session_problem(error: CommandError | PackageError | ProjectError,
                         + relative_message(str(error), project_dir))
 
 
-def project_problems(spec: ProjectSpec, project_dir: Path, name: str, vkc: VKCSpec,
+def project_problems(spec: ProjectSpec, project_dir: Path, name: str, vkc: VKCSpec | None,
                      ccs: Sequence[CCSpec]) -> list[FieldProblem]:
     """The problems of the project ``spec`` with the task ``name``'s VKC and CCs added (in
     place of the task's earlier import, if any), found by the one validation of a project
@@ -205,8 +210,9 @@ def project_problems(spec: ProjectSpec, project_dir: Path, name: str, vkc: VKCSp
     import, which checks them with the task's FSM file in place."""
     data = spec.model_dump(mode="json", exclude_defaults=True)
     data["tasks"] = [task for task in data.get("tasks", []) if task["name"] != name]
-    data.setdefault("virtual_kinematic_chains", []).append(
-        vkc.model_dump(mode="json", exclude_defaults=True))
+    if vkc is not None:
+        data.setdefault("virtual_kinematic_chains", []).append(
+            vkc.model_dump(mode="json", exclude_defaults=True))
     data.setdefault("constraint_controllers", []).extend(
         cc.model_dump(mode="json", exclude_defaults=True) for cc in ccs)
     try:
