@@ -156,6 +156,14 @@ class TaskLive(BaseModel):
     weight: list[float] = Field(description="Wy = Wy_global · Wy_local")
     kp: list[float]
     active: bool
+    outputs: list[str] = Field(default_factory=list, examples=[["x", "y", "z", "rx", "ry", "rz"]],
+                               description="the output names, in the order of y, yd, error")
+    units: list[str] = Field(default_factory=list, examples=[["m", "m", "m", "rad", "rad", "rad"]],
+                             description="the SI unit of each output: m or rad")
+    error_by_unit: dict[str, float] = Field(
+        default_factory=dict, examples=[{"m": 0.0012, "rad": 0.004}],
+        description="‖yd − y‖ over the outputs of each unit (never summed across units)",
+    )
 
 
 class TaskView(BaseModel):
@@ -192,7 +200,8 @@ class ImportedTask(BaseModel):
     updated_from: str | None = Field(
         default=None, examples=[None], description="the version replaced (with update)"
     )
-    vkc: VKCSpec = Field(description="the VKC the package expanded into")
+    vkc: VKCSpec | None = Field(description="the VKC the package expanded into (null: a "
+                                "task on a robot's joints only)")
     tasks: list[TaskView] = Field(description="its constraint-controllers, with live values")
     fsm: str | None = Field(
         default=None, examples=["packages/Line/fsm/line.yaml"],
