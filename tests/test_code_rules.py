@@ -12,9 +12,6 @@
 * layers, not loops: no import cycle among the modules of ``studio/`` through their
   module-level imports (those under ``if TYPE_CHECKING:`` aside), and none inside
   ``studio/project/`` even through imports deferred into functions.
-
-:data:`BEING_SPLIT` lists modules and functions that other open work is splitting now;
-each entry must still be too long (a stale entry fails), so the list only shrinks.
 """
 
 from __future__ import annotations
@@ -22,8 +19,6 @@ from __future__ import annotations
 import ast
 from collections.abc import Iterator
 from pathlib import Path
-
-import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("studio", "backend")
@@ -48,12 +43,6 @@ LONG_FUNCTIONS_ALLOWED = {
     "studio/solvers/cascade_shortcut.py::AchievedShortcut.solve":
         "the cascade's certified one-QP tick",
 }
-
-#: Work under way elsewhere that splits these (module, or module::function): issue 15 the
-#: package import and the Lua reader, issue 19/21 the headless
-#: run and the trajectories, issue 20 the 3D view.
-BEING_SPLIT: dict[str, str] = {}
-
 
 def _sources() -> Iterator[tuple[str, str, ast.Module]]:
     for package in PACKAGES:
@@ -136,7 +125,7 @@ def _long_modules() -> dict[str, int]:
 
 
 def test_few_long_modules_each_with_its_reason() -> None:
-    long = {path: n for path, n in _long_modules().items() if path not in BEING_SPLIT}
+    long = _long_modules()
     assert len(long) <= MAX_LONG_MODULES, f"modules over {LONG_MODULE} lines: {long}"
     texts = {path: text for path, text, _ in SOURCES}
     unexplained = [path for path in long
@@ -164,18 +153,8 @@ def test_no_long_functions_but_documented_hot_paths() -> None:
     long = {name: n for path, _, tree in SOURCES for name, n in _functions(path, tree)
             if n > LONG_FUNCTION}
     unexpected = {name: n for name, n in long.items()
-                  if name not in LONG_FUNCTIONS_ALLOWED and name not in BEING_SPLIT}
+                  if name not in LONG_FUNCTIONS_ALLOWED}
     assert not unexpected, f"functions over {LONG_FUNCTION} lines: {unexpected}"
-
-
-@pytest.mark.parametrize("entry", sorted(BEING_SPLIT))
-def test_being_split_entries_are_not_stale(entry: str) -> None:
-    """An entry of :data:`BEING_SPLIT` that is short now goes from the list."""
-    if "::" in entry:
-        lengths = {name: n for path, _, tree in SOURCES for name, n in _functions(path, tree)}
-        assert lengths.get(entry, 0) > LONG_FUNCTION, f"{entry} is short now: drop it"
-    else:
-        assert _long_modules().get(entry, 0) > LONG_MODULE, f"{entry} is short now: drop it"
 
 
 # ================================================================== import cycles
