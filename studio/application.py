@@ -58,6 +58,7 @@ from studio.engine.estimation import EstimationSetup
 from studio.engine.levels import LevelLayout
 from studio.scene.scene import Scene
 from studio.solvers import SOLVERS
+from studio.solvers.blas_threads import limit_blas_threads
 from studio.solvers.joint_weights import JointWeights
 from studio.spatial import FloatArray
 
@@ -153,6 +154,7 @@ class Application(ConfigurationCalls):
             collisions.configure(self.scene, self.project_dir)
         except ValueError as error:
             raise ConfigurationError(str(error)) from error
+        limit_blas_threads()  # small matrices: BLAS threads only cost (blas_threads.py)
         self._start_robots({})
         self._relayout()
         self._remake_joint_limits()

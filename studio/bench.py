@@ -9,7 +9,9 @@ solver alone on the levels of one tick, with the joint-limit bounds for the QP s
 ``avoid_obstacle/<solver>`` (and ``:no_pairs``, ``collisions:exact_query``) are the cases of
 :mod:`studio.collision.bench`. Where the ``bench`` extra (pin-pink) is installed, the cases of
 :func:`studio.solvers.benchmarking.qp_benchmark_cases` (our QP solvers against pink on the
-same problem) are added.
+same problem) are added. ``laser_tracing/...``, ``laser_tracing_uncertain/...`` (with their
+skills) and the scale family ``pandas_<N>/<solver>`` with its growth exponent are the cases of
+:mod:`studio.bench_applications`.
 """
 
 from __future__ import annotations
@@ -111,7 +113,16 @@ def run_benchmarks(*, quick: bool = False) -> dict[str, Any]:
     from studio.collision.bench import collision_cases
 
     cases.update(collision_cases(PROJECTS, ticks=int(2500 * scale)))
+    from studio.bench_applications import application_cases, scale_cases
+
+    cases.update(application_cases(PROJECTS, quick=quick))
+    cases.update(scale_cases(quick=quick))
     cases.update(_solver_comparison_cases(quick))
+    pink = cases.get("panda_frame/pink")
+    if pink is not None:
+        pink["ratio_pink_over_trace_line_wdls"] = (
+            pink["tick_us_median"] / cases["trace_line/wdls"]["tick_us_median"]
+        )
     return {"cases": cases}
 
 

@@ -101,10 +101,27 @@ def test_bad_duration_is_a_usage_error() -> None:
     assert raised.value.code == 2
 
 
-def test_bench_quick_writes_cases(tmp_path: Path) -> None:
+def test_bench_quick_writes_cases(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "bench.json"
     assert main(["bench", "--quick", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
     cases = json.loads(out.read_text())["cases"]
+    # the real applications (with their skills) and the scale family, printed and written
+    new_rows = ["laser_tracing/weighted_qp", "laser_tracing_uncertain/weighted_qp"] + [
+        f"pandas_{n}/{solver}"
+        for n in (1, 2, 4, 8)
+        for solver in ("wdls", "weighted_qp", "cascade_qp")
+    ]
+    for name in new_rows:
+        assert name in cases
+        assert any(line.startswith(name + " ") for line in printed.splitlines()), name
+    assert cases["laser_tracing/weighted_qp"]["active_ccs"] == 6
+    for solver in ("wdls", "weighted_qp", "cascade_qp"):
+        last = cases[f"pandas_8/{solver}"]
+        assert math.isfinite(last["growth_exponent"]) and last["ratio_over_pandas_1"] > 0
+        assert "growth_exponent" in printed
+    if "panda_frame/pink" in cases:  # the bench extra is installed
+        assert cases["panda_frame/pink"]["ratio_pink_over_trace_line_wdls"] > 0
     assert {"trace_line/wdls", "trace_line/wdls:solver"} <= set(cases)
     for project in ("trace_line", "keep_distance"):
         for solver in ("weighted_qp", "cascade_qp"):
