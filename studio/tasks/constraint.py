@@ -320,7 +320,7 @@ class ConstraintController:
         if self.has_ranges:
             self._update_ranges()
         error = self.yd - self.y
-        if self._has_angles and np.abs(error).max() > math.pi:
+        if self._has_angles and max(map(abs, error.tolist())) > math.pi:  # (no NumPy reduction)
             error = error + self.angular * (wrap_angle(error) - error)
         self.error = error
         if self.max_error is not None:

@@ -224,6 +224,7 @@ class VirtualKinematicChain:
         self.Jf_inv: FloatArray = np.zeros((self.n_features, 6))
         self.J_rel: FloatArray = np.zeros((6, n_joints))
         self._zero_twist: FloatArray = np.zeros((6, n_joints))
+        self._twist: FloatArray = np.zeros((6, n_joints))  # J_o2 − J_o1, written each tick
         self.H: FloatArray = np.zeros((self.n_features, n_joints))
         #: world Jacobians of o1, o2 w.r.t. the uncertainty coordinates (None: none)
         self.Ju_o1: FloatArray | None = None
@@ -395,11 +396,19 @@ class VirtualKinematicChain:
         the loop stay."""
         self.J_rel = np.zeros((6, n_joints))
         self._zero_twist = np.zeros((6, n_joints))
+        self._twist = np.zeros((6, n_joints))
         self.H = np.zeros((self.n_features, n_joints))
 
     def set_joint_velocities(self, qdot: FloatArray) -> None:
-        """Store the applied ``q̇`` as feature velocities ``χ̇f = H q̇`` for the next prediction."""
-        self.feature_velocities = self.H @ qdot
+        """Store the applied ``q̇`` as feature velocities ``χ̇f = H q̇`` for the next prediction
+        (into the same array, no allocation)."""
+        self.H.dot(qdot, out=self.feature_velocities)
+
+    def _twist_buffer(self, shape: tuple[int, ...]) -> FloatArray:
+        """The (6 × n) buffer of ``J_o2 − J_o1``, remade if the joints changed."""
+        if self._twist.shape != shape:
+            self._twist = np.zeros(shape)
+        return self._twist
 
     def _refresh_jacobians(self, Jf: FloatArray | None = None) -> None:
         """``Jf`` (given, or computed at ``χf``), ``Jf⁻¹``, ``J_rel`` and ``H = Jf⁻¹ J_rel``."""
@@ -411,9 +420,10 @@ class VirtualKinematicChain:
         else:  # redundant chain: minimum-norm right inverse Jfᵀ (Jf Jfᵀ)⁻¹
             lu, _piv, inner_inv, info = dgesv(Jf @ Jf.T, self._eye6)
             Jf_inv = Jf.T @ inner_inv
-        pivots = np.abs(lu.diagonal())
-        largest = pivots.max()
-        self.rcond = float(pivots.min() / largest) if info == 0 and largest > 0 else 0.0
+        # (Python's min/max of six floats cost a third of NumPy's reductions)
+        pivots = list(map(abs, lu.diagonal().tolist()))
+        largest = max(pivots)
+        self.rcond = min(pivots) / largest if info == 0 and largest > 0 else 0.0
         if self.rcond < self.singular_rcond:
             # near a chain singularity: damped least squares keeps Jf⁻¹ bounded
             self.near_singular = True
@@ -422,17 +432,24 @@ class VirtualKinematicChain:
             self.near_singular = False
         self.Jf_inv = Jf_inv
         o1, o2 = self.o1, self.o2
-        if o2.on_robot and o1.on_robot:
-            J_twist = o2.J_world_frame - o1.J_world_frame
-        elif o2.on_robot:
+        o1_moves, o2_moves = o1.on_robot, o2.on_robot
+        if o2_moves and o1_moves:
+            J_twist = self._twist_buffer(o2.J_world_frame.shape)
+            np.subtract(o2.J_world_frame, o1.J_world_frame, out=J_twist)
+        elif o2_moves:
             J_twist = o2.J_world_frame
-        elif o1.on_robot:
-            J_twist = -o1.J_world_frame
+        elif o1_moves:
+            J_twist = self._twist_buffer(o1.J_world_frame.shape)
+            np.negative(o1.J_world_frame, out=J_twist)
         else:
             J_twist = self._zero_twist
+        if self.J_rel.shape != J_twist.shape:  # the joints changed since the buffers were made
+            self.J_rel = np.zeros(J_twist.shape)
+            self.H = np.zeros((self.n_features, J_twist.shape[1]))
         Ad_o2_world = o2.T_world_frame.toActionMatrixInverse()
-        self.J_rel = Ad_o2_world @ J_twist
-        self.H = Jf_inv @ self.J_rel
+        # J_rel and H are written in place (ndarray.dot with out=: no allocation per tick)
+        Ad_o2_world.dot(J_twist, out=self.J_rel)
+        Jf_inv.dot(self.J_rel, out=self.H)
         if self.Ju_o2 is not None and self.Ju_o1 is not None:
             self.J_rel_u = Ad_o2_world @ (self.Ju_o2 - self.Ju_o1)
             self.Hu = Jf_inv @ self.J_rel_u
