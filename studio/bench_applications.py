@@ -111,7 +111,7 @@ def application_cases(projects: Path, *, quick: bool = False) -> dict[str, dict[
 def pandas_project(n: int, solver: str = "weighted_qp") -> dict[str, Any]:
     """The project (as the data of ``project.yaml``) of ``n`` Pandas.
 
-    Panda ``i`` stands at ``y = 1.2 i`` m with a table in front of it (trace_line's
+    Panda ``i`` stands at ``y = 1.2 (i − 1)`` m with a table in front of it (trace_line's
     layout). Its CCs, on a Cartesian VKC from its tool to the table top: ``CC_Position_i``
     (priority 1, outputs x, y, z: the tool goes back and forth along trace_line's 30 cm
     line, 0.1 m/s, kp 10/s), ``CC_Orientation_i`` (priority 2, rx, ry, rz held where they
@@ -136,61 +136,49 @@ def pandas_project(n: int, solver: str = "weighted_qp") -> dict[str, Any]:
         },
     }
     for i in range(1, n + 1):
-        y = SPACING * (i - 1)
-        robot, table = f"Panda_{i}", f"Table_{i}"
-        data["robots"].append(
-            {"name": robot, "model": "panda", "base": {"xyz": [0.0, y, 0.0]}, "q": PANDA_Q}
-        )
-        data["objects"].append(
-            {
-                "name": table,
-                "model": "table",
-                "base": {"xyz": [0.4, y, 0.0]},
-                "parameters": {"size": [0.6, 0.8], "height": 0.3},
-            }
-        )
-        tool, top, vkc = f"tool_{i}", f"top_{i}", f"VKC_Frame_{i}"
-        data["object_frames"] += [
-            {"name": tool, "body": robot, "segment": "panda_hand_tcp"},
-            {"name": top, "body": table, "segment": "top"},
-        ]
-        data["virtual_kinematic_chains"].append(
-            {"name": vkc, "o1": tool, "o2": top, "chain": "cartesian"}
-        )
-        data["constraint_controllers"] += [
-            {
-                "name": f"CC_Position_{i}",
-                "vkc": vkc,
-                "priority": 1,
-                "outputs": ["x", "y", "z"],
-                "kp": 10.0,
-                "active": True,
-                "trajectory": {
-                    "type": "line",
-                    "start": [0.0, -0.15, 0.05],
-                    "end": [0.0, 0.15, 0.05],
-                    "speed": 0.1,
-                    "repeat": "back_and_forth",
-                },
-            },
-            {
-                "name": f"CC_Orientation_{i}",
-                "vkc": vkc,
-                "priority": 2,
-                "outputs": ["rx", "ry", "rz"],
-                "kp": 10.0,
-                "active": True,
-            },
-            {
-                "name": f"CC_Posture_{i}",
-                "priority": 3,
-                "outputs": [f"{robot}.{joint}" for joint in PANDA_JOINTS],
-                "kp": 1.0,
-                "weights": 0.01,
-                "active": True,
-            },
-        ]
+        _add_panda(data, i)
     return data
+
+
+def _add_panda(data: dict[str, Any], i: int) -> None:
+    """Panda ``i`` of :func:`pandas_project`: its robot, table, frames, VKC and CCs."""
+    y = SPACING * (i - 1)
+    robot, table = f"Panda_{i}", f"Table_{i}"
+    tool, top, vkc = f"tool_{i}", f"top_{i}", f"VKC_Frame_{i}"
+    data["robots"].append(
+        {"name": robot, "model": "panda", "base": {"xyz": [0.0, y, 0.0]}, "q": PANDA_Q}
+    )
+    data["objects"].append(
+        {
+            "name": table,
+            "model": "table",
+            "base": {"xyz": [0.4, y, 0.0]},
+            "parameters": {"size": [0.6, 0.8], "height": 0.3},
+        }
+    )
+    data["object_frames"] += [
+        {"name": tool, "body": robot, "segment": "panda_hand_tcp"},
+        {"name": top, "body": table, "segment": "top"},
+    ]
+    data["virtual_kinematic_chains"].append(
+        {"name": vkc, "o1": tool, "o2": top, "chain": "cartesian"}
+    )
+    line = {
+        "type": "line",
+        "start": [0.0, -0.15, 0.05],
+        "end": [0.0, 0.15, 0.05],
+        "speed": 0.1,
+        "repeat": "back_and_forth",
+    }
+    data["constraint_controllers"] += [
+        {"name": f"CC_Position_{i}", "vkc": vkc, "priority": 1, "outputs": ["x", "y", "z"],
+         "kp": 10.0, "active": True, "trajectory": line},
+        {"name": f"CC_Orientation_{i}", "vkc": vkc, "priority": 2,
+         "outputs": ["rx", "ry", "rz"], "kp": 10.0, "active": True},
+        {"name": f"CC_Posture_{i}", "priority": 3,
+         "outputs": [f"{robot}.{joint}" for joint in PANDA_JOINTS],
+         "kp": 1.0, "weights": 0.01, "active": True},
+    ]
 
 
 def pandas_application(n: int, solver: str = "weighted_qp") -> Application:
