@@ -193,16 +193,25 @@ def growth_exponent(sizes: tuple[int, ...], times: list[float]) -> float:
 
 
 def scale_cases(*, quick: bool = False) -> dict[str, dict[str, float]]:
-    """``pandas_<N>/<solver>`` for every size and solver, with the growth in N."""
+    """``pandas_<N>/<solver>`` for every size and solver, with the growth in N.
+
+    The sizes of one solver are measured in turns (rounds of 50 ticks of each size, one
+    after the other), so that a burst of load on a shared machine falls on every size
+    alike instead of on one of them: the growth is a ratio within one run.
+    """
     cases: dict[str, dict[str, float]] = {}
-    ticks = 100 if quick else 1000
-    warmup = 30 if quick else 200
+    rounds = 2 if quick else 20
     for solver in SCALE_SOLVERS:
+        apps = [pandas_application(n, solver) for n in SCALE_SIZES]
+        for app in apps:
+            _timed_ticks(app, None, 30 if quick else 200)
+        samples: list[list[np.ndarray]] = [[] for _ in apps]
+        for _ in range(rounds):
+            for app, collected in zip(apps, samples, strict=True):
+                collected.append(_timed_ticks(app, None, 50))
         medians: list[float] = []
-        for n in SCALE_SIZES:
-            app = pandas_application(n, solver)
-            _timed_ticks(app, None, warmup)
-            entry = _summary(_timed_ticks(app, None, ticks))
+        for n, collected in zip(SCALE_SIZES, samples, strict=True):
+            entry = _summary(np.concatenate(collected))
             medians.append(entry["tick_us_median"])
             cases[f"pandas_{n}/{solver}"] = entry
         last = cases[f"pandas_{SCALE_SIZES[-1]}/{solver}"]
