@@ -109,6 +109,17 @@ def _command_bench(args: argparse.Namespace) -> int:
 COMMAND_MODULES: tuple[str, ...] = ("backend.cli",)
 
 
+def _command_robots(args: argparse.Namespace) -> int:
+    from studio.robots.entries import catalogue, format_catalogue
+
+    entries = catalogue()
+    if args.json:
+        print(json.dumps([e.as_dict() for e in entries], indent=2))
+    else:
+        print(format_catalogue(entries))
+    return 0
+
+
 def _register_extensions(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     import importlib
 
@@ -170,6 +181,13 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--duration", type=positive_float, default=60.0, metavar="S",
                        help="real time of --live [s] (default 60)")
     bench.set_defaults(handler=_command_bench)
+    robots = commands.add_parser(
+        "robots", help="list the robot models of example-robot-data",
+        description="List the robot models a project can name in robots[].model: name, "
+        "category, DOF, end-effector frame candidates, source URDF (docs/projects.md).",
+    )
+    robots.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    robots.set_defaults(handler=_command_robots)
     project_commands.register(commands)  # validate, schema, export-task, import-task, import-lua
     sweep_commands.register(commands)  # sweep (docs/sweeps.md)
     _register_extensions(commands)

@@ -8,6 +8,7 @@ coordinates without any per-tick correction.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -165,20 +166,61 @@ class Robot:
         return np.asarray(pin.getFrameJacobian(self.model, self.data, frame_id, pin.WORLD))
 
 
-def load_urdf_model(urdf: Path, info: RobotModelInfo) -> pin.Model:
-    """Build the controlled pinocchio model of a URDF, locking ``info.locked_joints``."""
+@dataclass(frozen=True)
+class UrdfModels:
+    """The pinocchio models of a URDF as the studio prepares them.
+
+    Attributes:
+        full: the model of every joint (continuous joints as unlimited revolute joints, the
+            planar base's joints first when there is one).
+        model: the controlled model (``full`` with the locked joints removed).
+        text: the prepared URDF text (mesh paths resolved inside the mesh root), from
+            which collision and visual geometry are built.
+        locked_ids: joint ids of ``full`` removed in ``model``.
+        reference: configuration of ``full`` holding the locked joints' values.
+    """
+
+    full: pin.Model
+    model: pin.Model
+    text: str
+    locked_ids: tuple[int, ...]
+    reference: FloatArray
+
+
+def build_urdf_models(urdf: Path, info: RobotModelInfo) -> UrdfModels:
+    """Read, check and prepare ``urdf`` (:mod:`studio.robots.urdf_text`), then build its
+    pinocchio models, locking ``info.locked_joints``.
+
+    Raises:
+        UrdfError: the URDF is not valid (``file:line: why``), a mesh lies outside the
+            mesh root, or pinocchio cannot build it (the file and pinocchio's reason).
+    """
+    from studio.robots.urdf_text import UrdfError, prepared_urdf_text, read_urdf, renamed_joint
+
+    mesh_root = info.mesh_root if info.mesh_root is not None else urdf.parent
     try:
-        full = pin.buildModelFromUrdf(str(urdf))
+        text = prepared_urdf_text(read_urdf(urdf), info.planar_base, mesh_root)
+    except UrdfError as error:
+        raise UrdfError(f"cannot load URDF {error}") from None
+    try:
+        full = pin.buildModelFromXML(text)
     except (RuntimeError, ValueError) as error:
-        raise ValueError(f"cannot load URDF {urdf}: {error}") from error
-    if not info.locked_joints:
-        return full
+        raise UrdfError(f"cannot load URDF {urdf}: pinocchio refuses it: {error}") from None
     reference = pin.neutral(full)
     locked_ids = []
     for joint_name, value in zip(info.locked_joints, info.locked_values, strict=False):
         joint_id = full.getJointId(joint_name)
         if joint_id >= full.njoints:
-            raise ValueError(f"{urdf}: joint {joint_name!r} to lock does not exist")
+            joint_id = full.getJointId(renamed_joint(joint_name))
+        if joint_id >= full.njoints:
+            raise UrdfError(f"cannot load URDF {urdf}: joint {joint_name!r} to lock does not "
+                            "exist")
         locked_ids.append(joint_id)
         reference[full.idx_qs[joint_id]] = value
-    return pin.buildReducedModel(full, locked_ids, reference)
+    model = pin.buildReducedModel(full, locked_ids, reference) if locked_ids else full
+    return UrdfModels(full, model, text, tuple(locked_ids), reference)
+
+
+def load_urdf_model(urdf: Path, info: RobotModelInfo) -> pin.Model:
+    """Build the controlled pinocchio model of a URDF (see :func:`build_urdf_models`)."""
+    return build_urdf_models(urdf, info).model

@@ -1,0 +1,1 @@
+"""Robot models: the catalogue of example-robot-data, URDF reading and checks, uploads."""
