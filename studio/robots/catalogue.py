@@ -69,16 +69,16 @@ CURATED: dict[str, Curated] = {
         "arm", lock=r"^jointGripper$", home=(0.0, 1.2, -1.0, -0.2, 0.0, 0.0),
         end_effector="gripperStator", description="Unitree Z1, 6 joints (gripper locked)"),
     "so_arm_description/urdf/so100.urdf": Curated(
-        "arm", lock=r"^gripper$", home=(0.0, -1.0, 1.0, 0.5, 0.0), end_effector="jaw",
+        "arm", lock=r"^gripper$", home=(0.0, 1.0, -1.0, -0.5, 0.0), end_effector="jaw",
         description="SO-ARM100, 5 joints (gripper locked)"),
     "so_arm_description/urdf/so101.urdf": Curated(
         "arm", lock=r"^gripper$", home=(0.0, -1.0, 1.0, 0.5, 0.0),
         end_effector="gripper_frame_link", description="SO-101, 5 joints (gripper locked)"),
     "kinova_description/robots/kinova.urdf": Curated(
-        "arm", home=(0.0, 3.6, 1.0, 0.0, 0.0, 0.0), end_effector="j2s6s200_end_effector",
+        "arm", home=(4.8, 2.9, 1.0, 4.2, 1.4, 1.3), end_effector="j2s6s200_end_effector",
         description="Kinova Jaco2 j2s6s200, 6 joints"),
     "talos_data/robots/talos_left_arm.urdf": Curated(
-        "arm", lock=r"^gripper_left_joint$", home=(0.4, 0.2, -0.5, -1.2, 0.0, 0.0),
+        "arm", lock=r"^gripper_left_joint$", home=(1.2, 1.5, -1.6, 1.7, -0.1, 0.3),
         end_effector="gripper_left_base_link", description="TALOS's left arm, 6 joints"),
     "baxter_description/urdf/baxter.urdf": Curated(
         "dual_arm", lock=r"_gripper_._finger_joint$", end_effector="left_gripper",

@@ -198,8 +198,9 @@ def _link_attribute(document: UrdfDocument, joint: ET.Element, tag: str, name: s
     if not link:
         raise UrdfError(f"{document.where(joint)}: joint {name!r} has no <{tag} link=...>")
     if link not in links:
-        raise UrdfError(f"{document.where(element if element is not None else joint)}: joint {name!r}: {tag} link "
-                        f"{link!r} does not exist")
+        at = element if element is not None else joint
+        raise UrdfError(f"{document.where(at)}: joint {name!r}: {tag} link {link!r} does "
+                        "not exist")
     return link
 
 
