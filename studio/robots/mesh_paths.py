@@ -3,8 +3,8 @@
 A URDF names its meshes in ``<mesh filename=...>`` as
 
 * ``package://pkg/rest`` — ROS's package path: looked up as ``A/pkg/rest`` and, when ``A``
-  itself is named ``pkg``, ``A/rest``, for ``A`` the URDF's folder and each folder above
-  it up to the root folder (the first that exists is taken);
+  itself is named ``pkg`` or is the root folder, ``A/rest``, for ``A`` the URDF's folder
+  and each folder above it up to the root folder (the first that exists is taken);
 * a relative path — relative to the URDF's folder;
 * ``file://...`` or an absolute path — taken as it is.
 
@@ -44,7 +44,7 @@ def resolve_mesh(filename: str, urdf: Path, mesh_root: Path, *, must_exist: bool
         candidates = []
         for base in (folder, *folder.parents):
             candidates.append(base / rest)
-            if base.name == rest.parts[0] and len(rest.parts) > 1:
+            if (base.name == rest.parts[0] or base == root) and len(rest.parts) > 1:
                 candidates.append(base.joinpath(*rest.parts[1:]))
             if base == root or not base.is_relative_to(root):
                 break

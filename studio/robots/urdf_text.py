@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
+from itertools import pairwise
 from pathlib import Path
 from xml.parsers import expat
 
@@ -279,7 +280,7 @@ def _add_planar_base(root: ET.Element, base: PlanarBase) -> None:
              (first, (yaw_name, "revolute", "0 0 1"))]
     for link, _joint in chain[:-1]:
         root.append(ET.Element("link", {"name": link}))
-    for (parent, _), (child, joint) in zip(chain, chain[1:], strict=False):
+    for (parent, _), (child, joint) in pairwise(chain):
         assert joint is not None
         name, kind, axis = joint
         element = ET.SubElement(root, "joint", {"name": name, "type": kind})
