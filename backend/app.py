@@ -30,6 +30,7 @@ from backend.routes import (
 )
 from backend.routes import joint_weights as joint_weight_routes
 from backend.routes import replay as replay_routes
+from backend.routes import robots as robot_routes
 from backend.routes import viewer as viewer_routes
 from backend.security import (
     DEFAULT_MAX_BODY_BYTES,
@@ -146,6 +147,7 @@ ROUTERS: tuple[APIRouter, ...] = (
     run.router, project.router, elements.router, joint_weight_routes.router, studio.router,
     start_pose.router, packages.router, teaching.router, skills.router, sweeps.router,
     viewer_routes.router, collision_routes.router, replay_routes.router,
+    robot_routes.router,
 )
 
 

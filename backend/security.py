@@ -39,7 +39,7 @@ DEFAULT_MAX_BODY_BYTES = 1 << 20
 LARGE_BODY_PATHS: dict[str, int] = {
     path: 11 << 20
     for path in ("/api/packages/import", "/api/packages/inspect", "/api/packages/check")
-}
+} | {"/api/robots/upload": 65 << 20}  # robot zips: 64 MB (studio.robots.upload)
 #: Paths open without the token: the landing page and the API's documentation.
 PUBLIC_PATHS = frozenset({"/", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json"})
 TOKEN_HEADER = "x-itasc-token"

@@ -133,7 +133,7 @@ def test_a_project_urdf_whose_mesh_leaves_the_project_is_refused(project: Path) 
         Robot.from_model_name("A", "robots/arm.urdf", project_dir=project)
     (project / "robots" / "link.stl").symlink_to(project.parent / "secret.stl")
     (project / "robots" / "arm.urdf").write_text(ARM.format(mesh="link.stl"))
-    with pytest.raises(ValueError, match="'link.stl' lies outside"):
+    with pytest.raises(ValueError, match=r"'link\.stl' lies outside"):
         Robot.from_model_name("A", "robots/arm.urdf", project_dir=project)
     (project / "robots" / "arm.urdf").write_text(ARM.format(mesh="../inside.stl"))
     assert Robot.from_model_name("A", "robots/arm.urdf", project_dir=project).n_joints == 1
