@@ -10,6 +10,7 @@ frame's nodes; a rename removes the old name's nodes and adds the new one's.
 
 from __future__ import annotations
 
+import io
 import logging
 from collections.abc import Callable
 from functools import partial
@@ -25,6 +26,7 @@ from backend.viewer.drags import GizmoDrags
 from backend.viewer.geometry import chain_label_groups, ghost_label, scene_tasks
 from studio.project.schema import CCSpec, ProjectSpec, VKCSpec
 from studio.scene.models import resolve_robot_model
+from studio.scene.robot import prepared_urdf
 from studio.snapshot import BEAM_LENGTH, LASER_CHAINS
 from studio.spatial import FloatArray
 
@@ -328,9 +330,10 @@ class SceneNodes:
         try:
             import yourdfpy
 
-            urdf_path, _info = resolve_robot_model(model, self.project_dir)
-            urdf = yourdfpy.URDF.load(
-                urdf_path, build_scene_graph=True, load_meshes=True,
+            urdf_path, info = resolve_robot_model(model, self.project_dir)
+            urdf = yourdfpy.URDF.load(  # mesh paths confined to the project (studio.robots)
+                io.StringIO(prepared_urdf(urdf_path, info)), build_scene_graph=True,
+                load_meshes=True,
                 filename_handler=partial(yourdfpy.filename_handler_magic, dir=urdf_path.parent),
             )
         except Exception:

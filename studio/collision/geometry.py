@@ -17,7 +17,6 @@ culling of :mod:`studio.collision.constraints`.
 
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,9 +25,9 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from studio.scene.models import example_robot_data_dir, resolve_robot_model
+from studio.scene.models import resolve_robot_model
 from studio.scene.objects import SceneObject, Shape
-from studio.scene.robot import Robot
+from studio.scene.robot import Robot, build_urdf_models
 from studio.scene.scene import Scene
 from studio.spatial import FloatArray
 
@@ -124,19 +123,11 @@ class SceneGeometry:
         if not robot.source:
             return  # a robot built from a bare pinocchio model has no collision geometry
         urdf, info = resolve_robot_model(robot.source, project_dir)
-        full = pin.buildModelFromUrdf(str(urdf))
-        package_dirs = [str(urdf.parent)]
-        with contextlib.suppress(FileNotFoundError):
-            package_dirs.append(str(example_robot_data_dir().parent.parent))
-        geometry = pin.buildGeomFromUrdf(full, str(urdf), pin.COLLISION, package_dirs=package_dirs)
-        if info.locked_joints:
-            reference = pin.neutral(full)
-            locked = []
-            for joint_name, value in zip(info.locked_joints, info.locked_values, strict=False):
-                joint_id = full.getJointId(joint_name)
-                locked.append(joint_id)
-                reference[full.idx_qs[joint_id]] = value
-            _, (geometry,) = pin.buildReducedModel(full, [geometry], locked, reference)
+        models = build_urdf_models(urdf, info)  # mesh paths confined (studio.robots)
+        geometry = pin.buildGeomFromUrdfString(models.full, models.text, pin.COLLISION)
+        if models.locked_ids:
+            _, (geometry,) = pin.buildReducedModel(
+                models.full, [geometry], list(models.locked_ids), models.reference)
         for index, item in enumerate(geometry.geometryObjects):
             item.geometry = convex_of(item.geometry)
             link = str(robot.model.frames[int(item.parentFrame)].name)  # (same reduction)

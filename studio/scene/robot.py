@@ -187,6 +187,23 @@ class UrdfModels:
     reference: FloatArray
 
 
+def prepared_urdf(urdf: Path, info: RobotModelInfo) -> str:
+    """The prepared text of ``urdf`` (checked; continuous joints, planar base and mesh paths
+    confined to ``info.mesh_root`` as in :func:`studio.robots.urdf_text.prepared_urdf_text`):
+    what every reader of a robot's URDF (model, collision and visual geometry) reads.
+
+    Raises:
+        UrdfError: ``cannot load URDF file:line: why``.
+    """
+    from studio.robots.urdf_text import UrdfError, prepared_urdf_text, read_urdf
+
+    mesh_root = info.mesh_root if info.mesh_root is not None else urdf.parent
+    try:
+        return prepared_urdf_text(read_urdf(urdf), info.planar_base, mesh_root)
+    except UrdfError as error:
+        raise UrdfError(f"cannot load URDF {error}") from None
+
+
 def build_urdf_models(urdf: Path, info: RobotModelInfo) -> UrdfModels:
     """Read, check and prepare ``urdf`` (:mod:`studio.robots.urdf_text`), then build its
     pinocchio models, locking ``info.locked_joints``.
@@ -195,13 +212,9 @@ def build_urdf_models(urdf: Path, info: RobotModelInfo) -> UrdfModels:
         UrdfError: the URDF is not valid (``file:line: why``), a mesh lies outside the
             mesh root, or pinocchio cannot build it (the file and pinocchio's reason).
     """
-    from studio.robots.urdf_text import UrdfError, prepared_urdf_text, read_urdf, renamed_joint
+    from studio.robots.urdf_text import UrdfError, renamed_joint
 
-    mesh_root = info.mesh_root if info.mesh_root is not None else urdf.parent
-    try:
-        text = prepared_urdf_text(read_urdf(urdf), info.planar_base, mesh_root)
-    except UrdfError as error:
-        raise UrdfError(f"cannot load URDF {error}") from None
+    text = prepared_urdf(urdf, info)
     try:
         full = pin.buildModelFromXML(text)
     except (RuntimeError, ValueError) as error:
