@@ -6,6 +6,7 @@ import { clone } from "./draft";
 import { fieldsFromSchema, Form, parseForm, type FieldDef, type FormValues } from "./forms";
 import type { StudioContext } from "./App";
 import type { Selection } from "./Inspector";
+import { RobotPicker } from "./RobotPicker";
 
 export type AddKind = "robot" | "object" | "frame" | "vkc" | "cc";
 
@@ -73,7 +74,7 @@ export function buildFields(kind: AddKind, ctx: StudioContext, values: FormValue
   const bodyNames = [...draft.robots.map((r) => r.name), ...draft.objects.map((o) => o.name)];
   const frames = draft.object_frames.map((f) => f.name);
   switch (kind) {
-    case "robot": return fieldsFromSchema(schema, DEFS.robot, { model: { kind: "select", options: catalog?.robot_models.map((m) => m.name) ?? [], help: "example-robot-data model (or a URDF path in the project: type it in the YAML)" }, q: { kind: "numlist", unit: "rad" } }, ["joint_weights", "locked_joints"]); // Wq: the inspector's joint table (JointWeights.tsx)
+    case "robot": return fieldsFromSchema(schema, DEFS.robot, { model: { kind: "text", help: "pick a model above (example-robot-data), or a URDF path in the project (an uploaded robot: robots/NAME/…)" }, q: { kind: "numlist", unit: "rad" } }, ["joint_weights", "locked_joints"]); // Wq: the inspector's joint table (JointWeights.tsx)
     case "object": {
       const fields = fieldsFromSchema(schema, DEFS.object, { model: { kind: "select", options: catalog?.object_models ?? [], help: "primitive shape; empty parameters: its default size" } }, ["motion", "uncertainty"]);
       const model = values.model as string;
@@ -181,6 +182,7 @@ export function AddDialog({ kind, ctx, close, select }: { kind: AddKind; ctx: St
       <div className="modal" data-testid={`add-${kind}-dialog`}>
         <h3>{TITLES[kind]}</h3>
         <p className="muted">Added to the draft; <b>Configure</b> or <b>Start</b> puts it in the running session, <b>Save</b> in the file.</p>
+        {kind === "robot" && <RobotPicker value={values.model as string | undefined} onPick={(model) => change("model", model)} />}
         <Form fields={fields} values={values} errors={errors} onChange={change} idPrefix={`add-${kind}`} />
         {other.length > 0 && <div className="error block" role="alert">{other.map((m) => <div key={m}>{m}</div>)}</div>}
         <div className="buttons">
