@@ -55,7 +55,8 @@ class RobotSpec(_Strict):
     """A robot: a model by short name (``panda``, ``ur5``) or URDF path, and its base pose."""
 
     name: Name
-    model: str = Field(min_length=1, description="short name (panda, ur5, ...) or URDF path")
+    model: str = Field(min_length=1, description="a model of `itasc-studio robots` (panda, "
+                       "ur5, xarm7, pr2, ...) or a URDF path in the project")
     base: Pose = Field(default_factory=Pose)
 
     @field_validator("model")
