@@ -21,8 +21,8 @@ import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from studio.robots.model_info import ROBOT_MODELS, RobotModelInfo, example_robot_data_dir
 from studio.robots.urdf_text import PlanarBase, UrdfError, read_urdf
-from studio.scene.models import ROBOT_MODELS, RobotModelInfo, example_robot_data_dir
 
 #: Categories of models, in the order menus list them.
 CATEGORIES = ("arm", "dual_arm", "mobile_manipulator", "humanoid", "legged", "hand",

@@ -14,6 +14,7 @@ from typing import Any
 import pinocchio as pin
 
 from studio.robots.catalogue import CATEGORIES, CatalogueSource, catalogue_sources
+from studio.scene.robot import Robot
 
 #: Most end-effector candidates listed per model.
 MAX_END_EFFECTORS = 8
@@ -68,8 +69,6 @@ def end_effector_candidates(model: pin.Model, preferred: str = "") -> tuple[str,
 
 def load_entry(source: CatalogueSource) -> RobotEntry:
     """Load one model of the catalogue; a model that cannot be loaded keeps its reason."""
-    from studio.scene.robot import Robot
-
     curated = source.curated
     description = curated.description or f"{source.name} ({source.relative})"
     try:

@@ -11,8 +11,8 @@ A URDF names its meshes in ``<mesh filename=...>`` as
 Whatever the form, the resolved file (links followed) must lie inside the *root folder*:
 the project folder for a project's URDF, the upload for an uploaded one, the
 example-robot-data share folder for its models. A mesh that climbs out (``..``, an
-absolute path, a link) is refused with a :class:`~studio.robots.urdf_text.UrdfError`
-naming the URDF's line.
+absolute path, a link) is refused with a :class:`MeshPathError` that carries the
+``<mesh>`` element (:mod:`studio.robots.urdf_text` turns it into ``file:line: why``).
 """
 
 from __future__ import annotations
@@ -20,7 +20,13 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from pathlib import Path, PurePosixPath
 
-from studio.robots.urdf_text import UrdfDocument, UrdfError
+
+class MeshPathError(ValueError):
+    """A mesh path that cannot be used; ``element`` is its ``<mesh>`` in the original."""
+
+    def __init__(self, element: ET.Element, message: str) -> None:
+        super().__init__(message)
+        self.element = element
 
 
 def mesh_elements(root: ET.Element) -> list[ET.Element]:
@@ -61,24 +67,25 @@ def resolve_mesh(filename: str, urdf: Path, mesh_root: Path, *, must_exist: bool
     return resolved
 
 
-def confine_meshes(root: ET.Element, document: UrdfDocument, mesh_root: Path, *,
+def confine_meshes(root: ET.Element, original: ET.Element, urdf: Path, mesh_root: Path, *,
                    must_exist: bool = False) -> None:
-    """Rewrite every ``<mesh filename>`` of ``root`` (a copy of ``document.root``, same
-    order of elements) to its resolved absolute path inside ``mesh_root``.
+    """Rewrite every ``<mesh filename>`` of ``root`` (a copy of the URDF ``original`` read
+    from the file ``urdf``, same order of elements) to its resolved absolute path inside
+    ``mesh_root``.
 
     Raises:
-        UrdfError: a mesh outside ``mesh_root`` or missing (``must_exist``), with its line.
+        MeshPathError: a mesh without a filename, outside ``mesh_root`` or missing
+            (``must_exist``), with its element in ``original``.
     """
-    originals = mesh_elements(document.root)
-    for original, mesh in zip(originals, mesh_elements(root), strict=True):
+    for source, mesh in zip(mesh_elements(original), mesh_elements(root), strict=True):
         filename = mesh.get("filename")
         if not filename:
-            raise UrdfError(f"{document.where(original)}: <mesh> has no filename attribute")
+            raise MeshPathError(source, "<mesh> has no filename attribute")
         try:
-            mesh.set("filename", str(resolve_mesh(filename, document.path, mesh_root,
+            mesh.set("filename", str(resolve_mesh(filename, urdf, mesh_root,
                                                   must_exist=must_exist)))
         except ValueError as error:
-            raise UrdfError(f"{document.where(original)}: {error}") from None
+            raise MeshPathError(source, str(error)) from None
 
 
-__all__ = ["confine_meshes", "mesh_elements", "resolve_mesh"]
+__all__ = ["MeshPathError", "confine_meshes", "mesh_elements", "resolve_mesh"]

@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from studio.scene.models import resolve_robot_model
+from studio.scene.robot import build_urdf_models
 from studio.spatial import FloatArray
 
 #: Side of the thumbnail [px].
@@ -48,9 +50,6 @@ _VERSION = "1"
 def robot_triangles(name: str) -> tuple[FloatArray, np.ndarray]:
     """Vertices (n × 3, world, home configuration) and triangles (m × 3) of catalogue
     model ``name``'s visual geometry."""
-    from studio.scene.models import resolve_robot_model
-    from studio.scene.robot import build_urdf_models
-
     urdf, info = resolve_robot_model(name)
     models = build_urdf_models(urdf, info)
     visual = pin.buildGeomFromUrdfString(models.full, models.text, pin.VISUAL)
@@ -180,8 +179,6 @@ def cache_dir() -> Path:
 def thumbnail_png(name: str) -> bytes:
     """The PNG thumbnail of catalogue model ``name`` (rendered once, then from the cache,
     keyed by the URDF's size and time stamp)."""
-    from studio.scene.models import resolve_robot_model
-
     urdf, _info = resolve_robot_model(name)
     stat = urdf.stat()
     key = hashlib.sha256(f"{_VERSION}:{name}:{urdf}:{stat.st_size}:{stat.st_mtime_ns}:{SIZE}"

@@ -29,6 +29,8 @@ from itertools import pairwise
 from pathlib import Path
 from xml.parsers import expat
 
+from studio.robots.mesh_paths import MeshPathError, confine_meshes
+
 #: The joint types of URDF.
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 #: Largest URDF file read [bytes] (PR2's URDF, the largest of example-robot-data, is 0.4 MB).
@@ -237,11 +239,13 @@ def prepared_urdf_text(document: UrdfDocument, planar_base: PlanarBase | None = 
     Raises:
         UrdfError: a mesh outside ``mesh_root`` (or missing, ``meshes_must_exist``).
     """
-    from studio.robots.mesh_paths import confine_meshes
-
     root = _copy(document.root)
     if mesh_root is not None:
-        confine_meshes(root, document, mesh_root, must_exist=meshes_must_exist)
+        try:
+            confine_meshes(root, document.root, document.path, mesh_root,
+                           must_exist=meshes_must_exist)
+        except MeshPathError as error:
+            raise UrdfError(f"{document.where(error.element)}: {error}") from None
     links = {link.get("name") for link in root.findall("link")}
     for joint in root.findall("joint"):
         name = joint.get("name")

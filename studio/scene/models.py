@@ -12,89 +12,11 @@ package's share folder.
 
 from __future__ import annotations
 
-import sys
-import sysconfig
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:
-    from studio.robots.urdf_text import PlanarBase
-
-
-@dataclass(frozen=True)
-class RobotModelInfo:
-    """A ready robot model.
-
-    Attributes:
-        short_name: the name used in projects (``panda``).
-        urdf: path of the URDF relative to example-robot-data's ``robots/`` folder.
-        locked_joints: joints removed from the controlled model (held at ``locked_values``).
-        home: joint positions [rad, m] of the controlled joints used when a project gives none.
-        description: one line for menus.
-        planar_base: a mobile base (x, y, yaw joints) added in front of the URDF's root.
-        mesh_root: the folder the URDF's mesh files must lie in (None: the URDF's folder).
-    """
-
-    short_name: str
-    urdf: str
-    locked_joints: tuple[str, ...] = ()
-    home: tuple[float, ...] = ()
-    description: str = ""
-    locked_values: tuple[float, ...] = field(default=())
-    planar_base: PlanarBase | None = None
-    mesh_root: Path | None = None
-
-
-ROBOT_MODELS: dict[str, RobotModelInfo] = {
-    info.short_name: info
-    for info in (
-        RobotModelInfo(
-            "panda",
-            "panda_description/urdf/panda.urdf",
-            locked_joints=("panda_finger_joint1", "panda_finger_joint2"),
-            locked_values=(0.02, 0.02),
-            home=(0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785),
-            description="Franka Emika Panda, 7 joints (fingers locked)",
-        ),
-        RobotModelInfo(
-            "ur5",
-            "ur_description/urdf/ur5_robot.urdf",
-            home=(0.0, -1.571, 1.571, -1.571, -1.571, 0.0),
-            description="Universal Robots UR5, 6 joints",
-        ),
-        RobotModelInfo(
-            "ur3",
-            "ur_description/urdf/ur3_robot.urdf",
-            home=(0.0, -1.571, 1.571, -1.571, -1.571, 0.0),
-            description="Universal Robots UR3, 6 joints",
-        ),
-        RobotModelInfo(
-            "ur10",
-            "ur_description/urdf/ur10_robot.urdf",
-            home=(0.0, -1.571, 1.571, -1.571, -1.571, 0.0),
-            description="Universal Robots UR10, 6 joints",
-        ),
-    )
-}
-
-
-def example_robot_data_dir() -> Path:
-    """Return the ``robots/`` folder of the installed ``example-robot-data`` package.
-
-    Raises:
-        FileNotFoundError: the package is not installed in this Python environment.
-    """
-    relative = Path("cmeel.prefix") / "share" / "example-robot-data" / "robots"
-    candidates = [Path(sysconfig.get_paths()["purelib"]), *(Path(p) for p in sys.path if p)]
-    for base in candidates:
-        path = base / relative
-        if path.is_dir():
-            return path
-    raise FileNotFoundError(
-        "example-robot-data is not installed (no cmeel.prefix/share/example-robot-data/robots "
-        "on sys.path); install the project with its dependencies"
-    )
+from studio.project.paths import inside_project
+from studio.robots.catalogue import find_source
+from studio.robots.model_info import ROBOT_MODELS, RobotModelInfo, example_robot_data_dir
 
 
 def resolve_robot_model(model: str, project_dir: Path | None = None) -> tuple[Path, RobotModelInfo]:
@@ -110,8 +32,6 @@ def resolve_robot_model(model: str, project_dir: Path | None = None) -> tuple[Pa
         ValueError: neither a known name nor an existing ``.urdf`` file, or a path that
             leaves the project folder.
     """
-    from studio.robots.catalogue import find_source
-
     if model in ROBOT_MODELS:
         source = find_source(model)
         if source is not None:
@@ -124,8 +44,6 @@ def resolve_robot_model(model: str, project_dir: Path | None = None) -> tuple[Pa
     path = Path(model)
     mesh_root: Path | None = None
     if not path.is_absolute() and project_dir is not None:
-        from studio.project.paths import inside_project
-
         path = inside_project(project_dir, model, "robot model")
         mesh_root = project_dir
     elif path.is_absolute():
@@ -142,3 +60,6 @@ def resolve_robot_model(model: str, project_dir: Path | None = None) -> tuple[Pa
         f"unknown robot model {model!r}: use a short name ({known}), a model of "
         "`itasc-studio robots` or the path of a .urdf file"
     )
+
+
+__all__ = ["ROBOT_MODELS", "RobotModelInfo", "example_robot_data_dir", "resolve_robot_model"]

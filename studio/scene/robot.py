@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from studio.robots.urdf_text import UrdfError, prepared_urdf_text, read_urdf, renamed_joint
 from studio.scene.models import RobotModelInfo, resolve_robot_model
 from studio.spatial import FloatArray
 
@@ -195,8 +196,6 @@ def prepared_urdf(urdf: Path, info: RobotModelInfo) -> str:
     Raises:
         UrdfError: ``cannot load URDF file:line: why``.
     """
-    from studio.robots.urdf_text import UrdfError, prepared_urdf_text, read_urdf
-
     mesh_root = info.mesh_root if info.mesh_root is not None else urdf.parent
     try:
         return prepared_urdf_text(read_urdf(urdf), info.planar_base, mesh_root)
@@ -212,8 +211,6 @@ def build_urdf_models(urdf: Path, info: RobotModelInfo) -> UrdfModels:
         UrdfError: the URDF is not valid (``file:line: why``), a mesh lies outside the
             mesh root, or pinocchio cannot build it (the file and pinocchio's reason).
     """
-    from studio.robots.urdf_text import UrdfError, renamed_joint
-
     text = prepared_urdf(urdf, info)
     try:
         full = pin.buildModelFromXML(text)
