@@ -4,54 +4,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from studio.application import SOLVERS
+from studio.cli_arguments import event_argument, positive_float
 from studio.project import commands as project_commands
 from studio.project.errors import ProjectValidationError
 from studio.project.io import ProjectError, build_application, load_project
 from studio.sweep import cli as sweep_commands
 
 DEFAULT_PROJECT = Path(__file__).resolve().parent.parent / "projects" / "trace_line"
-
-
-def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value > 0 or value != value or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return value
-
-
-_EVENT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
-
-
-def event_argument(text: str) -> tuple[float, str]:
-    """``T:NAME`` of ``run --event``: a time ≥ 0 [s] and an event name (``3.5:e_next``)."""
-    time_text, colon, name = text.partition(":")
-    if not colon:
-        raise argparse.ArgumentTypeError(f"expected T:NAME (e.g. 3.5:e_next), got {text!r}")
-    try:
-        t = float(time_text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"the time of {text!r} is not a number (expected T:NAME, e.g. 3.5:e_next)"
-        ) from None
-    if not (math.isfinite(t) and t >= 0.0):
-        raise argparse.ArgumentTypeError(f"the time of {text!r} must be ≥ 0 s")
-    if not _EVENT_NAME.fullmatch(name):
-        raise argparse.ArgumentTypeError(
-            f"the event name of {text!r} must be a name like e_next (letters, digits, _)"
-        )
-    if name == "e_done":
-        raise argparse.ArgumentTypeError("e_done is local to an FSM and cannot be sent")
-    return t, name
 
 
 def _command_run(args: argparse.Namespace) -> int:

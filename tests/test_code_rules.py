@@ -9,9 +9,9 @@
   each saying why in a ``# Long module:`` comment at its top;
 * short functions: none over :data:`LONG_FUNCTION` lines except the documented hot paths
   of :data:`LONG_FUNCTIONS_ALLOWED`;
-* layers, not loops: no import cycle among the modules of ``studio/`` through their
-  module-level imports (those under ``if TYPE_CHECKING:`` aside), and none inside
-  ``studio/project/`` even through imports deferred into functions.
+* layers, not loops: no import cycle among the modules of ``studio/`` or of ``backend/``,
+  through their module-level imports (those under ``if TYPE_CHECKING:`` aside) or
+  through imports deferred into functions.
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ from __future__ import annotations
 import ast
 from collections.abc import Iterator
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("studio", "backend")
@@ -243,18 +245,18 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
     return None
 
 
-def test_no_import_cycle_among_studio_modules() -> None:
-    cycle = find_cycle(import_graph(ROOT, "studio"))
+@pytest.mark.parametrize("package", PACKAGES)
+def test_no_import_cycle_among_modules(package: str) -> None:
+    cycle = find_cycle(import_graph(ROOT, package))
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
 
 
-def test_no_import_cycle_in_the_project_package_even_deferred() -> None:
+@pytest.mark.parametrize("package", PACKAGES)
+def test_no_import_cycle_even_through_deferred_imports(package: str) -> None:
     """``studio/project`` once hid a cycle (io -> validation -> yaml_io -> validation)
-    behind imports inside functions; it is layered now, deferred imports included."""
-    graph = import_graph(ROOT, "studio", deferred=True)
-    project = {m: {t for t in targets if t.startswith("studio.project")}
-               for m, targets in graph.items() if m.startswith("studio.project")}
-    cycle = find_cycle(project)
+    behind imports inside functions, and ``studio.cli`` <-> ``studio.sweep.cli`` another;
+    both packages are layered now, imports inside functions included."""
+    cycle = find_cycle(import_graph(ROOT, package, deferred=True))
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
 
 

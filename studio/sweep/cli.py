@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any, TextIO
 
+from studio.cli_arguments import event_argument, positive_float
 from studio.sweep.paths import ParameterError
 from studio.sweep.results import ResultRow
 from studio.sweep.runner import SweepProgress, prepare_sweep, run_sweep
@@ -42,8 +43,6 @@ def _saved_arguments(args: argparse.Namespace) -> argparse.Namespace:
     saved = json.loads(saved_file.read_text(encoding="utf-8"))
     if args.out is not None and Path(args.out) != Path(args.resume):
         raise ParameterError("--resume DIR continues DIR: give no other --out")
-    from studio.cli import event_argument as _event
-
     args.out = args.resume
     args.project = args.project or saved["project"]
     args.param = args.param or saved["params"]
@@ -51,7 +50,7 @@ def _saved_arguments(args: argparse.Namespace) -> argparse.Namespace:
     args.seed = args.seed if args.seed is not None else saved["seed"]
     args.duration = args.duration if args.duration is not None else saved["duration_s"]
     args.objective = args.objective if args.objective is not None else saved["objective"]
-    args.event = args.event or [_event(text) for text in saved["events"]]
+    args.event = args.event or [event_argument(text) for text in saved["events"]]
     return args
 
 
@@ -113,8 +112,6 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
 
 def register(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``sweep`` to the ``itasc-studio`` sub-commands."""
-    from studio.cli import event_argument as _event
-    from studio.cli import positive_float as _positive_float
 
     sweep = commands.add_parser(
         "sweep",
@@ -132,7 +129,7 @@ def register(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
                        help="draws of the normal/uniform parameters")
     sweep.add_argument("--seed", type=int, default=None, metavar="S",
                        help="seed of the draws (default 0)")
-    sweep.add_argument("--duration", type=_positive_float, default=None, metavar="S",
+    sweep.add_argument("--duration", type=positive_float, default=None, metavar="S",
                        help="simulated time of each run [s] (default 10)")
     sweep.add_argument("--objective", default=None, metavar="EXPR",
                        help="the number to minimise, over the run report's fields, e.g. "
@@ -140,7 +137,8 @@ def register(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
                        "top-priority CCs with penalties)")
     sweep.add_argument("--threshold", type=float, default=None, metavar="X",
                        help="also count the runs whose objective is ≤ X")
-    sweep.add_argument("--event", type=_event, action="append", default=[], metavar="T:NAME",
+    sweep.add_argument("--event", type=event_argument, action="append", default=[],
+                       metavar="T:NAME",
                        help="send the event NAME to the skills at time T [s] in every run")
     sweep.add_argument("--out", default=None, metavar="DIR", help="folder of the results")
     sweep.add_argument("--address", default=None, metavar="ADDR",
