@@ -19,6 +19,9 @@ events given as ``(T, NAME)`` are sent just before the first step at a time ≥ 
 step handles them. ``fsm_trace`` (every state change) and ``events`` (every event raised,
 with its time and source) then come from the supervisor, ``tick_us`` includes the
 supervisor step, and ``skills_us`` {``median``, ``p99``, ``max``} is the step alone.
+``skills_end`` {machine: {``state``, ``done``}} says where each machine's skill states rested
+when the run ended (before the FSMs were stopped): ``done`` when that state is ``final`` or
+an intended end (``end: true``), else the machine was still waiting there.
 
 It also names the ``solver``, says whether ``joint_limits`` were enforced (QP solvers), has
 per range output ``ranges`` {``CC.output``: {``range``, ``y_min``, ``y_max``,
@@ -337,10 +340,12 @@ class _HeadlessRun:
             "events": [record.to_dict() for record in self.logged_events],
         }
         skills_us: dict[str, float] | None = None
+        skills_end: dict[str, dict[str, Any]] = {}
         if self.session is not None:
             if self.next_event < len(self.pending):
                 late = ", ".join(f"{t:g}:{name}" for t, name in self.pending[self.next_event:])
                 warnings.append(f"events after the end of the run were not sent: {late}")
+            skills_end = self.session.skill_ends()  # before the FSMs are stopped
             self.session.stop()
             fsm = self.session.report()
             skills_us = duration_summary(self.skills_ns[:done])
@@ -350,5 +355,6 @@ class _HeadlessRun:
             "skills_us": skills_us,
             "fsm_trace": fsm["fsm_trace"],
             "events": fsm["events"],
+            "skills_end": skills_end,
             "warnings": warnings,
         }

@@ -125,6 +125,11 @@ def format_summary(report: dict[str, Any]) -> str:
             f"p99 {skills['p99']:.1f} us, max {skills['max']:.1f} us; "
             f"{len(report['fsm_trace'])} state changes, {len(report['events'])} events"
         )
+    ends = report.get("skills_end")
+    if ends:
+        lines.append("skills at the end: " + ", ".join(
+            f"{machine} {end['state']} ({'done' if end['done'] else 'not an intended end'})"
+            for machine, end in ends.items()))
     lines += [
         f"loop closure residual max: {report['loop_closure_residual_max']:.2e}",
         f"limit saturations: {report['limit_saturations']['total']}"

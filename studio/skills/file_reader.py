@@ -48,6 +48,7 @@ _STATE_KEYS = {
     "description",
     "initial",
     "final",
+    "end",
     "entry",
     "exit",
     "do",
@@ -300,6 +301,7 @@ class SkillFileReader:
             state = parent.state(
                 name,
                 final=self.boolean(fields["final"][1], "final") if "final" in fields else False,
+                end=self.boolean(fields["end"][1], "end") if "end" in fields else False,
                 entry=self.actions(fields["entry"][1], "entry") if "entry" in fields else (),
                 exit=self.actions(fields["exit"][1], "exit") if "exit" in fields else (),
                 do=self.actions(fields["do"][1], "do") if "do" in fields else (),

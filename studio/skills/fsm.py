@@ -2,8 +2,9 @@
 :mod:`studio.skills.fsm_run`).
 
 Model: a :class:`StateMachine` has an implicit root state (always active); states may have
-sub-states (then they name an ``initial`` one) or be ``final``. A transition belongs to its
-source state and is triggered by
+sub-states (then they name an ``initial`` one) or be ``final``; a state marked ``end`` is an
+intended end (the machine rests there on purpose; unlike ``final`` it raises nothing). A
+transition belongs to its source state and is triggered by
 
 * ``event``: that event arrives (optionally also requiring ``when_all``);
 * ``when_all`` alone: the arrival of the last missing one of these events, counted since
@@ -108,6 +109,8 @@ class State:
     parent: State | None = None
     initial: str | None = None
     final: bool = False
+    #: an intended end: the machine rests here on purpose, its work done (raises nothing)
+    end: bool = False
     entry: list[Action] = field(default_factory=list)
     exit: list[Action] = field(default_factory=list)
     do: list[Action] = field(default_factory=list)
@@ -143,6 +146,7 @@ class State:
         *,
         initial: str | None = None,
         final: bool = False,
+        end: bool = False,
         entry: Iterable[Action] = (),
         exit: Iterable[Action] = (),
         do: Iterable[Action] = (),
@@ -155,6 +159,7 @@ class State:
             parent=self,
             initial=initial,
             final=final,
+            end=end,
             entry=list(entry),
             exit=list(exit),
             do=list(do),

@@ -75,6 +75,17 @@ class MachineRun:
     def is_active(self, name: str) -> bool:
         return any(s.name == name for s in self.chain[1:])
 
+    def skill_end(self) -> tuple[str, bool] | None:
+        """Where the machine's skill states rest: the path of the innermost active state
+        below the level's ``Running`` state (the skill file's states) and whether it is done
+        (that state or one around it is final or an intended end, ``end``); None when no
+        skill state is active (a lifecycle state such as Configuring or Stopped)."""
+        if len(self.chain) < 3 or self.chain[1].name != "Running":
+            return None
+        part = self.chain[2:]
+        names = "/".join(s.name for s in part)
+        return names, any(s.final or s.end for s in part)
+
     def time_in(self, state: State, now: float) -> float:
         return now - self.entered_at.get(id(state), now)
 

@@ -246,6 +246,11 @@ class ProjectSkills:
             for state in states
         )
 
+    def skill_ends(self) -> dict[str, dict[str, Any]]:
+        """Where each machine's skill states rest now and whether that is done
+        (:meth:`Supervisor.skill_ends`; take it before :meth:`stop`)."""
+        return self.supervisor.skill_ends()
+
     def report(self) -> dict[str, list[dict[str, Any]]]:
         """``fsm_trace`` and ``events`` for a run report."""
         return self.supervisor.report()

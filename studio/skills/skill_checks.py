@@ -8,7 +8,7 @@ as a run would (:func:`studio.skills.files.read_skill_file`,
 problem has a ``file:line:column``; the element is the innermost state, transition or
 monitor of that file starting at or before that line. The editor adds warnings the engine
 does not make: a state with no way out (no transition leaves it, its ancestors or the
-machine) that is not ``final``.
+machine) that is neither ``final`` nor an intended end (``end``, or inside a state marked so).
 """
 
 from __future__ import annotations
@@ -136,13 +136,14 @@ def _locate(issue: Issue, indexes: dict[str, tuple[list[int], list[ElementRef]]]
 
 
 def _no_way_out(machine: MachineModel) -> list[SkillIssue]:
-    """Warnings: non-final leaf states that no transition leaves (theirs, their
-    ancestors' or the machine's "from anywhere" ones)."""
+    """Warnings: leaf states that no transition leaves (theirs, their ancestors' or the
+    machine's "from anywhere" ones) and that are neither final nor intended ends (``end``,
+    theirs or an ancestor's)."""
     issues: list[SkillIssue] = []
 
     def walk(states: list[StateModel], ancestors_leave: bool) -> None:
         for state in states:
-            leaves = ancestors_leave or bool(state.transitions)
+            leaves = ancestors_leave or bool(state.transitions) or state.end
             if state.states:
                 walk(state.states, leaves)
             elif not leaves and not state.final:
@@ -150,7 +151,8 @@ def _no_way_out(machine: MachineModel) -> list[SkillIssue]:
                     SkillIssue(
                         "warning",
                         f"state {state.name!r} has no way out (no transition leaves it) and "
-                        "is not final: the FSM stays there until the run stops",
+                        "is neither final nor an intended end: the FSM stays there until the "
+                        "run stops (mark it end: true if that is its purpose)",
                         ElementRef(machine.file, state.name),
                     )
                 )

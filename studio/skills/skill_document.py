@@ -42,7 +42,7 @@ __all__ = ["SkillDocument", "SkillFile"]
 
 #: Keys of a skill file the model owns, in the order new keys are written.
 _MACHINE_KEYS = ("name", "task", "events", "initial", "states", "transitions", "monitors")
-_STATE_KEYS = ("name", "initial", "final", "entry", "exit", "do", "states", "transitions")
+_STATE_KEYS = ("name", "initial", "final", "end", "entry", "exit", "do", "states", "transitions")
 _TRANSITION_KEYS = ("event", "when_all", "after", "guard", "target", "actions")
 _MONITOR_KEYS = ("name", "when", "raise", "state")
 

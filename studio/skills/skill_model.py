@@ -73,6 +73,8 @@ class StateModel(BaseModel):
     name: str = Field(max_length=200)
     initial: str | None = Field(default=None, max_length=200)
     final: bool = False
+    end: bool = Field(default=False, description="an intended end: the FSM rests here on "
+                      "purpose, its work done (no warning; unlike final, raises no e_done)")
     entry: list[ActionModel] = Field(default_factory=list, max_length=100)
     exit: list[ActionModel] = Field(default_factory=list, max_length=100)
     do: list[ActionModel] = Field(default_factory=list, max_length=100)
@@ -179,6 +181,7 @@ def _state_from_data(item: Any) -> StateModel:
         name=str(data.get("name", "")),
         initial=_opt_str(data.get("initial")),
         final=data.get("final") is True,
+        end=data.get("end") is True,
         entry=_actions(data.get("entry")),
         exit=_actions(data.get("exit")),
         do=_actions(data.get("do")),
@@ -261,6 +264,8 @@ def state_to_data(state: StateModel) -> dict[str, Any]:
         data["initial"] = state.initial
     if state.final:
         data["final"] = True
+    if state.end:
+        data["end"] = True
     for key in ("entry", "exit", "do"):
         actions: list[ActionModel] = getattr(state, key)
         if actions:

@@ -256,6 +256,17 @@ class Supervisor:
         first."""
         return {run.machine.name: run.active for run in self.runs}
 
+    def skill_ends(self) -> dict[str, dict[str, Any]]:
+        """Per machine whose skill states are active: ``{"state": path, "done": bool}``,
+        done when it rests in a final state or an intended end (``end``), so a report can
+        tell "done" from "still in a state that waits" (see :meth:`MachineRun.skill_end`)."""
+        ends: dict[str, dict[str, Any]] = {}
+        for run in self.runs:
+            end = run.skill_end()
+            if end is not None:
+                ends[run.machine.name] = {"state": end[0], "done": end[1]}
+        return ends
+
     def machine(self, name: str) -> MachineRun:
         return self._by_name[name]
 

@@ -80,7 +80,8 @@ def test_validation_names_the_element_at_fault(laser: TestClient) -> None:
     machines = laser.get("/api/skills/model").json()["machines"]
     valid = laser.post("/api/skills/validate", json={"machines": machines}).json()
     assert valid["valid"] is True
-    assert {i["severity"] for i in valid["issues"]} == {"warning"}
+    # the HoldStill states are intended ends (end: true): no warning
+    assert valid["issues"] == []
     state(composite(machines), "TraceFigureOnTable")["transitions"][1]["event"] = "e_nobody"
     state(composite(machines), "HoldStill")["entry"].append(
         {"action": "set_setpoint", "args": {"task": "CC_LaserOnTable", "value": [1.0]}}

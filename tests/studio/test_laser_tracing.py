@@ -120,6 +120,17 @@ def test_every_composite_state_is_visited_in_order(laser: LaserRun) -> None:
     assert last["target"] == "Stopped" and last["time"] == pytest.approx(DURATION)
 
 
+def test_the_run_ends_done_in_the_intended_ends(laser: LaserRun) -> None:
+    """The HoldStill states are intended ends (end: true): the report says done there, and
+    they raise no e_done (a final state would, and the levels would move on)."""
+    assert laser.report["skills_end"] == {
+        machine: {"state": "HoldStill", "done": True}
+        for machine in ("itasc", "TraceOnTable", "TraceOnBarrel")
+    }
+    assert not [e for e in laser.report["events"]
+                if e["name"] == "e_done" and "HoldStill" in e["source"]]
+
+
 def test_each_task_is_active_exactly_when_its_state_says(laser: LaserRun) -> None:
     for machine, (cc, active_states) in TASKS.items():
         (switched_on,) = laser.entered(machine, min(active_states - {"HoldStill"}))

@@ -14,17 +14,17 @@ const NODE_W = 210;
 const NODE_H = 70;
 
 interface StateNodeData extends Record<string, unknown> {
-  name: string; initial: boolean; final: boolean; active: boolean; children: number;
+  name: string; initial: boolean; final: boolean; end: boolean; active: boolean; children: number;
   actions: string; anywhere: boolean; open: (name: string) => void;
 }
 type StateNode = Node<StateNodeData, "skillState">;
 
 function StateNodeView({ data, selected }: NodeProps<StateNode>) {
-  const cls = ["skill-node", data.active ? "active" : "", selected ? "selected" : "", data.final ? "final" : "", data.anywhere ? "anywhere" : ""].join(" ");
+  const cls = ["skill-node", data.active ? "active" : "", selected ? "selected" : "", data.final ? "final" : "", data.end ? "end" : "", data.anywhere ? "anywhere" : ""].join(" ");
   return (
     <div className={cls} data-testid={`skill-node-${data.name}`} data-active={data.active ? "true" : "false"} title={data.actions || data.name}>
       {!data.anywhere && <Handle type="target" position={Position.Left} />}
-      <div className="skill-node-name">{data.initial && <span className="skill-initial" title="initial state">▶</span>}{data.anywhere ? "from anywhere" : data.name}{data.final && <span className="muted"> (final)</span>}</div>
+      <div className="skill-node-name">{data.initial && <span className="skill-initial" title="initial state">▶</span>}{data.anywhere ? "from anywhere" : data.name}{data.final && <span className="muted"> (final)</span>}{data.end && <span className="skill-end" data-testid={`skill-end-${data.name}`} title="an intended end: the FSM rests here on purpose">{data.active ? " ✓ done" : " (end)"}</span>}</div>
       {data.actions && <div className="skill-node-actions">{data.actions}</div>}
       {data.children > 0 && <button className="small skill-open" onClick={(e) => { e.stopPropagation(); data.open(data.name); }} data-testid={`skill-open-${data.name}`}>open ▸ {data.children} sub-states</button>}
       <Handle type="source" position={Position.Right} data-testid={`skill-handle-${data.name}`} />
@@ -102,12 +102,12 @@ export function SkillGraph({ machine, scope, selection, select, openScope, conne
   const position = (id: string) => dragged[`${key}|${id}`] ?? auto[id] ?? { x: 0, y: 0 };
 
   const nodes: StateNode[] = [];
-  if (showAnywhere) nodes.push({ id: ANYWHERE, type: "skillState", position: position(ANYWHERE), selected: false, draggable: true, measured: measured[ANYWHERE], initialWidth: 130, initialHeight: NODE_H, data: { name: ANYWHERE, initial: false, final: false, active: false, children: 0, actions: "", anywhere: true, open: openScope } });
+  if (showAnywhere) nodes.push({ id: ANYWHERE, type: "skillState", position: position(ANYWHERE), selected: false, draggable: true, measured: measured[ANYWHERE], initialWidth: 130, initialHeight: NODE_H, data: { name: ANYWHERE, initial: false, final: false, end: false, active: false, children: 0, actions: "", anywhere: true, open: openScope } });
   for (const s of states) {
     nodes.push({
       id: s.name, type: "skillState", position: position(s.name), measured: measured[s.name], initialWidth: NODE_W, initialHeight: NODE_H,
       selected: selection?.kind === "state" && selection.name === s.name,
-      data: { name: s.name, initial: s.name === scopeInitial, final: s.final, active: active.has(s.name), children: s.states.length, actions: summary(s.entry), anywhere: false, open: openScope },
+      data: { name: s.name, initial: s.name === scopeInitial, final: s.final, end: s.end === true, active: active.has(s.name), children: s.states.length, actions: summary(s.entry), anywhere: false, open: openScope },
     });
   }
   const edges: TransitionEdge[] = [];

@@ -3,9 +3,10 @@
 // each task FSM), the graph of the chosen one, the form of the selected element, the
 // issues of the draft (validated by the back end as you edit) and, while running, the
 // live states, event buttons, event log and state timeline.
-import { useCallback, useEffect, useMemo, useRef, useState, useSyncExternalStore } from "react";
+import { useCallback, useEffect, useMemo, useRef, useState } from "react";
 import { api, ApiError, errorPlace } from "../api";
 import { SAVE_SKILLS_EVENT, type WorkspaceProps } from "../workspaces";
+import { runUnderWay, useLive } from "../store";
 import { SkillGraph } from "./Graph";
 import { SkillInspector } from "./SkillInspector";
 import { SkillTimeline, historyOf } from "./Timeline";
@@ -23,12 +24,6 @@ function lifecycleMachine(l: LifecycleMachine): SkillMachine {
     states: l.states.map((s) => ({ ...newState(s.name), transitions: s.transitions.map(tr) })),
     transitions: l.transitions.map(tr), monitors: [],
   };
-}
-
-function useLiveVersion(live: WorkspaceProps["ctx"]["live"]): number {
-  const version = useRef(0);
-  const subscribe = useCallback((fn: () => void) => live.subscribe(() => { version.current += 1; fn(); }), [live]);
-  return useSyncExternalStore(subscribe, () => version.current);
 }
 
 export function SkillEditor({ ctx }: WorkspaceProps) {
@@ -49,7 +44,7 @@ export function SkillEditor({ ctx }: WorkspaceProps) {
   const [message, setMessage] = useState<string | null>(null);
   const [flashing, setFlashing] = useState<Set<string>>(new Set());
   const [newTask, setNewTask] = useState<{ name: string; task: string } | null>(null);
-  useLiveVersion(live);
+  useLive(live);
 
   const load = useCallback(async () => {
     try {
@@ -135,7 +130,7 @@ export function SkillEditor({ ctx }: WorkspaceProps) {
   const activeKey = machine ? (readOnly ? machine.name : frameKey(machine)) : "";
   const active = new Set(machine ? activeIn(fsm, activeKey) : []);
   const flashHere = new Set([...flashing].filter((f) => f.startsWith(`${current}|`)).map((f) => f.slice(current.length + 1)));
-  const running = live.frame?.state === "running" || live.frame?.state === "paused";
+  const running = runUnderWay(live.frame);
   const buttons = machine && !readOnly ? listenedEvents(machine, [...active]) : [];
   const allButtons = [...new Set(machines.flatMap((m) => listenedEvents(m, activeIn(fsm, frameKey(m)))))].sort();
 

@@ -44,7 +44,7 @@ export function uniqueStateName(machine: SkillMachine, base = "State"): string {
 }
 
 export function newState(name: string): SkillState {
-  return { name, initial: null, final: false, entry: [], exit: [], do: [], states: [], transitions: [] };
+  return { name, initial: null, final: false, end: false, entry: [], exit: [], do: [], states: [], transitions: [] };
 }
 
 export function newTransition(target: string | null): SkillTransition {

@@ -10,6 +10,8 @@ export interface SkillTransition {
 }
 export interface SkillState {
   name: string; initial: string | null; final: boolean;
+  /** an intended end: the FSM rests here on purpose (done, not stuck; raises no e_done) */
+  end?: boolean;
   entry: SkillAction[]; exit: SkillAction[]; do: SkillAction[];
   states: SkillState[]; transitions: SkillTransition[];
 }

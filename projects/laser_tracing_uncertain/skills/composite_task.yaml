@@ -37,6 +37,7 @@ states:
       - {after: 10.0, target: HoldStill}
       - {event: e_next, target: HoldStill}
   - name: HoldStill
+    end: true   # the intended end: the run rests here, its work done
     entry:
       - send: e_holdStill
 monitors:

@@ -242,8 +242,12 @@ def test_a_scalar_task_action_keeps_its_spelling(tmp_path: Path) -> None:
 
 
 # ---------------------------------------------------------------------------- validation
-def test_the_project_skills_have_no_errors_only_warnings(folder: Path) -> None:
+def test_the_project_skills_have_no_issues_their_dead_ends_are_intended(folder: Path) -> None:
     model = SkillDocument.load(folder).model()
+    assert check_model(model, folder) == []  # the three HoldStill states are marked end
+    for m in model.machines:
+        for s in m.states:
+            s.end = False
     issues = check_model(model, folder)
     assert issues and all(i.severity == "warning" for i in issues)
     assert {(i.element.machine, i.element.state) for i in issues} == {

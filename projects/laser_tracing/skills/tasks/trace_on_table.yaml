@@ -23,6 +23,7 @@ states:
       # a second e_traceCircleOnTable (from TraceFigureOnTableAndBarrel) changes nothing
       - {event: e_holdStill, target: HoldStill}
   - name: HoldStill
+    end: true   # the intended end: the run rests here, its work done
     entry:
       - stop_generator: {}
       - activate: {}

@@ -26,6 +26,7 @@ states:
     transitions:
       - {event: e_holdStill, target: HoldStill}
   - name: HoldStill
+    end: true   # the intended end: the run rests here, its work done
     entry:
       - stop_generator: {}
       - activate: {}
