@@ -1,10 +1,11 @@
 // The studio: toolbar, scene tree, 3D view, inspector, plots and log, status bar.
-// Three projects are kept apart: `saved` (the file), `draft` (edited here, undoable) and
-// `running` (the session's project, with values live-tuned into it).
-import { useCallback, useEffect, useMemo, useReducer, useRef, useState, useSyncExternalStore } from "react";
+// Three projects are kept apart in the store (store.ts): `saved` (the file), `draft` (edited
+// here, undoable) and `running` (the session's project, with values live-tuned into it).
+import { useCallback, useEffect, useRef, useState } from "react";
 import { api, ApiError, errorPlace, liveUrl, tokenQuery, type BodyInfo, type Catalog, type CcSpec, type ProjectSpec, type RunStatus } from "./api";
 import { LiveClient } from "./live";
-import { draftReducer, diff, same, withTuned, clone, movedInRun, type Change } from "./draft";
+import { same, withTuned, clone, movedInRun, type Change } from "./draft";
+import { projectStore, runState, useLive, useProject, type Tuned } from "./store";
 import { ProjectDialog, type ProjectDialogMode } from "./ProjectDialog";
 import { SaveDialog } from "./SaveDialog";
 import { Plot, taskPlots, type PlotSpec } from "./plots";
@@ -23,7 +24,7 @@ import { ReachResult } from "./StartPose";
 import { resumeTutorial } from "./teaching/tutorials";
 
 export interface LogEntry { id: number; time: string; level: "info" | "error" | "event"; text: string }
-export type Tuned = Record<string, Record<string, unknown>>;
+export type { Tuned } from "./store";
 
 export interface StudioContext {
   draft: ProjectSpec; saved: ProjectSpec | null; running: ProjectSpec | null; schema: SchemaNode | null;
@@ -62,21 +63,17 @@ export interface ReachReport {
 let logId = 0;
 const live = new LiveClient(liveUrl(30));
 
-function useLive(): number {
-  const version = useRef(0);
-  const subscribe = useCallback((fn: () => void) => live.subscribe(() => { version.current += 1; fn(); }), []);
-  return useSyncExternalStore(subscribe, () => version.current);
-}
+const store = projectStore;
+const setRunning = store.setRunning.bind(store);
+const setSaved = store.setSaved.bind(store);
+const setTuned = store.setTuned.bind(store);
+const dispatch = store.dispatch.bind(store);
 
 export function App() {
-  const [history, dispatch] = useReducer(draftReducer, { past: [], present: null, future: [] });
-  const draft = history.present;
-  const [saved, setSaved] = useState<ProjectSpec | null>(null);
-  const [running, setRunning] = useState<ProjectSpec | null>(null);
+  const { history, draft, saved, running, tuned, unsaved, runDiffers, tunedCount } = useProject(store);
   const [schema, setSchema] = useState<SchemaNode | null>(null);
   const [bodies, setBodies] = useState<Record<string, BodyInfo>>({});
   const [catalog, setCatalog] = useState<Catalog | null>(null);
-  const [tuned, setTuned] = useState<Tuned>({});
   const [modelLinks, setModelLinks] = useState<Record<string, ModelInfo>>({});
   const linksAsked = useRef(new Set<string>());
   const [selection, setSelection] = useState<Selection | null>(null);
@@ -104,7 +101,7 @@ export function App() {
     return () => window.removeEventListener("hashchange", onHash);
   }, []);
   const showWorkspace = (id: string) => { window.location.hash = id === "design" ? "" : id; setWorkspace(id); };
-  useLive();
+  useLive(live);
   const frame = live.frame;
 
   const log = useCallback((level: LogEntry["level"], text: string) => {
@@ -132,17 +129,9 @@ export function App() {
           api<SchemaNode>("GET", "/api/project/schema"), api<Catalog>("GET", "/api/studio/catalog"),
         ]);
         const run = await refreshRunning();
-        setSchema(sc); setCatalog(cat); setSaved(s);
-        const base = s ?? run;
-        dispatch({ type: "load", spec: base });
-        // values that differ between the run and the file in live fields count as live-tuned
-        const t: Tuned = {};
-        for (const cc of run.constraint_controllers) {
-          const d = base.constraint_controllers.find((c) => c.name === cc.name);
-          if (!d) continue;
-          for (const f of ["kp", "weights", "active"] as const) if (!same(cc[f], d[f])) (t[cc.name] ??= {})[f] = cc[f];
-        }
-        setTuned(t);
+        setSchema(sc); setCatalog(cat);
+        // the draft starts from the file; live fields where the run differs count as tuned
+        store.open(s, run);
         log("info", `opened project ${run.name}`);
       } catch (e) { setLoadError(e instanceof Error ? e.message : String(e)); }
     })();
@@ -152,7 +141,7 @@ export function App() {
   // clients): poll it, cheaply, so "run differs" and the inspector's live values are true
   useEffect(() => {
     const timer = window.setInterval(() => {
-      api<ProjectSpec>("GET", "/api/project").then((spec) => setRunning((old) => (old && same(old, spec) ? old : spec))).catch(() => undefined);
+      api<ProjectSpec>("GET", "/api/project").then((spec) => setRunning(spec)).catch(() => undefined);
     }, 2000);
     return () => window.clearInterval(timer);
   }, []);
@@ -169,10 +158,6 @@ export function App() {
     lastFault.current = msg;
   });
 
-  const unsaved = useMemo(() => (draft && saved ? diff(saved, draft) : []), [draft, saved]);
-  const applied = useMemo(() => (draft && running ? withTuned(draft, tuned) : null), [draft, running, tuned]);
-  const runDiffers = Boolean(applied && running && !same(applied, running));
-  const tunedCount = Object.values(tuned).reduce((n, t) => n + Object.keys(t).length, 0);
 
   useEffect(() => {
     const warn = (e: BeforeUnloadEvent) => { if (unsaved.length && !leaving.current) { e.preventDefault(); e.returnValue = ""; } };
@@ -195,7 +180,7 @@ export function App() {
   useEffect(() => {
     if (sceneVersion === undefined) return;
     const timer = window.setTimeout(() => {
-      api<ProjectSpec>("GET", "/api/project").then((spec) => setRunning((old) => (old && same(old, spec) ? old : spec))).catch(() => undefined);
+      api<ProjectSpec>("GET", "/api/project").then((spec) => setRunning(spec)).catch(() => undefined);
     }, 150);
     return () => window.clearTimeout(timer);
   }, [sceneVersion]);
@@ -215,7 +200,7 @@ export function App() {
       const spec = await api<ProjectSpec>("POST", "/api/studio/rename", { resource, from, to });
       syncBase.current = spec; setRunning(spec);
       if (kind === "cc") {
-        setTuned((t) => { if (!t[from]) return t; const n = { ...t, [to]: t[from] }; delete n[from]; return n; });
+        store.renameTuned(from, to);
         setPlotTask((p) => (p === from ? to : p));
       }
       log("info", `renamed ${from} → ${to} in the running session (the run goes on)`);
@@ -274,19 +259,9 @@ export function App() {
   const patchTask = useCallback(async (name: string, patch: Record<string, unknown>) => {
     try {
       const view = await api<{ spec: CcSpec }>("PATCH", `/api/tasks/${encodeURIComponent(name)}`, patch);
-      setRunning((r) => r && { ...r, constraint_controllers: r.constraint_controllers.map((c) => (c.name === name ? view.spec : c)) });
-      setTuned((t) => {
-        const d = draft?.constraint_controllers.find((c) => c.name === name);
-        const entry = { ...(t[name] ?? {}) };
-        for (const f of ["kp", "weights", "active"] as const) {
-          if (f in patch) { if (d && same(view.spec[f], d[f])) delete entry[f]; else entry[f] = view.spec[f]; }
-        }
-        const next = { ...t, [name]: entry };
-        if (!Object.keys(entry).length) delete next[name];
-        return next;
-      });
+      store.liveEdited(name, view.spec, Object.keys(patch));
     } catch (e) { fail(`live edit of ${name}`, e); throw e; }
-  }, [draft, fail]);
+  }, [fail]);
 
   const saveAsDefault = useCallback(async (name: string) => {
     if (!draft) return;
@@ -295,7 +270,7 @@ export function App() {
     const cc = next.constraint_controllers.find((c) => c.name === name); if (!cc) return;
     Object.assign(cc, values);
     dispatch({ type: "edit", change: () => next });
-    setTuned((t) => { const n = { ...t }; delete n[name]; return n; });
+    store.dropTuned(name);
     try { await api("POST", "/api/studio/save", { project: next }); setSaved(clone(next)); log("info", `${name}: live values saved as the project's defaults`); }
     catch (e) { fail("save as default", e); }
   }, [draft, tuned, log, fail]);
@@ -347,7 +322,7 @@ export function App() {
   if (!draft) return <div className="fatal">Loading the project…</div>;
 
   const ctx: StudioContext = { draft, saved, running, schema, bodies, catalog, live, tuned, edit, patchTask, saveAsDefault, log, validate, reloadSaved, refreshRunning, renameLive, segmentsOf, modelOf, checkReach, openProject };
-  const state = frame?.state ?? "connecting";
+  const state = runState(frame);
   const tasksInRun = live.hello ? Object.keys(live.hello.tasks) : [];
   const shownTask = plotTask && tasksInRun.includes(plotTask) ? plotTask : selection?.kind === "cc" && tasksInRun.includes(selection.name) ? selection.name : tasksInRun[0] ?? "";
   const plots: PlotSpec[] = shownTask ? taskPlots(live, shownTask, live.hello?.tasks[shownTask] ?? [], live.hello?.units?.[shownTask]) : [];

@@ -4,10 +4,11 @@
 // /api/teaching/tick. Every symbol is a <Term> into the glossary. Also the switch for the
 // VKC chains in the 3D view and the guided tutorials.
 import { tickCsv } from "./csv";
-import { useCallback, useEffect, useState, useSyncExternalStore, type ReactNode } from "react";
+import { useCallback, useEffect, useState, type ReactNode } from "react";
 import { api, ApiError, type RunStatus } from "../api";
 import { Term } from "../glossary";
 import type { WorkspaceProps } from "../workspaces";
+import { runState, useLive } from "../store";
 import { Bar, Matrix, jointGroups } from "./matrix";
 import { TUTORIALS, resumeTutorial, startTutorial } from "./tutorials";
 import { fmt, shortJoint, type Num, type TeachingTick } from "./types";
@@ -26,17 +27,9 @@ function Card({ title, children, testid }: { title: ReactNode; children: ReactNo
   return <section className="teach-card" data-testid={testid}><h4>{title}</h4>{children}</section>;
 }
 
-function useLiveVersion(subscribe: (fn: () => void) => () => void): number {
-  const [version] = useState(() => ({ n: 0 }));
-  return useSyncExternalStore(
-    useCallback((fn: () => void) => subscribe(() => { version.n += 1; fn(); }), [subscribe, version]),
-    () => version.n,
-  );
-}
-
 export function TeachWorkspace({ ctx }: WorkspaceProps) {
   const live = ctx.live;
-  useLiveVersion(useCallback((fn: () => void) => live.subscribe(fn), [live]));
+  useLive(live);
   const frame = live.frame;
   const tasks = live.hello ? Object.keys(live.hello.tasks) : ctx.running?.constraint_controllers.map((c) => c.name) ?? [];
   const [task, setTask] = useState<string>("");
@@ -62,7 +55,7 @@ export function TeachWorkspace({ ctx }: WorkspaceProps) {
 
   // reload when the task changes and whenever the session made a tick while not running
   const steps = frame?.steps ?? -1;
-  const state = frame?.state ?? "connecting";
+  const state = runState(frame);
   useEffect(() => { if (state !== "running") void load(shown); }, [shown, steps, state, load]);
 
   const step = async () => {
