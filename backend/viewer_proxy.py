@@ -6,7 +6,8 @@ Serving its client page from the FastAPI app and relaying its WebSocket (``/view
 address viser's client derives from the page's) gives the browser one origin and one guard
 (token, Host allow-list, same origin: :mod:`backend.security`). A page opened with
 ``?token=T`` stores the token in a same-site, HTTP-only cookie, which the browser then
-sends with the client's WebSocket (browsers cannot set headers on WebSockets).
+sends with the client's WebSocket (browsers cannot set headers on WebSockets). The page is
+viser's with the studio's embedding script (:mod:`backend.viewer.page`).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from fastapi import FastAPI, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 
 from backend.security import TOKEN_COOKIE, presented_token
+from backend.viewer.page import embedded_page
 from backend.viser_guard import relay_headers
 
 VISER_INDEX = Path(viser.__file__).resolve().parent / "client" / "build" / "index.html"
@@ -39,7 +41,7 @@ def install_viewer_proxy(app: FastAPI, viser_port: Callable[[], int | None]) -> 
     async def viewer_page(request: Request) -> Response:
         if viser_port() is None or not VISER_INDEX.is_file():
             return HTMLResponse("<p>The 3D view is not running.</p>", status_code=503)
-        response = HTMLResponse(VISER_INDEX.read_text(encoding="utf-8"))
+        response = HTMLResponse(embedded_page(VISER_INDEX.read_text(encoding="utf-8")))
         token = presented_token(request.scope)
         if token is not None:
             response.set_cookie(TOKEN_COOKIE, token, httponly=True, samesite="strict")
