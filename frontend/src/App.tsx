@@ -390,7 +390,7 @@ export function App() {
       </main>
       <section className="bottom">
         <div className="tabs">
-          <button className={bottomTab === "plots" ? "active" : ""} onClick={() => setBottomTab("plots")}>Plots</button>
+          <button className={bottomTab === "plots" ? "active" : ""} onClick={() => setBottomTab("plots")} data-testid="plots-tab">Plots</button>
           <button className={bottomTab === "log" ? "active" : ""} onClick={() => setBottomTab("log")} data-testid="log-tab">Log ({logs.length})</button>
           <button className={bottomTab === "replay" ? "active" : ""} onClick={() => setBottomTab("replay")} data-testid="replay-tab" title="Scrub the recorded run: 3D view, plot and active states">Replay</button>
           {bottomTab === "plots" && <>

@@ -7,6 +7,7 @@
 import { useEffect, useRef, useState } from "react";
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
+import { useReplayTime } from "./store";
 import type { LiveClient, Series } from "./live";
 
 const COLORS = ["#e6194b", "#3cb44b", "#4363d8", "#f58231", "#911eb4", "#42d4f4", "#f032e6", "#9a6324", "#469990", "#808000"];
@@ -77,9 +78,26 @@ function tickLabel(v: number): string {
   return String(+v.toPrecision(3));
 }
 
+/** The replay's time as a vertical line across the plot (nothing when live or off the axis). */
+function drawReplayCursor(u: uPlot, t: number | null): void {
+  if (t === null) return;
+  const x = u.valToPos(t, "x", true);
+  const { left, top, width, height } = u.bbox;
+  if (!Number.isFinite(x) || x < left || x > left + width) return;
+  const ctx = u.ctx;
+  ctx.save();
+  ctx.strokeStyle = "#d9480f"; ctx.lineWidth = 2 * uPlot.pxRatio; ctx.setLineDash([]);
+  ctx.beginPath(); ctx.moveTo(x, top); ctx.lineTo(x, top + height); ctx.stroke();
+  ctx.restore();
+}
+
 export function Plot({ spec, paused }: { spec: PlotSpec; paused: boolean }) {
   const box = useRef<HTMLDivElement>(null);
   const plot = useRef<uPlot | null>(null);
+  // a replay's time: a cursor line in the plot (store.ts's replayTime)
+  const replay = useReplayTime();
+  const replayAt = useRef(replay);
+  useEffect(() => { replayAt.current = replay; plot.current?.redraw(false, false); }, [replay]);
   const key = spec.series.map((s) => `${s.col}:${s.unit ?? ""}`).join("|") + (spec.constants ?? []).map((c) => c.value).join("|");
   useEffect(() => {
     const el = box.current!;
@@ -97,6 +115,7 @@ export function Plot({ spec, paused }: { spec: PlotSpec; paused: boolean }) {
       width: Math.max(200, el.clientWidth), height: Math.max(120, el.clientHeight - 30),
       series, legend: { show: true, live: false }, scales, axes,
       cursor: { drag: { x: true, y: false } },
+      hooks: { draw: [(u) => drawReplayCursor(u, replayAt.current)] },
     };
     const empty: uPlot.AlignedData = [[], ...series.slice(1).map(() => [])];
     const u = new uPlot(opts, empty, el);
@@ -136,7 +155,7 @@ export function Plot({ spec, paused }: { spec: PlotSpec; paused: boolean }) {
         <button className="small" title="Export the plotted data as CSV" onClick={() => plot.current && exportCsv(spec, plot.current.data)}>CSV</button>
         <button className="small" title="Export the plot as PNG" onClick={() => { const c = box.current?.querySelector("canvas"); if (c) download(`${spec.id}.png`, c.toDataURL("image/png")); }}>PNG</button>
       </div>
-      <div className="plot-body" ref={box} data-plot={spec.id} />
+      <div className="plot-body" ref={box} data-plot={spec.id} data-replay-t={replay ?? undefined} />
     </div>
   );
 }

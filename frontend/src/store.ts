@@ -151,3 +151,20 @@ export function runState(frame: Frame | null): string { return frame?.state ?? "
 export function runUnderWay(frame: Frame | null): boolean {
   return frame?.state === "running" || frame?.state === "paused";
 }
+
+/** The time [s] a replay shows (null: live). The Replay panel sets it; the live plots draw
+ * it as a cursor line, so a recording scrubbed to t shows t in every plot. */
+class ReplayTime {
+  private value: number | null = null;
+  private listeners = new Set<() => void>();
+  subscribe = (fn: () => void): (() => void) => { this.listeners.add(fn); return () => { this.listeners.delete(fn); }; };
+  get = (): number | null => this.value;
+  set(value: number | null): void {
+    if (value === this.value) return;
+    this.value = value;
+    this.listeners.forEach((fn) => fn());
+  }
+}
+export const replayTime = new ReplayTime();
+
+export function useReplayTime(): number | null { return useSyncExternalStore(replayTime.subscribe, replayTime.get); }

@@ -134,6 +134,9 @@ def test_the_camera_bar_frames_the_scene_and_the_selection(
     page = _open(studio, browser)
     mirror = studio.mirror
     page.wait_for_timeout(2500)
+    # viser's software-WebGL toast (a software renderer here) is not shown in the studio
+    viewer = page.frame_locator('[data-testid="viewer"]')
+    assert viewer.get_by_text("Software WebGL rendering detected").count() == 0
     page.screenshot(path=str(artifacts / "41-view-on-open.png"))
     page.get_by_test_id("camera-top").click()
     page.wait_for_timeout(1500)
@@ -236,6 +239,16 @@ def test_the_timeline_scrubbed_to_5_s_shows_the_live_run_at_5_s(
         page.wait_for_timeout(100)
     page.wait_for_timeout(1500)
     page.screenshot(path=str(artifacts / "45-replay-at-5s.png"))
+    # the live plots: a cursor line at the replay's time
+    page.get_by_test_id("plots-tab").click()
+    bodies = page.locator("[data-plot]")
+    bodies.first.wait_for()
+    assert bodies.count() >= 3
+    for i in range(bodies.count()):
+        assert float(bodies.nth(i).get_attribute("data-replay-t")) == pytest.approx(5.0, abs=1e-9)
+    page.wait_for_timeout(500)
+    page.screenshot(path=str(artifacts / "45b-plots-with-replay-cursor.png"))
+    page.get_by_test_id("replay-tab").click()
     # scrub back and forth, then back to live
     page.get_by_test_id("replay-time").fill("2")
     page.get_by_test_id("replay-cursor").get_by_text("t = 2.000 s").wait_for()
@@ -245,6 +258,8 @@ def test_the_timeline_scrubbed_to_5_s_shows_the_live_run_at_5_s(
     while not np.allclose(handle.position, now, atol=1e-9):
         assert time.monotonic() < deadline, "Live should show the running session again"
         page.wait_for_timeout(100)
+    page.get_by_test_id("plots-tab").click()
+    assert page.locator("[data-plot]").first.get_attribute("data-replay-t") is None  # live
     page.close()
 
 

@@ -8,6 +8,7 @@ import { useCallback, useEffect, useRef, useState } from "react";
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
 import { api, tokenQuery } from "../api";
+import { replayTime } from "../store";
 import "./replay.css";
 
 interface Summary {
@@ -82,6 +83,9 @@ export function ReplayPanel() {
   const refresh = useCallback(() => { api<Summary>("GET", "/api/replay").then(setSummary).catch(() => undefined); }, []);
   useEffect(() => { refresh(); const timer = window.setInterval(refresh, 1000); return () => window.clearInterval(timer); }, [refresh]);
   const replaying = summary?.replaying ?? false;
+  // the live plots draw the replay's time as their cursor (store.ts)
+  useEffect(() => { if (sample) replayTime.set(sample.t); }, [sample]);
+  useEffect(() => { if (summary && !summary.replaying) replayTime.set(null); }, [summary]);
   const tasks = sample?.tasks.map((x) => x.name) ?? [];
   const shownTask = task && tasks.includes(task) ? task : tasks[0] ?? "";
   useEffect(() => {
@@ -90,7 +94,7 @@ export function ReplayPanel() {
   }, [shownTask, replaying, summary?.t_end, summary?.imported]);
 
   const scrub = (t: number) => { send(t); };
-  const live = async () => { await api("DELETE", "/api/replay/cursor"); setSample(null); refresh(); };
+  const live = async () => { await api("DELETE", "/api/replay/cursor"); setSample(null); replayTime.set(null); refresh(); };
   const act = async (what: string, call: () => Promise<unknown>) => {
     try { await call(); setMessage(what); } catch (e) { setMessage(`${what} failed: ${(e as Error).message}`); }
     refresh();
