@@ -5,7 +5,7 @@
 // the only one shown in the view.
 import { useEffect, useRef, useState } from "react";
 import { api } from "../api";
-import { DEFAULT_BUDGET, limitFrames, type Limiter } from "./throttle";
+import { DEFAULT_BUDGET, SOFTWARE_LIMITED_DPR, limitFrames, softwareWebGL, type Limiter } from "./throttle";
 import "./view.css";
 
 const slots = new Map<string, HTMLElement>();
@@ -50,7 +50,9 @@ export function viewMode(tokenQuery: string): ViewMode {
 }
 
 function viewerSrc(mode: ViewMode, tokenQuery: string): string {
-  const path = `/viewer/${tokenQuery ? "?" + tokenQuery : ""}`;
+  // limited (on the page's thread) under software WebGL: fewer pixels (throttle.ts)
+  const query = [tokenQuery, mode === "limited" && softwareWebGL() ? `fixedDpr=${SOFTWARE_LIMITED_DPR}` : ""].filter(Boolean).join("&");
+  const path = `/viewer/${query ? "?" + query : ""}`;
   if (mode !== "isolated") return path;
   const { protocol, hostname, port } = window.location;
   return `${protocol}//${OTHER_LOOPBACK[hostname]}${port ? ":" + port : ""}${path}`;
@@ -72,6 +74,7 @@ export function ViewerHost({ active, selection, tokenQuery, unloaded = false }: 
   const [follow, setFollow] = useState(true);
   const element = viewElement(selection);
   const [mode] = useState<ViewMode>(() => viewMode(tokenQuery));
+  const [src] = useState(() => viewerSrc(mode, tokenQuery));
   const slot = active ? slots.get(active) ?? null : null;
 
   useEffect(() => {
@@ -122,7 +125,7 @@ export function ViewerHost({ active, selection, tokenQuery, unloaded = false }: 
     if (!win || mode === "isolated") return; // another site: its own process, not ours to touch
     limiter.current?.dispose();
     try {
-      limiter.current = limitFrames(win, mode === "unlimited" ? null : DEFAULT_BUDGET);
+      limiter.current = limitFrames(win, mode === "unlimited" ? null : DEFAULT_BUDGET, window);
       limiter.current.setVisible(slot !== null && !document.hidden);
       (window as unknown as { itascViewLimiter?: Limiter }).itascViewLimiter = limiter.current;
     } catch {
@@ -133,7 +136,7 @@ export function ViewerHost({ active, selection, tokenQuery, unloaded = false }: 
   const camera = (preset: string, target: string | null) => api("POST", "/api/studio/viewer/camera", { preset, element: target }).catch(() => undefined);
   return (
     <div ref={host} className="viewer-host" data-testid="viewer-host">
-      <iframe ref={frame} title="3D view" src={unloaded ? "about:blank" : viewerSrc(mode, tokenQuery)} data-testid="viewer" data-mode={mode} onLoad={installLimiter} />
+      <iframe ref={frame} title="3D view" src={unloaded ? "about:blank" : src} data-testid="viewer" data-mode={mode} onLoad={installLimiter} />
       <div className="camera-bar" data-testid="camera-bar">
         {PRESETS.map(([preset, label, hint]) => <button key={preset} className="small" title={hint} data-testid={`camera-${preset}`} onClick={() => camera(preset, null)}>{label}</button>)}
         <button className="small" disabled={!element} title="Frame the selected element" data-testid="camera-focus" onClick={() => camera("fit", element)}>Focus</button>
