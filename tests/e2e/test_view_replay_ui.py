@@ -116,9 +116,6 @@ def test_input_latency_with_the_3d_view_on(studio: Studio, browser: Any, artifac
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "known, issue 20 open: the limited mode (used with a token) renders viser on the page's "
-    "main thread; under software WebGL on a busy 2-core machine a click can wait > 60 s"))
 def test_input_latency_with_the_3d_view_limited(studio: Studio, browser: Any,
                                                 artifacts: Path) -> None:
     """The limited mode (frames budgeted on the page's thread): the UI still reacts, and the
@@ -288,4 +285,24 @@ def test_the_3d_view_beside_a_workspace_is_remembered(
     page.get_by_test_id("beside-view").wait_for()
     page.wait_for_timeout(800)
     page.screenshot(path=str(artifacts / "47-teach-with-view.png"))
+    page.close()
+
+
+@pytest.mark.slow
+def test_holdstill_shows_as_an_intended_end_without_warnings(
+        laser_studio: Studio, browser: Any, artifacts: Path) -> None:
+    """The laser project's HoldStill states are marked end: true: the skill graph says so
+    and the editor gives no "no way out" warning (it gave three)."""
+    page = browser.new_page(viewport={"width": 1500, "height": 950})
+    page.set_default_timeout(TIMEOUT_MS)
+    page.goto(laser_studio.url + "/#skills")
+    page.get_by_test_id("skill-editor").wait_for()
+    page.get_by_test_id("skill-level-laser_tracing").click()
+    page.get_by_test_id("skill-end-HoldStill").wait_for()
+    assert page.get_by_test_id("skill-end-HoldStill").inner_text().strip() in ("(end)", "✓ done")
+    page.wait_for_timeout(1500)  # the validation's answer
+    assert page.get_by_test_id("skill-issue").filter(has_text="no way out").count() == 0
+    page.get_by_test_id("skill-node-HoldStill").click()
+    assert page.get_by_test_id("skill-state-end").is_checked()
+    page.screenshot(path=str(artifacts / "48-holdstill-intended-end.png"))
     page.close()
