@@ -116,9 +116,6 @@ def test_input_latency_with_the_3d_view_on(studio: Studio, browser: Any, artifac
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "known, issue 20 open: the limited mode (used with a token) renders viser on the page's "
-    "main thread; under software WebGL on a busy 2-core machine a click can wait > 60 s"))
 def test_input_latency_with_the_3d_view_limited(studio: Studio, browser: Any,
                                                 artifacts: Path) -> None:
     """The limited mode (frames budgeted on the page's thread): the UI still reacts, and the
@@ -134,6 +131,9 @@ def test_the_camera_bar_frames_the_scene_and_the_selection(
     page = _open(studio, browser)
     mirror = studio.mirror
     page.wait_for_timeout(2500)
+    # viser's software-WebGL toast (a software renderer here) is not shown in the studio
+    viewer = page.frame_locator('[data-testid="viewer"]')
+    assert viewer.get_by_text("Software WebGL rendering detected").count() == 0
     page.screenshot(path=str(artifacts / "41-view-on-open.png"))
     page.get_by_test_id("camera-top").click()
     page.wait_for_timeout(1500)
@@ -236,6 +236,16 @@ def test_the_timeline_scrubbed_to_5_s_shows_the_live_run_at_5_s(
         page.wait_for_timeout(100)
     page.wait_for_timeout(1500)
     page.screenshot(path=str(artifacts / "45-replay-at-5s.png"))
+    # the live plots: a cursor line at the replay's time
+    page.get_by_test_id("plots-tab").click()
+    bodies = page.locator("[data-plot]")
+    bodies.first.wait_for()
+    assert bodies.count() >= 3
+    for i in range(bodies.count()):
+        assert float(bodies.nth(i).get_attribute("data-replay-t")) == pytest.approx(5.0, abs=1e-9)
+    page.wait_for_timeout(500)
+    page.screenshot(path=str(artifacts / "45b-plots-with-replay-cursor.png"))
+    page.get_by_test_id("replay-tab").click()
     # scrub back and forth, then back to live
     page.get_by_test_id("replay-time").fill("2")
     page.get_by_test_id("replay-cursor").get_by_text("t = 2.000 s").wait_for()
@@ -245,6 +255,8 @@ def test_the_timeline_scrubbed_to_5_s_shows_the_live_run_at_5_s(
     while not np.allclose(handle.position, now, atol=1e-9):
         assert time.monotonic() < deadline, "Live should show the running session again"
         page.wait_for_timeout(100)
+    page.get_by_test_id("plots-tab").click()
+    assert page.locator("[data-plot]").first.get_attribute("data-replay-t") is None  # live
     page.close()
 
 
@@ -273,4 +285,24 @@ def test_the_3d_view_beside_a_workspace_is_remembered(
     page.get_by_test_id("beside-view").wait_for()
     page.wait_for_timeout(800)
     page.screenshot(path=str(artifacts / "47-teach-with-view.png"))
+    page.close()
+
+
+@pytest.mark.slow
+def test_holdstill_shows_as_an_intended_end_without_warnings(
+        laser_studio: Studio, browser: Any, artifacts: Path) -> None:
+    """The laser project's HoldStill states are marked end: true: the skill graph says so
+    and the editor gives no "no way out" warning (it gave three)."""
+    page = browser.new_page(viewport={"width": 1500, "height": 950})
+    page.set_default_timeout(TIMEOUT_MS)
+    page.goto(laser_studio.url + "/#skills")
+    page.get_by_test_id("skill-editor").wait_for()
+    page.get_by_test_id("skill-level-laser_tracing").click()
+    page.get_by_test_id("skill-end-HoldStill").wait_for()
+    assert page.get_by_test_id("skill-end-HoldStill").inner_text().strip() in ("(end)", "✓ done")
+    page.wait_for_timeout(1500)  # the validation's answer
+    assert page.get_by_test_id("skill-issue").filter(has_text="no way out").count() == 0
+    page.get_by_test_id("skill-node-HoldStill").click()
+    assert page.get_by_test_id("skill-state-end").is_checked()
+    page.screenshot(path=str(artifacts / "48-holdstill-intended-end.png"))
     page.close()
