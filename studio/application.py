@@ -22,8 +22,8 @@ its state.
 
 One tick runs these steps, in this order (each a method below):
 
-1. **read state**: ``q`` of the simulated robots; objects with a known motion move (the
-   frames on them follow);
+1. **read state**: ``q`` as the robots' drivers read it (docs/drivers.md); objects with a
+   known motion move (the frames on them follow);
 2. **kinematics** (``Scene.update``): forward kinematics, object-frame poses and Jacobians;
 3. **estimation** (with uncertainty coordinates, docs/estimation.md): readings of the
    simulated sensors at this ``q``, EKF prediction and correction of ``χ̂u``; the frames on
@@ -34,7 +34,8 @@ One tick runs these steps, in this order (each a method below):
    into the buffers laid out once (with estimation, ``A q̇ = ẏ°d − Cf Hu χ̂̇u``);
 7. **solve**: the solver's ``q̇d`` (the QP solvers also get the joint limits as velocity
    bounds);
-8. **actuate**: the simulated robots apply ``q̇d``; the VKCs keep ``χ̇f = H q̇`` (plus
+8. **actuate**: the drivers take ``q̇d`` (a simulated robot moves on by one tick and
+   is read again); the VKCs keep ``χ̇f = H q̇`` (plus
    ``Hu χ̂̇u``) for the next prediction.
 """
 
@@ -81,7 +82,8 @@ class Application(ConfigurationCalls):
         vkcs: virtual kinematic chains by name.
         ccs: constraint-controllers by name, in the order they were added.
         solver: the priority solver (after :meth:`add_solver`).
-        robots: the simulated robots (after :meth:`configure`).
+        robots: the robots' drivers, stacked (after :meth:`configure`; docs/drivers.md).
+        driver_faults: every driver fault so far (a driver stopped its robot).
         time: simulated time [s] of the next tick.
         joint_weights: diagonal of ``Wq`` as the solver gets it (cost weights; larger =
             joint used less; see :meth:`set_joint_weights` and :attr:`joint_weight_settings`).
@@ -128,6 +130,11 @@ class Application(ConfigurationCalls):
         self._stage = Stage.ROBOTS
         self._layout = LevelLayout()
         self._initial_q = {}
+        self._drivers = {}
+        self.driver_faults = []
+        #: called with each new :class:`~studio.drivers.DriverFault` (after the driver
+        #: stopped its robot), e.g. by the skills to raise ``e_emergency``
+        self.fault_listeners = []
         self._motions = {}
         self._uncertainty = {}
         self._sensor_options = []
@@ -310,8 +317,9 @@ class Application(ConfigurationCalls):
         return qdot_desired
 
     def _actuate(self, qdot_desired: FloatArray, dt: float) -> FloatArray:
-        """The simulated robots apply ``q̇d`` (saturated); each VKC keeps its ``χ̇f`` for the
-        next prediction; time advances. Returns the applied ``q̇``."""
+        """The drivers take ``q̇d`` (simulated robots move on and are read: saturated by the
+        kinematic one); each VKC keeps its ``χ̇f`` for the next prediction; time advances.
+        Returns the joint velocities read."""
         assert self.robots is not None
         qdot = self.robots.step(qdot_desired, dt)
         for vkc in self.vkcs.values():

@@ -10,7 +10,8 @@ The report (a JSON-ready dict) holds, at least: ``project``, ``rate_hz``, ``dura
 ``yd − y`` in SI units, angles wrapped, counted while the CC is active; the norm is taken
 per unit kind only, never over metres and radians together; a CC whose outputs share one
 unit also has the three figures at its top level: :mod:`studio.run_statistics`),
-``loop_closure_residual_max``, ``limit_saturations``, ``fsm_trace`` and ``events``.
+``loop_closure_residual_max``, ``limit_saturations``, ``drivers`` (per robot its driver's
+``type``, ``status`` and ``fault``: docs/drivers.md), ``fsm_trace`` and ``events``.
 
 With skills (a :class:`~studio.skills.Supervisor`, see :mod:`studio.skills.project`) the run
 configures and starts the FSMs, and each control tick is ``app.tick()`` while the iTaSC FSM
@@ -153,6 +154,7 @@ class _Statistics:
                 },
             },
             "joint_limits": app.joint_limits is not None,
+            "drivers": robots.report(),
             "ranges": {name: ranged.report() for name, ranged in self.ranges.items()},
             "slacks": self.slacks.report(),
         }
@@ -162,6 +164,10 @@ class _Statistics:
             f"VKC {name!r} was near a singularity for {chain.near_singular_ticks} ticks"
             for name, chain in self.chains.items()
             if chain.near_singular_ticks
+        ] + [
+            f"robot {fault.robot!r}: {fault.driver} driver fault at t = {fault.time:.4f} s: "
+            f"{fault.message}"
+            for fault in self.app.driver_faults
         ]
 
 
@@ -323,6 +329,7 @@ class _HeadlessRun:
         while self.next_event < len(pending) and pending[self.next_event][0] <= time_now:
             session.post_event(pending[self.next_event][1], "cli")
             self.next_event += 1
+        session.forward_driver_faults()  # e_emergency for a driver that stopped its robot
         started = time.perf_counter_ns()
         session.supervisor.step(self.app.time)
         step_ns = time.perf_counter_ns() - started

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from studio.drivers.registry import DriverChoice
 from studio.engine.config import (
     STAGE_WORDS,
     CCCall,
@@ -58,6 +59,7 @@ class ConfigurationCalls(LiveEdits):
         q: Sequence[float] | None = None,
         parameters: dict[str, Any] | None = None,
         motion: TrajectoryGenerator | None = None,
+        driver: str | Mapping[str, Any] | DriverChoice | None = None,
     ) -> Robot | SceneObject:
         """Add a robot (``panda``, ``ur5``, a URDF path) or an object (``table``, ``barrel``).
 
@@ -65,7 +67,9 @@ class ConfigurationCalls(LiveEdits):
         ``model`` adds an object. ``q`` sets the initial joint positions [rad, m]. An object
         may have a known ``motion`` of its base position (see :mod:`studio.scene.motion`).
         On a configured application the new robot's joints are appended to the stacked
-        joint vector (every VKC and CC is resized, their state kept).
+        joint vector (every VKC and CC is resized, their state kept). ``driver`` is the
+        robot's driver: a type name (``kinematic``, the default; ``mujoco``; a plug-in) or
+        ``{"type": ..., options}`` (docs/drivers.md).
         """
         self._check_stage(Stage.ROBOTS, f"add robot {name!r}")
         self._check_unused(name)
@@ -74,6 +78,10 @@ class ConfigurationCalls(LiveEdits):
             self._check_motion(body, motion)
             self._motions[name] = motion
         if isinstance(body, Robot):
+            try:
+                self._drivers[name] = DriverChoice.parse(driver)
+            except ValueError as error:
+                raise ConfigurationError(f"robot {name!r}: {error}") from error
             if q is not None:
                 self._initial_q[name] = self._checked_q(body, q)
             state = self._joint_state()
@@ -84,6 +92,7 @@ class ConfigurationCalls(LiveEdits):
                 except ConfigurationError:  # e.g. a bare joint name is no longer unique
                     self.scene.remove_body(name)
                     self._initial_q.pop(name, None)
+                    self._drivers.pop(name, None)
                     self._restack(state)
                     raise
         else:

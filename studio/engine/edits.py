@@ -52,7 +52,7 @@ class LiveEdits(Structure):
         """Stand still: zero the applied joint velocities, ``q̇d`` and every VKC's feature
         velocity (so the next prediction starts from rest)."""
         if self.robots is not None:
-            self.robots.qdot = np.zeros_like(self.robots.qdot)
+            self.robots.hold()
         self.qdot_desired = np.zeros_like(self.qdot_desired)
         for vkc in self.vkcs.values():
             vkc.feature_velocities = np.zeros_like(vkc.feature_velocities)
@@ -97,6 +97,7 @@ class LiveEdits(Structure):
         except ValueError as error:
             raise ConfigurationError(str(error)) from error
         self._initial_q.pop(name, None)
+        self._drivers.pop(name, None)
         self._motions.pop(name, None)
         if self._uncertainty.pop(name, None) is not None:
             self.remake_estimation()
@@ -117,6 +118,9 @@ class LiveEdits(Structure):
         except ValueError as error:
             raise ConfigurationError(str(error)) from error
         self._initial_q = _renamed_keys(self._initial_q, old, new)
+        self._drivers = _renamed_keys(self._drivers, old, new)
+        if self.robots is not None:
+            self.robots.rename(old, new)
         self._motions = _renamed_keys(self._motions, old, new)
         self._uncertainty = _renamed_keys(self._uncertainty, old, new)
         for uncertain in self.estimator.bodies if self.estimator is not None else ():

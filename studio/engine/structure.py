@@ -14,6 +14,9 @@ from typing import Any
 import numpy as np
 
 from studio.collision.constraints import DistanceConstraints
+from studio.drivers.base import DriverFault
+from studio.drivers.registry import DriverChoice
+from studio.drivers.stack import RobotDrivers
 from studio.engine.config import (
     CCCall,
     ConfigurationError,
@@ -29,7 +32,6 @@ from studio.estimation.estimator import Estimator
 from studio.estimation.uncertainty import UncertaintyCoordinate
 from studio.scene.motion import MovingObject
 from studio.scene.scene import Scene
-from studio.sim.robots import SimulatedRobots
 from studio.solvers.base import PrioritySolver
 from studio.solvers.joint_weights import JointWeights
 from studio.solvers.levels import PriorityLevel
@@ -56,7 +58,11 @@ class Structure:
     solver: PrioritySolver | None
     solver_name: str
     solver_options: dict[str, Any]
-    robots: SimulatedRobots | None
+    #: the robots' drivers, stacked (after configure; docs/drivers.md)
+    robots: RobotDrivers | None
+    #: every driver fault so far, in order; each also goes to :attr:`fault_listeners`
+    driver_faults: list[DriverFault]
+    fault_listeners: list[Any]
     time: float
     steps: int
     #: ``Wq`` per joint and the locked joints (:mod:`studio.solvers.joint_weights`)
@@ -82,6 +88,8 @@ class Structure:
     _stage: Stage
     _layout: LevelLayout
     _initial_q: dict[str, FloatArray]
+    #: each robot's driver (robots not named: the default, ``kinematic``)
+    _drivers: dict[str, DriverChoice]
     _motions: dict[str, TrajectoryGenerator]
     _uncertainty: dict[str, list[UncertaintyCoordinate]]
     _sensor_options: list[tuple[str, str, dict[str, Any]]]
@@ -168,9 +176,9 @@ class Structure:
         }
 
     def _start_robots(self, state: JointState) -> None:
-        """Simulated robots of the stacked joints: each robot at its ``state`` (else its
-        initial ``q``, else its home), joint weights and locks carried (else those set
-        before configure, else 1 and none)."""
+        """The robots' drivers (started, the old ones stopped): each robot at its
+        ``state`` (else its initial ``q``, else its home), joint weights and locks carried
+        (else those set before configure, else 1 and none)."""
         scene = self.scene
         q0 = scene.stacked("home")
         settings = JointWeights({name: robot.joint_names for name, robot in scene.robots.items()})
@@ -185,11 +193,22 @@ class Structure:
             if name in scene.robots and name not in state:
                 settings.set_robot(name, weights, locked)
         self._pending_joint_weights = []
-        self.robots = SimulatedRobots(
-            q0, scene.stacked("lower"), scene.stacked("upper"), scene.stacked("velocity_limit")
-        )
+        if self.robots is not None:
+            self.robots.stop()
+        try:
+            self.robots = RobotDrivers.start(scene, q0, self._drivers, self.dt,
+                                             self.project_dir, on_fault=self._driver_fault)
+        except ValueError as error:
+            raise ConfigurationError(str(error)) from error
         self.joint_weight_settings = settings
         self.qdot_desired = np.zeros(scene.n_joints)
+
+    def _driver_fault(self, fault: DriverFault) -> None:
+        """A driver faulted (its robot stopped): keep it and tell the listeners (the
+        skills raise ``e_emergency``)."""
+        self.driver_faults.append(fault)
+        for listener in self.fault_listeners:
+            listener(fault)
 
     def _relayout(self) -> None:
         """Lay the priority levels out again (unchanged levels are kept; in place)."""

@@ -34,6 +34,7 @@ from studio.project.schema import (
     SolverSpec,
     UncertaintySpec,
     VKCSpec,
+    driver_value,
 )
 from studio.project.yaml_io import project_file
 from studio.scene.motion import motion_from_spec
@@ -96,7 +97,8 @@ def add_body(app: Application, spec: RobotSpec | ObjectSpec,
     """``add_robot`` / ``add_object`` of ``spec`` (``body``: loaded already)."""
     T = pose_from_xyz_rpy(spec.base.xyz, spec.base.rpy)
     if isinstance(spec, RobotSpec):
-        app.add_robot(spec.name, body or spec.model, T_world_base=T, q=spec.q)
+        app.add_robot(spec.name, body or spec.model, T_world_base=T, q=spec.q,
+                      driver=driver_value(spec.driver))
         if spec.joint_weights is not None or spec.locked_joints:
             app.set_joint_weights(spec.name, spec.joint_weights, spec.locked_joints)
         return

@@ -51,6 +51,34 @@ class Pose(_Strict):
         return value
 
 
+class DriverSpec(BaseModel):
+    """A robot's driver with options: ``{type: mujoco, command_delay: 0.004, ...}``; the
+    options are the driver's own (docs/drivers.md), checked against it."""
+
+    model_config = ConfigDict(extra="allow", str_max_length=MAX_TEXT_CHARS, allow_inf_nan=False)
+
+    type: Name = Field(description="the driver: kinematic, mujoco or a plug-in's name")
+
+    @model_validator(mode="after")
+    def _scalar_options(self) -> DriverSpec:
+        for key, value in (self.model_extra or {}).items():
+            if not isinstance(value, bool | int | float | str) or (
+                    isinstance(value, float) and not math.isfinite(value)):
+                raise ValueError(f"driver option {key!r} must be a finite number, a "
+                                 "boolean or a text")
+        return self
+
+    def choice_value(self) -> dict[str, Any]:
+        """``{type: ..., option: value, ...}``, as :class:`~studio.drivers.DriverChoice`
+        takes it."""
+        return {"type": self.type, **(self.model_extra or {})}
+
+
+def driver_value(driver: str | DriverSpec | None) -> str | dict[str, Any] | None:
+    """A robot spec's ``driver`` as the application's ``add_robot(driver=...)`` takes it."""
+    return driver.choice_value() if isinstance(driver, DriverSpec) else driver
+
+
 class RobotSpec(_Strict):
     """A robot: a model by short name (``panda``, ``ur5``) or URDF path, and its base pose."""
 
@@ -58,6 +86,20 @@ class RobotSpec(_Strict):
     model: str = Field(min_length=1, description="a model of `itasc-studio robots` (panda, "
                        "ur5, xarm7, pr2, ...) or a URDF path in the project")
     base: Pose = Field(default_factory=Pose)
+    driver: Name | DriverSpec | None = Field(
+        default=None,
+        description="the robot's driver (default kinematic: an ideal velocity integrator; "
+        "mujoco: its dynamics in MuJoCo; or a plug-in's name), or {type: ..., options} "
+        "(docs/drivers.md)",
+    )
+
+    @field_validator("driver")
+    @classmethod
+    def _known_driver(cls, value: str | DriverSpec | None) -> str | DriverSpec | None:
+        from studio.drivers.registry import DriverChoice
+
+        DriverChoice.parse(driver_value(value))  # ValueError: unknown driver or option
+        return value
 
     @field_validator("model")
     @classmethod

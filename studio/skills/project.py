@@ -29,7 +29,7 @@ import numpy as np
 from studio.skills.context import ApplicationContext
 from studio.skills.errors import Issue, SkillError, SkillFileError
 from studio.skills.files import COMPOSITE_FILE, TASKS_DIR, load_skills
-from studio.skills.fsm import DONE
+from studio.skills.fsm import DONE, EMERGENCY
 from studio.skills.levels import SkillNames, Supervisor
 
 if TYPE_CHECKING:
@@ -149,15 +149,15 @@ def stand_still(app: Application) -> FloatArray:
     """Advance ``app`` by one tick without control: the robots stand still.
 
     Used while the iTaSC FSM is not Running (before start, after stop, in Emergency): time
-    goes on, nothing is solved, every joint velocity (and each VKC's feature velocity for
-    the next prediction) is zero. Returns the applied (zero) joint velocities.
+    goes on, nothing is solved, the drivers are commanded zero joint velocities (a
+    simulated robot moves on by one tick, holding), each VKC's feature velocity for the next
+    prediction is zero. Returns the joint velocities read (zero for the kinematic driver).
     """
     robots = app.robots
     if robots is None:
         raise SkillError("configure the application before running it")
-    qdot: FloatArray = np.zeros(robots.q.shape)
-    robots.qdot = qdot
-    app.qdot_desired = np.zeros_like(qdot)
+    qdot: FloatArray = robots.step(np.zeros(robots.q.shape), app.dt)
+    app.qdot_desired = np.zeros(robots.q.shape)
     for vkc in app.vkcs.values():
         vkc.feature_velocities[:] = 0.0
     app.steps += 1
@@ -182,6 +182,7 @@ class ProjectSkills:
         self.fingerprint = fingerprint
         #: the FSMs continue a carried-over run (:meth:`carry_from`): no lifecycle restart
         self.carried = False
+        self._faults_seen = len(app.driver_faults)
 
     def start(self) -> None:
         """Configure and start every level through the lifecycle FSMs (nothing to do when
@@ -226,8 +227,17 @@ class ProjectSkills:
         """One control tick: ``app.tick()`` while iTaSC is Running (else the robots stand
         still), then ``supervisor.step(app.time)``; returns the applied joint velocities."""
         qdot = self.app.tick() if self.supervisor.running else stand_still(self.app)
+        self.forward_driver_faults()
         self.supervisor.step(self.app.time)
         return qdot
+
+    def forward_driver_faults(self) -> None:
+        """Send ``e_emergency`` (source ``driver:ROBOT``) for each driver fault since the
+        last call: the next supervisor step takes every level to Emergency."""
+        faults = self.app.driver_faults
+        while self._faults_seen < len(faults):
+            self.supervisor.send(EMERGENCY, faults[self._faults_seen].source)
+            self._faults_seen += 1
 
     def stop(self) -> None:
         """Stop every level (nothing to do when the FSMs are in Emergency or stopped)."""
