@@ -93,12 +93,15 @@ class RobotSpec(_Strict):
         "(docs/drivers.md)",
     )
 
-    @field_validator("driver")
+    @field_validator("driver", mode="before")
     @classmethod
-    def _known_driver(cls, value: str | DriverSpec | None) -> str | DriverSpec | None:
+    def _known_driver(cls, value: Any) -> Any:
+        """A driver name or ``{type, options}`` the registry knows (its message names the
+        drivers or the options; other shapes are left to the type check)."""
         from studio.drivers.registry import DriverChoice
 
-        DriverChoice.parse(driver_value(value))  # ValueError: unknown driver or option
+        if isinstance(value, str | dict):
+            DriverChoice.parse(value)  # ValueError: unknown driver or option
         return value
 
     @field_validator("model")
