@@ -136,6 +136,38 @@ export const TUTORIALS: Tutorial[] = [
       { title: "Done: a working skill", body: <>You followed a skill through its composite-task FSM and saw how the solver's priorities share the robots' joints.</> },
     ],
   },
+  {
+    id: "dynamics", project: "trace_line_mujoco", title: "Why a high Kp is dangerous",
+    summary: "trace_line on a Panda with dynamics (MuJoCo): a joint servo tracks the commanded velocities 4 ms late. Raise Kp from 10 to 200 and watch the loop oscillate; the plots show why.",
+    steps: [
+      {
+        title: "A robot with dynamics", workspace: "design", target: '[data-tree="cc:CC_TraceLine"]',
+        body: <>This is trace_line's task, but the Panda is simulated by MuJoCo (its driver is <code>mujoco</code>): masses, inertias, gravity and torque limits from its URDF, and a joint servo (10 Hz) that gets the solver's q̇ <b>4 ms</b> after it was sent. With the ideal robot of trace_line a higher <Term term="kp">Kp</Term> only makes the error decay faster; here it does not. Click <b>CC_TraceLine</b>.</>,
+        done: (c) => Boolean(c.el('[data-tree="cc:CC_TraceLine"].selected')), waiting: "click CC_TraceLine in the tree",
+      },
+      {
+        title: "Press Start", target: '[data-testid="start"]',
+        body: <>Press <b>▶ Start</b>. At Kp = 10 1/s the line is traced within a fraction of a millimetre, as on the ideal robot.</>,
+        done: (c) => state(c) === "running" && (c.live.frame?.t ?? 0) > 1 && errorNorm(c, "CC_TraceLine") < 1e-3, waiting: "running for 1 s with ‖e‖ < 1 mm",
+      },
+      {
+        title: "Raise Kp to 200", workspace: "design", target: '[data-testid="kp-field"]',
+        body: <>Type <b>200</b> into the Kp field of the inspector's live tuning (or drag the slider up in steps: its range grows with Kp). Each tick the CC now asks to remove Kp·Δt = 200 × 0.002 s = 40 % of the error.</>,
+        done: (c) => (c.live.frame?.tasks.CC_TraceLine?.kp?.[0] ?? 0) >= 150, waiting: "Kp below 150",
+      },
+      {
+        title: "Watch it oscillate", workspace: "design", target: ".plots",
+        body: <>The error plot swings and grows, and the joint-velocity plot with it, until the joints run into their torque and velocity limits. Why: a correction reaches the joints only after the delay (2 ticks) and the servo's lag, so the corrections of the ticks before are still in flight when the next one is computed, and together they overshoot. For an error that obeys e<sub>k+1</sub> = e<sub>k</sub> − Kp·Δt·e<sub>k−d</sub> (a delay of d ticks) the loop is stable only while Kp·Δt &lt; 2 sin(π / (2(2d+1))): 1 without delay, 0.62 for d = 2, 0.45 for d = 3. At 0.4 the servo's own lag takes the rest of the margin. Without the delay (driver option <code>command_delay: 0</code>) the same Kp tracks well.</>,
+        done: (c) => state(c) === "running" && errorNorm(c, "CC_TraceLine") > 5e-3, waiting: "‖e‖ above 5 mm",
+      },
+      {
+        title: "Back to a safe gain", target: '[data-testid="reset"]',
+        body: <>Press <b>Reset</b> (the robot goes back to its start pose and Kp to the project's 10), then Start again: the error stays small. A gain that is safe on the ideal robot is not on a real one: tune it on a model with the robot's dynamics and delays.</>,
+        done: (c) => { const kp = c.live.frame?.tasks.CC_TraceLine?.kp?.[0]; return kp !== undefined && kp <= 20; }, waiting: "Kp still high (Reset)",
+      },
+      { title: "Done: dynamics and delay", body: <>You saw a controller that is stable on an ideal velocity-resolved robot oscillate on a robot with dynamics and a 4 ms delay, and why: Kp·Δt against the delay.</> },
+    ],
+  },
 ];
 
 // ------------------------------------------------------------------------------ the store
