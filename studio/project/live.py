@@ -278,6 +278,11 @@ def plan_edit(
         plan.add("replace the solver", _solver(new.solver), _solver(before.solver))
     if estimation_changed:
         plan.add("estimation", _estimation(new), _no_estimation)
+    old_drivers = {r.name: r.driver for r in before.robots}
+    redriven = [r.name for r in new.robots if old_drivers.get(r.name, r.driver) != r.driver]
+    if redriven:
+        raise ProjectError(f"the driver of {', '.join(redriven)} changes with a reset, not "
+                           "while the application runs (POST /api/run/reset after saving)")
     if before.collisions != new.collisions:
         raise ProjectError("collision pairs change with a reset, not while the application "
                            "runs (POST /api/run/reset after saving)")

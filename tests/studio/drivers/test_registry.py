@@ -100,3 +100,13 @@ def test_a_plugin_with_a_builtin_name_or_a_wrong_class_is_refused(
         driver_class("not_a_driver")
     with pytest.raises(ValueError, match=r"driver plug-in 'broken' .* failed to load"):
         driver_class("broken")
+
+
+def test_a_drivers_change_waits_for_a_reset_of_a_running_application() -> None:
+    from studio.project.errors import ProjectError
+    from studio.project.live import plan_edit
+
+    before = load_project(TRACE_LINE)
+    with pytest.raises(ProjectError, match="the driver of Robot changes with a reset"):
+        plan_edit(before, with_driver({"type": "kinematic", "watchdog_ticks": 3}), TRACE_LINE)
+    plan_edit(before, with_driver(None), TRACE_LINE)  # no driver is no driver: no change
