@@ -22,6 +22,7 @@ from studio.collision.project import add_collision_pairs
 from studio.estimation.uncertainty import UncertaintyCoordinate
 from studio.project.chains import custom_chain
 from studio.project.cross_checks import raise_for_spec
+from studio.project.driver_spec import driver_value
 from studio.project.errors import ProjectError
 from studio.project.schema import (
     CUSTOM_CHAIN,
@@ -34,7 +35,6 @@ from studio.project.schema import (
     SolverSpec,
     UncertaintySpec,
     VKCSpec,
-    driver_value,
 )
 from studio.project.yaml_io import project_file
 from studio.scene.motion import motion_from_spec

@@ -278,11 +278,7 @@ def plan_edit(
         plan.add("replace the solver", _solver(new.solver), _solver(before.solver))
     if estimation_changed:
         plan.add("estimation", _estimation(new), _no_estimation)
-    old_drivers = {r.name: r.driver for r in before.robots}
-    redriven = [r.name for r in new.robots if old_drivers.get(r.name, r.driver) != r.driver]
-    if redriven:
-        raise ProjectError(f"the driver of {', '.join(redriven)} changes with a reset, not "
-                           "while the application runs (POST /api/run/reset after saving)")
+    _refuse_driver_changes(before, new)
     if before.collisions != new.collisions:
         raise ProjectError("collision pairs change with a reset, not while the application "
                            "runs (POST /api/run/reset after saving)")
@@ -290,6 +286,15 @@ def plan_edit(
         plan.add("rate", _call("set_rate_hz", new.rate_hz),
                  _call("set_rate_hz", before.rate_hz))
     return plan
+
+
+def _refuse_driver_changes(before: ProjectSpec, new: ProjectSpec) -> None:
+    """A robot's driver is made when the application is built: changing it takes a reset."""
+    old_drivers = {r.name: r.driver for r in before.robots}
+    redriven = [r.name for r in new.robots if old_drivers.get(r.name, r.driver) != r.driver]
+    if redriven:
+        raise ProjectError(f"the driver of {', '.join(redriven)} changes with a reset, not "
+                           "while the application runs (POST /api/run/reset after saving)")
 
 
 def _estimation_parts(spec: ProjectSpec) -> list[Any]:

@@ -27,6 +27,7 @@ from studio.project.bounds import (
     Real,
     check_gain,
 )
+from studio.project.driver_spec import DriverSpec, known_driver
 from studio.project.paths import ProjectPath, is_path_like, path_problem
 
 FORMAT_VERSION = 1
@@ -51,34 +52,6 @@ class Pose(_Strict):
         return value
 
 
-class DriverSpec(BaseModel):
-    """A robot's driver with options: ``{type: mujoco, command_delay: 0.004, ...}``; the
-    options are the driver's own (docs/drivers.md), checked against it."""
-
-    model_config = ConfigDict(extra="allow", str_max_length=MAX_TEXT_CHARS, allow_inf_nan=False)
-
-    type: Name = Field(description="the driver: kinematic, mujoco or a plug-in's name")
-
-    @model_validator(mode="after")
-    def _scalar_options(self) -> DriverSpec:
-        for key, value in (self.model_extra or {}).items():
-            if not isinstance(value, bool | int | float | str) or (
-                    isinstance(value, float) and not math.isfinite(value)):
-                raise ValueError(f"driver option {key!r} must be a finite number, a "
-                                 "boolean or a text")
-        return self
-
-    def choice_value(self) -> dict[str, Any]:
-        """``{type: ..., option: value, ...}``, as :class:`~studio.drivers.DriverChoice`
-        takes it."""
-        return {"type": self.type, **(self.model_extra or {})}
-
-
-def driver_value(driver: str | DriverSpec | None) -> str | dict[str, Any] | None:
-    """A robot spec's ``driver`` as the application's ``add_robot(driver=...)`` takes it."""
-    return driver.choice_value() if isinstance(driver, DriverSpec) else driver
-
-
 class RobotSpec(_Strict):
     """A robot: a model by short name (``panda``, ``ur5``) or URDF path, and its base pose."""
 
@@ -96,13 +69,7 @@ class RobotSpec(_Strict):
     @field_validator("driver", mode="before")
     @classmethod
     def _known_driver(cls, value: Any) -> Any:
-        """A driver name or ``{type, options}`` the registry knows (its message names the
-        drivers or the options; other shapes are left to the type check)."""
-        from studio.drivers.registry import DriverChoice
-
-        if isinstance(value, str | dict):
-            DriverChoice.parse(value)  # ValueError: unknown driver or option
-        return value
+        return known_driver(value)
 
     @field_validator("model")
     @classmethod
