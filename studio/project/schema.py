@@ -27,6 +27,7 @@ from studio.project.bounds import (
     Real,
     check_gain,
 )
+from studio.project.driver_spec import DriverSpec, known_driver
 from studio.project.paths import ProjectPath, is_path_like, path_problem
 
 FORMAT_VERSION = 1
@@ -58,6 +59,17 @@ class RobotSpec(_Strict):
     model: str = Field(min_length=1, description="a model of `itasc-studio robots` (panda, "
                        "ur5, xarm7, pr2, ...) or a URDF path in the project")
     base: Pose = Field(default_factory=Pose)
+    driver: Name | DriverSpec | None = Field(
+        default=None,
+        description="the robot's driver (default kinematic: an ideal velocity integrator; "
+        "mujoco: its dynamics in MuJoCo; or a plug-in's name), or {type: ..., options} "
+        "(docs/drivers.md)",
+    )
+
+    @field_validator("driver", mode="before")
+    @classmethod
+    def _known_driver(cls, value: Any) -> Any:
+        return known_driver(value)
 
     @field_validator("model")
     @classmethod
