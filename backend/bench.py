@@ -29,6 +29,39 @@ import websockets
 # (``python -m backend.bench``) needs only websockets
 
 
+#: Ticks of the headless reference (:func:`headless_tick_median`), after a warm-up of a tenth.
+HEADLESS_TICKS = 2000
+
+
+def headless_tick_median(
+    project_dir: Path, *, rate_hz: float | None = None, realtime: bool = False,
+    ticks: int = HEADLESS_TICKS,
+) -> float:
+    """Median wall time [s] of the project's tick run back to back in a thread of its own
+    (no server, no clients; ``SCHED_FIFO`` with ``realtime``): the reference that the live
+    tick's mean is compared with. The skills tick too, as in the live run."""
+    from backend.realtime import make_thread_realtime
+    from backend.session import Session
+
+    session = Session.open(project_dir, rate_hz=rate_hz)
+    runner = session.runner
+    times: list[float] = []
+
+    def measure() -> None:
+        if realtime:
+            make_thread_realtime()
+        runner.step(1)  # starts the skills
+        for _ in range(ticks + ticks // 10):
+            started = time.perf_counter()
+            runner.step(1)
+            times.append(time.perf_counter() - started)
+
+    thread = threading.Thread(target=measure, name="itasc-headless")
+    thread.start()
+    thread.join()
+    return statistics.median(times[ticks // 10:])
+
+
 def _percentile(values: list[float], fraction: float) -> float:
     if not values:
         return float("nan")
@@ -126,8 +159,16 @@ def run_live_benchmark(
     realtime: bool = False,
     clients_in_process: bool = False,
     vkc_chains: bool = False,
+    rate_hz: float | None = None,
+    lift_web_threads: bool = True,
+    pin_cpu: bool = True,
 ) -> dict[str, Any]:
-    """Run the benchmark; returns its figures (see :func:`format_live_benchmark`)."""
+    """Run the benchmark; returns its figures (see :func:`format_live_benchmark`).
+
+    ``rate_hz`` overrides the project's control rate [Hz]. With ``realtime``,
+    ``lift_web_threads`` and ``pin_cpu`` switch the runner's two measures besides its own
+    ``SCHED_FIFO`` (:meth:`backend.runner.Runner._take_realtime`) for comparison. The headless
+    tick of the same project is measured first (:func:`headless_tick_median`)."""
     import httpx
 
     from backend.app import create_app
@@ -136,8 +177,11 @@ def run_live_benchmark(
     from backend.session import Session
     from backend.viewer import SceneMirror, viewer_options
 
+    headless_s = headless_tick_median(project_dir, rate_hz=rate_hz, realtime=realtime)
     favour_control_thread()
-    session = Session.open(project_dir, realtime=realtime)
+    session = Session.open(project_dir, realtime=realtime, rate_hz=rate_hz)
+    session.runner.lift_web_threads = lift_web_threads
+    session.runner.pin_cpu = pin_cpu
     viewer_options(session).show_vkc_chains = vkc_chains
     mirror = SceneMirror(session, port=viser_port or free_port()) if viewer else None
     app = create_app(session)
@@ -183,7 +227,7 @@ def run_live_benchmark(
         server.stop()
     options = {"duration_s": duration_s, "clients": clients, "client_rate_hz": client_rate_hz,
                "viewer": viewer, "clients_in_process": clients_in_process,
-               "vkc_chains": vkc_chains}
+               "vkc_chains": vkc_chains, "headless_tick_median_s": headless_s}
     return _figures(session, status, results, mirror, options)
 
 
@@ -209,6 +253,12 @@ def _figures(session: Any, status: dict[str, Any], results: list[dict[str, Any]]
         "skipped_periods": stats["skipped_periods"],
         "tick_mean_us": stats["tick_mean_us"],
         "tick_max_us": stats["tick_max_us"],
+        "tick_cpu_mean_us": 1e6 * session.runner.stats.tick_cpu_mean_s,
+        "headless_tick_median_us": 1e6 * options["headless_tick_median_s"],
+        "live_over_headless": stats["tick_mean_us"] / (
+            1e6 * options["headless_tick_median_s"]),
+        "control_cpu": session.runner.control_cpu,
+        "web_threads_lifted": session.runner.realtime_active and session.runner.lift_web_threads,
         "frames_per_client": [r["frames"] for r in results],
         "stream_latency_ms": {
             "median": 1e3 * statistics.median(latencies) if latencies else float("nan"),
@@ -245,8 +295,14 @@ def format_live_benchmark(figures: dict[str, Any]) -> str:
             f"{figures['missed_percent']:.3f} % (target <= 1 %) = {figures['late_ticks']} late "
             f"ticks + {figures['skipped_periods']} slots skipped after stalls; "
             f"worst lateness {figures['worst_lateness_ms']:.2f} ms",
-            f"tick time: mean {figures['tick_mean_us']:.0f} us, "
-            f"max {figures['tick_max_us']:.0f} us",
+            f"tick time: mean {figures['tick_mean_us']:.0f} us (CPU "
+            f"{figures['tick_cpu_mean_us']:.0f} us), max {figures['tick_max_us']:.0f} us; "
+            f"headless median {figures['headless_tick_median_us']:.0f} us: live mean / "
+            f"headless median {figures['live_over_headless']:.2f} (target <= 1.2)"
+            + ("; web threads SCHED_FIFO below the runner"
+               if figures.get("web_threads_lifted") else "")
+            + (f"; runner pinned to CPU {figures['control_cpu']}"
+               if figures.get("control_cpu") is not None else ""),
             f"stream: frames per client {figures['frames_per_client']}; latency median "
             f"{latency['median']:.2f} ms, p99 {latency['p99']:.2f} ms, "
             f"max {latency['max']:.2f} ms",

@@ -129,6 +129,7 @@ def _command_bench_live(args: argparse.Namespace) -> int:
         realtime=args.realtime,
         clients_in_process=args.clients_in_process,
         vkc_chains=args.vkc_chains,
+        rate_hz=args.rate,
     )
     print(format_live_benchmark(figures))
     if args.json:
@@ -189,5 +190,7 @@ def register(commands: argparse._SubParsersAction[Any]) -> None:
                        "a process of their own, as browsers are)")
     bench.add_argument("--vkc-chains", action="store_true",
                        help="with the 3D view's VKC chains shown (teaching mode)")
+    bench.add_argument("--rate", type=_positive, default=None, metavar="HZ",
+                       help="control rate [Hz] (default: the project's)")
     bench.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     bench.set_defaults(handler=_command_bench_live)

@@ -19,12 +19,8 @@ the runner in ``error`` until it is given a new application (reset).
 from __future__ import annotations
 
 import collections
-import ctypes
-import gc
 import logging
 import math
-import os
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -33,6 +29,17 @@ from typing import Any, Protocol
 import numpy as np
 
 from backend.commands import Command, CommandError, CommandQueue
+from backend.realtime import (
+    SWITCH_INTERVAL_S,
+    TIMER_SLACK_NS,
+    control_cpu,
+    favour_control_thread,
+    freeze_long_lived_objects,
+    lift_process_threads,
+    make_thread_realtime,
+    pin_control_thread,
+    tighten_timer_slack,
+)
 from backend.state import ErrorInfo, EventRecord, LiveFrame, RunState, TickStatistics
 from studio.application import Application
 from studio.project.schema import ProjectSpec
@@ -40,6 +47,10 @@ from studio.snapshot import SnapshotTaker
 from studio.spatial import FloatArray
 
 logger = logging.getLogger(__name__)
+
+__all__ = ["IDLE_GUARD_S", "SWITCH_INTERVAL_S", "TIMER_SLACK_NS", "WAKE_MARGIN_S", "Runner",
+           "SkillsHook", "favour_control_thread", "freeze_long_lived_objects",
+           "make_thread_realtime", "tighten_timer_slack"]
 
 #: Frames are published at about this rate [Hz] (the stream's maximum is 120 Hz).
 PUBLISH_HZ = 125.0
@@ -53,71 +64,12 @@ EVENTS_PER_FRAME = 20
 MAX_STEPS = 1000
 
 
-#: GIL switch interval [s] while a session runs: a thread that holds the GIL (the 3D view,
-#: the web server) hands it over after at most this long, so the control thread, woken at
-#: its deadline, waits ≤ 0.5 ms for it instead of up to Python's default 5 ms.
-SWITCH_INTERVAL_S = 0.0005
-
-
 #: The runner wakes this long [s] before a tick's slot and waits out the rest holding the
 #: GIL (a wake-up from ``sleep`` is 50-150 µs late on a loaded VM, and the GIL may be busy).
 WAKE_MARGIN_S = 0.00015
-#: Timer slack [ns] of the control thread: Linux may delay a sleeping thread's wake-up by
-#: its timer slack (50 µs by default) to batch timers.
-TIMER_SLACK_NS = 1000
-#: ``prctl`` option that sets the calling thread's timer slack (linux/prctl.h).
-_PR_SET_TIMERSLACK = 29
 #: Extra time [s] after a tick's slot that :meth:`Runner.idle_wait` adds to the mean tick
 #: time before it looks again (the wake-up and the publication after a tick).
 IDLE_GUARD_S = 0.0002
-
-
-def favour_control_thread() -> None:
-    """Shorten the interpreter's GIL switch interval (process-wide) for real-time ticking."""
-    if sys.getswitchinterval() > SWITCH_INTERVAL_S:
-        sys.setswitchinterval(SWITCH_INTERVAL_S)
-
-
-def freeze_long_lived_objects() -> None:
-    """Move every object alive now out of the garbage collector's generations
-    (``gc.freeze``).
-
-    Called when a run starts: the models, meshes, modules and the application built until
-    then are never garbage, yet a full (generation 2) collection would traverse them all,
-    holding the GIL for tens of milliseconds (75 ms measured for laser_tracing with the 3D
-    view). Frozen, they are skipped; what is allocated later is collected as usual. A frozen
-    object is still freed when its reference count drops to zero; only reference cycles that
-    were alive at a start and die later stay until the process ends.
-    """
-    gc.freeze()
-
-
-def tighten_timer_slack(nanoseconds: int = TIMER_SLACK_NS) -> bool:
-    """Set the calling thread's timer slack (Linux ``prctl(PR_SET_TIMERSLACK)``): its
-    sleeps then end within ``nanoseconds`` of their time. Returns whether it worked."""
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        return int(libc.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(nanoseconds), 0, 0, 0)) == 0
-    except (OSError, AttributeError):
-        return False
-
-
-def make_thread_realtime(priority: int = 10) -> bool:
-    """Ask the OS to schedule the calling thread first-in-first-out (Linux ``SCHED_FIFO``).
-
-    Needs the privilege to do so (root or ``CAP_SYS_NICE``); returns whether it worked. The
-    runner sleeps between ticks, so it cannot starve the machine.
-    """
-    setter = getattr(os, "sched_setscheduler", None)
-    if setter is None:
-        return False
-    try:
-        setter(0, os.SCHED_FIFO, os.sched_param(priority))
-    except (OSError, AttributeError):
-        return False
-    return True
 
 
 class SkillsHook(Protocol):
@@ -167,6 +119,12 @@ class Runner:
         self.realtime = realtime
         #: whether the OS granted real-time scheduling to the runner thread
         self.realtime_active = False
+        #: with ``realtime``: pin the runner thread to a CPU of its own (when the process
+        #: has more than one) and lift the process's other threads to a real-time priority
+        #: below the runner's (:meth:`_take_realtime`); the CPU it got, if any
+        self.pin_cpu = True
+        self.lift_web_threads = True
+        self.control_cpu: int | None = None
         self.clock = clock
         self.sleep = sleep
         self.skills: SkillsHook | None = skills
@@ -381,10 +339,16 @@ class Runner:
         """Zero the applied joint velocities (the robots stand still)."""
         self.app.hold()
 
+    def _step(self) -> FloatArray:
+        """The control step: one tick of the skills (which tick the application) or of the
+        application. The one place where the loop advances the engine: reading and writing
+        real robots belongs around this call."""
+        return self.skills.tick() if self.skills is not None else self.app.tick()
+
     def _tick(self) -> bool:
         """One tick; on an exception, stop the robots and enter ``error``."""
         try:
-            qdot = self.skills.tick() if self.skills is not None else self.app.tick()
+            qdot = self._step()
             if not np.all(np.isfinite(qdot)):
                 raise FloatingPointError("the solver returned non-finite joint velocities")
         except Exception as error:  # any fault of the engine must leave the server up
@@ -433,9 +397,22 @@ class Runner:
             any_command = True
         return any_command
 
+    def _take_realtime(self) -> None:
+        """In the runner thread, with ``realtime``: ``SCHED_FIFO`` for it, its own CPU, and
+        a lower ``SCHED_FIFO`` priority for the process's other threads (off that CPU), so
+        that a web thread holding the GIL is not preempted by other processes while the
+        control thread waits for the lock (:mod:`backend.realtime`)."""
+        self.realtime_active = make_thread_realtime()
+        if not self.realtime_active:
+            return
+        cpu = control_cpu() if self.pin_cpu else None
+        self.control_cpu = cpu if pin_control_thread(cpu) else None
+        if self.lift_web_threads:
+            lift_process_threads(away_from=self.control_cpu, skip=threading.get_native_id())
+
     def _loop(self) -> None:
         if self.realtime:
-            self.realtime_active = make_thread_realtime()
+            self._take_realtime()
         tighten_timer_slack()
         since_publish = 0
         clock = self.clock
@@ -454,12 +431,14 @@ class Runner:
             if self._drain() and self.state is not RunState.RUNNING:
                 continue
             started = clock()
+            cpu_started = time.thread_time()
             deadline = self._next_start + period
             behind = started - self._next_start
             if not self._tick():
                 continue
             finished = clock()
-            self.stats.record(finished - started, finished - deadline)
+            self.stats.record(finished - started, finished - deadline,
+                              time.thread_time() - cpu_started)
             if behind > RESYNC_PERIODS * period:
                 # a stall: the slots it swallowed are skipped, the grid restarts here
                 self.stats.skipped_periods += math.floor(behind / period)

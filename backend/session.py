@@ -102,15 +102,20 @@ class Session:
         self._expanded: Expanded | None = _expanded(spec, self.project_dir)
 
     @classmethod
-    def open(cls, project_dir: Path, *, realtime: bool = False) -> Session:
+    def open(
+        cls, project_dir: Path, *, realtime: bool = False, rate_hz: float | None = None
+    ) -> Session:
         """Load and build the project in ``project_dir`` (raises ``ProjectError``).
 
         Skill files that fail the engine's checks do not refuse the project: it opens with
         its skills off (:attr:`skills_off` lists the problems) so that the studio's skill
         editor can fix them. ``realtime`` asks the OS for real-time scheduling of the
-        runner thread.
+        runner thread; ``rate_hz`` runs it at that control rate [Hz] instead of the
+        project's (the session's project then says so: a save writes it).
         """
         spec, problems = load_project_for_studio(project_dir)
+        if rate_hz is not None:
+            spec = spec.model_copy(update={"rate_hz": rate_hz})
         app, skills, off = build_studio_parts(spec, project_dir)
         if problems and off is None:  # the checks and the build disagree: keep them off
             off, skills = skills_off(project_dir, spec, problems), None

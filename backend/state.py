@@ -70,12 +70,16 @@ class TickStatistics:
     skipped_periods: int = 0
     tick_time_sum_s: float = 0.0
     tick_time_max_s: float = 0.0
+    #: CPU time of the ticks [s] (the control thread's): their wall time less this is
+    #: what they waited (for the GIL, or for a CPU)
+    tick_cpu_sum_s: float = 0.0
 
-    def record(self, tick_time_s: float, lateness_s: float) -> None:
-        """Count one tick that took ``tick_time_s`` and finished ``lateness_s`` after its
-        deadline (negative: early)."""
+    def record(self, tick_time_s: float, lateness_s: float, cpu_time_s: float = 0.0) -> None:
+        """Count one tick that took ``tick_time_s`` (``cpu_time_s`` of it on a CPU) and
+        finished ``lateness_s`` after its deadline (negative: early)."""
         self.ticks += 1
         self.tick_time_sum_s += tick_time_s
+        self.tick_cpu_sum_s += cpu_time_s
         if tick_time_s > self.tick_time_max_s:
             self.tick_time_max_s = tick_time_s
         if lateness_s > 0.0:
@@ -99,6 +103,11 @@ class TickStatistics:
         """Mean compute time of a tick [s]."""
         return self.tick_time_sum_s / self.ticks if self.ticks else 0.0
 
+    @property
+    def tick_cpu_mean_s(self) -> float:
+        """Mean CPU time of a tick [s] (the control thread's own work)."""
+        return self.tick_cpu_sum_s / self.ticks if self.ticks else 0.0
+
     def copy(self) -> TickStatistics:
         """An independent copy (for publication)."""
         return TickStatistics(
@@ -108,6 +117,7 @@ class TickStatistics:
             self.skipped_periods,
             self.tick_time_sum_s,
             self.tick_time_max_s,
+            self.tick_cpu_sum_s,
         )
 
 

@@ -57,6 +57,8 @@ def _command_bench(args: argparse.Namespace) -> int:
     if args.live:  # the real-time benchmark belongs to the back end (`bench-live`)
         project = args.project or str(DEFAULT_PROJECT)
         live = ["bench-live", project, "--duration", str(args.duration)]
+        live += ["--rate", str(args.rate)] if args.rate else []
+        live += ["--realtime"] if args.realtime else []
         return main([*live, *(["--json", args.json] if args.json else [])])
     from studio.bench import format_benchmarks, run_benchmarks
 
@@ -144,6 +146,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--project", metavar="PROJECT_DIR", help="project of --live")
     bench.add_argument("--duration", type=positive_float, default=60.0, metavar="S",
                        help="real time of --live [s] (default 60)")
+    bench.add_argument("--rate", type=positive_float, default=None, metavar="HZ",
+                       help="control rate of --live [Hz] (default: the project's)")
+    bench.add_argument("--realtime", action="store_true",
+                       help="--live with real-time scheduling of the control loop (SCHED_FIFO)")
     bench.set_defaults(handler=_command_bench)
     robots = commands.add_parser(
         "robots", help="list the robot models of example-robot-data",

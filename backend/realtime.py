@@ -1,0 +1,145 @@
+"""Operating-system scheduling for the control loop: real-time priority, CPU affinity,
+timer slack, the interpreter's GIL switch interval and the garbage collector.
+
+Why the web side's threads matter to the loop (measured, docs/backend.md "Real time"):
+the control thread shares the interpreter lock (GIL) with uvicorn, viser and the 3D
+view's mirror. With ``SCHED_FIFO`` the control thread itself is never preempted by other
+processes, but a web thread that holds the GIL can be: on a loaded machine the control
+thread then waits for the lock for as long as the other process runs (ticks of 15 ms wall
+time for 0.7 ms of CPU). :func:`lift_process_threads` gives every thread of the process a
+real-time priority below the control thread's, so that a thread holding the GIL runs on to
+its next switch point (at most :data:`SWITCH_INTERVAL_S`) instead of sleeping with it, and
+:func:`pin_control_thread` keeps the control thread on a CPU of its own, away from the web
+threads (when the process may use more than one CPU).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import gc
+import os
+import sys
+
+#: GIL switch interval [s] while a session runs: a thread that holds the GIL (the 3D view,
+#: the web server) hands it over after at most this long, so the control thread, woken at
+#: its deadline, waits ≤ 0.5 ms for it instead of up to Python's default 5 ms.
+SWITCH_INTERVAL_S = 0.0005
+#: Timer slack [ns] of the control thread: Linux may delay a sleeping thread's wake-up by
+#: its timer slack (50 µs by default) to batch timers.
+TIMER_SLACK_NS = 1000
+#: ``prctl`` option that sets the calling thread's timer slack (linux/prctl.h).
+_PR_SET_TIMERSLACK = 29
+#: ``SCHED_FIFO`` priority of the control thread.
+CONTROL_PRIORITY = 10
+#: ``SCHED_FIFO`` priority of the process's other threads (:func:`lift_process_threads`):
+#: above every normal process, below the control thread.
+WEB_PRIORITY = 1
+
+
+def favour_control_thread() -> None:
+    """Shorten the interpreter's GIL switch interval (process-wide) for real-time ticking."""
+    if sys.getswitchinterval() > SWITCH_INTERVAL_S:
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
+
+
+def freeze_long_lived_objects() -> None:
+    """Move every object alive now out of the garbage collector's generations
+    (``gc.freeze``).
+
+    Called when a run starts: the models, meshes, modules and the application built until
+    then are never garbage, yet a full (generation 2) collection would traverse them all,
+    holding the GIL for tens of milliseconds (75 ms measured for laser_tracing with the 3D
+    view). Frozen, they are skipped; what is allocated later is collected as usual. A frozen
+    object is still freed when its reference count drops to zero; only reference cycles that
+    were alive at a start and die later stay until the process ends.
+    """
+    gc.freeze()
+
+
+def tighten_timer_slack(nanoseconds: int = TIMER_SLACK_NS) -> bool:
+    """Set the calling thread's timer slack (Linux ``prctl(PR_SET_TIMERSLACK)``): its
+    sleeps then end within ``nanoseconds`` of their time. Returns whether it worked."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return int(libc.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(nanoseconds), 0, 0, 0)) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def make_thread_realtime(priority: int = CONTROL_PRIORITY, thread_id: int = 0) -> bool:
+    """Ask the OS to schedule a thread first-in-first-out (Linux ``SCHED_FIFO``).
+
+    ``thread_id`` is the kernel's id of the thread (``threading.get_native_id()``; 0: the
+    calling thread). Needs the privilege to do so (root or ``CAP_SYS_NICE``); returns
+    whether it worked. The runner sleeps between ticks, so it cannot starve the machine.
+    """
+    setter = getattr(os, "sched_setscheduler", None)
+    if setter is None:
+        return False
+    try:
+        setter(thread_id, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError):
+        return False
+    return True
+
+
+def process_thread_ids() -> list[int]:
+    """The kernel ids of the process's threads now (Linux ``/proc/self/task``; empty
+    elsewhere)."""
+    try:
+        return [int(name) for name in os.listdir("/proc/self/task")]
+    except OSError:
+        return []
+
+
+def control_cpu() -> int | None:
+    """The CPU the control thread is pinned to (the last the process may use), or None
+    when the process may use only one (or affinity is not supported)."""
+    getter = getattr(os, "sched_getaffinity", None)
+    if getter is None:
+        return None
+    cpus = sorted(getter(0))
+    return cpus[-1] if len(cpus) > 1 else None
+
+
+def _set_affinity(thread_id: int, cpus: set[int]) -> bool:
+    setter = getattr(os, "sched_setaffinity", None)
+    if setter is None:
+        return False
+    try:
+        setter(thread_id, cpus)
+    except OSError:
+        return False
+    return True
+
+
+def pin_control_thread(cpu: int | None) -> bool:
+    """Pin the calling (control) thread to ``cpu`` (None: leave it free). Returns whether
+    it is pinned."""
+    return cpu is not None and _set_affinity(0, {cpu})
+
+
+def lift_process_threads(
+    priority: int = WEB_PRIORITY, *, away_from: int | None = None, skip: int | None = None
+) -> int:
+    """Give every thread of the process (but ``skip``, a kernel thread id) ``SCHED_FIFO``
+    at ``priority``, and move it off CPU ``away_from`` (None: leave the affinities).
+
+    Threads started later inherit both from the thread that starts them. A thread that
+    holds the GIL is then not preempted by other processes while the control thread waits
+    for it. Returns how many threads were lifted (0: not permitted).
+    """
+    others: set[int] = set()
+    if away_from is not None:
+        others = set(getattr(os, "sched_getaffinity", lambda _pid: set())(0)) - {away_from}
+    lifted = 0
+    for thread_id in process_thread_ids():
+        if thread_id == skip:
+            continue
+        if make_thread_realtime(priority, thread_id):
+            lifted += 1
+        if others:
+            _set_affinity(thread_id, others)
+    return lifted
