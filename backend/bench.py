@@ -62,6 +62,29 @@ def headless_tick_median(
     return statistics.median(times[ticks // 10:])
 
 
+def paced_tick_mean(
+    project_dir: Path, *, rate_hz: float | None = None, realtime: bool = False,
+    duration_s: float = 3.0, lift_web_threads: bool = True, pin_cpu: bool = True,
+) -> float:
+    """Mean tick time [s] of the project run by its runner at its rate in real time for
+    ``duration_s``, with no server, clients or 3D view: the live run's conditions less the
+    web side (a tick that follows a sleep finds colder caches than one run back to back)."""
+    from backend.runner import Runner
+    from backend.session import Session
+
+    session = Session.open(project_dir, realtime=realtime, rate_hz=rate_hz)
+    session.runner.lift_web_threads = lift_web_threads
+    session.runner.pin_cpu = pin_cpu
+    session.start()
+    try:
+        session.submit("start", Runner.start).result(30.0)
+        time.sleep(duration_s)
+        session.submit("stop", Runner.stop).result(30.0)
+        return session.runner.stats.tick_time_mean_s
+    finally:
+        session.close()
+
+
 def _percentile(values: list[float], fraction: float) -> float:
     if not values:
         return float("nan")
@@ -178,6 +201,8 @@ def run_live_benchmark(
     from backend.viewer import SceneMirror, viewer_options
 
     headless_s = headless_tick_median(project_dir, rate_hz=rate_hz, realtime=realtime)
+    paced_s = paced_tick_mean(project_dir, rate_hz=rate_hz, realtime=realtime,
+                              lift_web_threads=lift_web_threads, pin_cpu=pin_cpu)
     favour_control_thread()
     session = Session.open(project_dir, realtime=realtime, rate_hz=rate_hz)
     session.runner.lift_web_threads = lift_web_threads
@@ -227,7 +252,8 @@ def run_live_benchmark(
         server.stop()
     options = {"duration_s": duration_s, "clients": clients, "client_rate_hz": client_rate_hz,
                "viewer": viewer, "clients_in_process": clients_in_process,
-               "vkc_chains": vkc_chains, "headless_tick_median_s": headless_s}
+               "vkc_chains": vkc_chains, "headless_tick_median_s": headless_s,
+               "paced_tick_mean_s": paced_s}
     return _figures(session, status, results, mirror, options)
 
 
@@ -257,6 +283,8 @@ def _figures(session: Any, status: dict[str, Any], results: list[dict[str, Any]]
         "headless_tick_median_us": 1e6 * options["headless_tick_median_s"],
         "live_over_headless": stats["tick_mean_us"] / (
             1e6 * options["headless_tick_median_s"]),
+        "paced_tick_mean_us": 1e6 * options["paced_tick_mean_s"],
+        "live_over_paced": stats["tick_mean_us"] / (1e6 * options["paced_tick_mean_s"]),
         "control_cpu": session.runner.control_cpu,
         "web_threads_lifted": session.runner.realtime_active and session.runner.lift_web_threads,
         "frames_per_client": [r["frames"] for r in results],
@@ -298,7 +326,9 @@ def format_live_benchmark(figures: dict[str, Any]) -> str:
             f"tick time: mean {figures['tick_mean_us']:.0f} us (CPU "
             f"{figures['tick_cpu_mean_us']:.0f} us), max {figures['tick_max_us']:.0f} us; "
             f"headless median {figures['headless_tick_median_us']:.0f} us: live mean / "
-            f"headless median {figures['live_over_headless']:.2f} (target <= 1.2)"
+            f"headless median {figures['live_over_headless']:.2f} (target <= 1.2); paced "
+            f"without the web side: mean {figures['paced_tick_mean_us']:.0f} us, live / "
+            f"paced {figures['live_over_paced']:.2f}"
             + ("; web threads SCHED_FIFO below the runner"
                if figures.get("web_threads_lifted") else "")
             + (f"; runner pinned to CPU {figures['control_cpu']}"

@@ -6,11 +6,11 @@ the control thread shares the interpreter lock (GIL) with uvicorn, viser and the
 view's mirror. With ``SCHED_FIFO`` the control thread itself is never preempted by other
 processes, but a web thread that holds the GIL can be: on a loaded machine the control
 thread then waits for the lock for as long as the other process runs (ticks of 15 ms wall
-time for 0.7 ms of CPU). :func:`lift_process_threads` gives every thread of the process a
-real-time priority below the control thread's, so that a thread holding the GIL runs on to
-its next switch point (at most :data:`SWITCH_INTERVAL_S`) instead of sleeping with it, and
-:func:`pin_control_thread` keeps the control thread on a CPU of its own, away from the web
-threads (when the process may use more than one CPU).
+time for 0.7 ms of CPU). :func:`lift_python_threads` gives every Python thread of the
+process a real-time priority below the control thread's, so that a thread holding the GIL
+runs on to its next switch point (at most :data:`SWITCH_INTERVAL_S`) instead of sleeping
+with it, and :func:`pin_control_thread` keeps the control thread on one CPU (the last the
+process may use, when it may use more than one), where its caches stay its own.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import ctypes
 import gc
 import os
 import sys
+import threading
 
 #: GIL switch interval [s] while a session runs: a thread that holds the GIL (the 3D view,
 #: the web server) hands it over after at most this long, so the control thread, woken at
@@ -34,6 +35,10 @@ CONTROL_PRIORITY = 10
 #: ``SCHED_FIFO`` priority of the process's other threads (:func:`lift_process_threads`):
 #: above every normal process, below the control thread.
 WEB_PRIORITY = 1
+#: The CPUs the process may use, as it started (before any thread was pinned: a thread
+#: inherits its creator's affinity, so a later runner started by a web thread asks this).
+_START_CPUS: frozenset[int] = frozenset(
+    getattr(os, "sched_getaffinity", lambda _pid: set())(0))
 
 
 def favour_control_thread() -> None:
@@ -85,22 +90,17 @@ def make_thread_realtime(priority: int = CONTROL_PRIORITY, thread_id: int = 0) -
     return True
 
 
-def process_thread_ids() -> list[int]:
-    """The kernel ids of the process's threads now (Linux ``/proc/self/task``; empty
-    elsewhere)."""
-    try:
-        return [int(name) for name in os.listdir("/proc/self/task")]
-    except OSError:
-        return []
+def python_thread_ids() -> list[int]:
+    """The kernel ids of the process's Python threads now (the threads that can hold the
+    GIL; native worker threads of libraries such as OpenBLAS are not among them)."""
+    return [thread.native_id for thread in threading.enumerate()
+            if thread.native_id is not None]
 
 
 def control_cpu() -> int | None:
     """The CPU the control thread is pinned to (the last the process may use), or None
     when the process may use only one (or affinity is not supported)."""
-    getter = getattr(os, "sched_getaffinity", None)
-    if getter is None:
-        return None
-    cpus = sorted(getter(0))
+    cpus = sorted(_START_CPUS)
     return cpus[-1] if len(cpus) > 1 else None
 
 
@@ -121,25 +121,19 @@ def pin_control_thread(cpu: int | None) -> bool:
     return cpu is not None and _set_affinity(0, {cpu})
 
 
-def lift_process_threads(
-    priority: int = WEB_PRIORITY, *, away_from: int | None = None, skip: int | None = None
-) -> int:
-    """Give every thread of the process (but ``skip``, a kernel thread id) ``SCHED_FIFO``
-    at ``priority``, and move it off CPU ``away_from`` (None: leave the affinities).
+def lift_python_threads(priority: int = WEB_PRIORITY, *, skip: int | None = None) -> int:
+    """Give every Python thread of the process (but ``skip``, a kernel thread id)
+    ``SCHED_FIFO`` at ``priority``; returns how many were lifted (0: not permitted).
 
-    Threads started later inherit both from the thread that starts them. A thread that
+    Threads started later inherit it from the thread that starts them. A Python thread that
     holds the GIL is then not preempted by other processes while the control thread waits
-    for it. Returns how many threads were lifted (0: not permitted).
+    for the lock. Native worker threads of libraries are left alone: they never hold the
+    GIL, and some of them spin while they wait for work (as ``SCHED_FIFO`` threads they
+    would keep every normal process off their CPU). Their CPU affinity is not changed:
+    pinned to fewer CPUs, the web threads would wait for each other.
     """
-    others: set[int] = set()
-    if away_from is not None:
-        others = set(getattr(os, "sched_getaffinity", lambda _pid: set())(0)) - {away_from}
     lifted = 0
-    for thread_id in process_thread_ids():
-        if thread_id == skip:
-            continue
-        if make_thread_realtime(priority, thread_id):
+    for thread_id in python_thread_ids():
+        if thread_id != skip and make_thread_realtime(priority, thread_id):
             lifted += 1
-        if others:
-            _set_affinity(thread_id, others)
     return lifted

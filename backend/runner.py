@@ -35,7 +35,7 @@ from backend.realtime import (
     control_cpu,
     favour_control_thread,
     freeze_long_lived_objects,
-    lift_process_threads,
+    lift_python_threads,
     make_thread_realtime,
     pin_control_thread,
     tighten_timer_slack,
@@ -174,6 +174,11 @@ class Runner:
         while (command := self.commands.get_nowait()) is not None:
             command.future.set_exception(CommandError("the session is shutting down",
                                                       code="unavailable"))
+
+    @property
+    def native_thread_id(self) -> int | None:
+        """The kernel's id of the runner thread (None: not started)."""
+        return None if self._thread is None else self._thread.native_id
 
     @property
     def alive(self) -> bool:
@@ -398,8 +403,8 @@ class Runner:
         return any_command
 
     def _take_realtime(self) -> None:
-        """In the runner thread, with ``realtime``: ``SCHED_FIFO`` for it, its own CPU, and
-        a lower ``SCHED_FIFO`` priority for the process's other threads (off that CPU), so
+        """In the runner thread, with ``realtime``: ``SCHED_FIFO`` for it, pinned to one
+        CPU, and a lower ``SCHED_FIFO`` priority for the process's other Python threads, so
         that a web thread holding the GIL is not preempted by other processes while the
         control thread waits for the lock (:mod:`backend.realtime`)."""
         self.realtime_active = make_thread_realtime()
@@ -408,7 +413,7 @@ class Runner:
         cpu = control_cpu() if self.pin_cpu else None
         self.control_cpu = cpu if pin_control_thread(cpu) else None
         if self.lift_web_threads:
-            lift_process_threads(away_from=self.control_cpu, skip=threading.get_native_id())
+            lift_python_threads(skip=threading.get_native_id())
 
     def _loop(self) -> None:
         if self.realtime:

@@ -1,6 +1,7 @@
 """Late ticks that structural edits cost a running session (laser_tracing, over REST).
 
-Run with ``.venv/bin/python benchmarks/bench_live_edits.py [--repeats N]``. Each repeat opens
+Run with ``.venv/bin/python benchmarks/bench_live_edits.py [--repeats N] [--realtime]``
+(``--realtime``: the session's real-time scheduling, as ``serve --realtime``). Each repeat opens
 a copy of laser_tracing, serves it on a free port, starts the run in real time (no 3D view)
 and lets it settle; then it counts the late ticks of a quiet window and of a window of the
 same length holding three edits over REST (add an object frame, a VKC on it, a CC on that
@@ -57,12 +58,12 @@ def _late(http: httpx.Client) -> int:
     return late
 
 
-def one_run(window_s: float, settle_s: float) -> dict[str, Any]:
+def one_run(window_s: float, settle_s: float, realtime: bool = False) -> dict[str, Any]:
     """One session: late ticks of a quiet window, then of a window with the three edits."""
     with tempfile.TemporaryDirectory() as folder:
         project = Path(folder) / "laser_tracing"
         shutil.copytree(LASER_TRACING, project, ignore=shutil.ignore_patterns("*.bak"))
-        session = Session.open(project)
+        session = Session.open(project, realtime=realtime)
         server = ServerThread(create_app(session))
         server.start()
         try:
@@ -106,10 +107,13 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="sessions (default 3)")
     parser.add_argument("--window", type=float, default=2.0, help="window length [s]")
     parser.add_argument("--settle", type=float, default=2.0, help="settling time [s]")
+    parser.add_argument("--realtime", action="store_true",
+                        help="real-time scheduling of the session (SCHED_FIFO, pinning)")
     args = parser.parse_args()
     favour_control_thread()
     SpecEdit.apply = _timed_apply  # type: ignore[method-assign]
-    runs = [one_run(args.window, args.settle) for _ in range(max(1, args.repeats))]
+    runs = [one_run(args.window, args.settle, args.realtime)
+            for _ in range(max(1, args.repeats))]
     print(f"{'run':>3}  {'quiet late':>10}  {'edits late':>10}  {'answers [ms]':>22}  "
           "ticks to effect")
     for index, run in enumerate(runs, 1):

@@ -42,9 +42,12 @@ def test_a_short_live_benchmark(project_dir: Path, tmp_path: Path) -> None:
 
 
 def test_bench_live_flag_runs_the_live_benchmark(project_dir: Path, tmp_path: Path) -> None:
-    """`itasc-studio bench --live` is the same benchmark as `bench-live`."""
+    """`itasc-studio bench --live` is the same benchmark as `bench-live`; ``--rate``
+    overrides the project's rate (trace_line's is 500 Hz)."""
     out = tmp_path / "live.json"
-    main(["bench", "--live", "--project", str(project_dir), "--duration", "1", "--json", str(out)])
+    main(["bench", "--live", "--project", str(project_dir), "--duration", "1", "--rate", "250",
+          "--json", str(out)])
     figures = json.loads(out.read_text())
     assert figures["project"] == "trace_line" and figures["clients"] == 3
-    assert figures["ticks"] > 0
+    assert figures["ticks"] > 0 and figures["rate_hz"] == 250.0
+    assert figures["headless_tick_median_us"] > 0.0 and figures["tick_cpu_mean_us"] > 0.0
