@@ -38,6 +38,7 @@ from backend.security import (
     GuardMiddleware,
     presented_token,
 )
+from backend.server import warm_routes
 from backend.session import Session
 from backend.viewer_proxy import install_viewer_proxy
 
@@ -159,6 +160,7 @@ def session_lifespan(
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        await warm_routes(_app)  # before the runner: FastAPI's lazy route state, built now
         session.start()
         for service in services:
             service.start()

@@ -6,9 +6,13 @@ from __future__ import annotations
 import socket
 import threading
 import time
+from typing import Any
 
 import uvicorn
 from fastapi import FastAPI
+
+#: A path that no route answers: a request for it walks every route.
+WARM_UP_PATH = "/api/__warm_up__"
 
 
 def free_port(host: str = "127.0.0.1") -> int:
@@ -16,6 +20,34 @@ def free_port(host: str = "127.0.0.1") -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
         probe.bind((host, 0))
         return int(probe.getsockname()[1])
+
+
+async def warm_routes(app: FastAPI) -> None:
+    """Have FastAPI build the route state it builds lazily, on the first request that walks
+    the routes (every route's pydantic fields and validators), now.
+
+    Measured on laser_tracing (2-core VM, load 9-17): that first request took 0.5-2.6 s of
+    Python, and when it is the first structural edit of a running session it runs beside the
+    control loop, in the GIL's 0.5 ms slices, for that whole time (the first edit of
+    ``benchmarks/bench_live_edits.py`` answered in 0.1-1.2 s and cost tens of late
+    ticks). Called from the app's lifespan, before the runner starts: a ``GET`` of
+    :data:`WARM_UP_PATH` handed straight to the router (past the middleware: no token is
+    needed, nothing is logged) answers 404 and leaves every route built.
+    """
+
+    async def receive() -> dict[str, Any]:
+        return {"type": "http.request", "body": b"", "more_body": False}
+
+    async def send(_message: dict[str, Any]) -> None:
+        return None
+
+    scope: dict[str, Any] = {
+        "type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "GET",
+        "scheme": "http", "path": WARM_UP_PATH, "raw_path": WARM_UP_PATH.encode(),
+        "root_path": "", "query_string": b"", "headers": [],
+        "client": ("127.0.0.1", 0), "server": ("127.0.0.1", 0),
+    }
+    await app.router(scope, receive, send)
 
 
 class ServerThread:
