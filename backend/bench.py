@@ -171,6 +171,23 @@ class _ClientProcess:
         return results
 
 
+def _timed_run(url: str, mirror: Any, duration_s: float) -> dict[str, Any]:
+    """Run the served session for ``duration_s`` once the mirror has drawn its scene (the
+    first update builds it, meshes: about a second of Python; setup, not the steady state
+    measured here); returns the status of the stop."""
+    import httpx
+
+    deadline = time.monotonic() + 60.0
+    while mirror is not None and not mirror.update_times_s and time.monotonic() < deadline:
+        time.sleep(0.05)
+    with httpx.Client(base_url=url, timeout=30.0) as http:
+        time.sleep(1.0)  # clients connected
+        http.post("/api/run/start").raise_for_status()
+        time.sleep(duration_s)
+        status: dict[str, Any] = http.post("/api/run/stop").json()
+    return status
+
+
 def run_live_benchmark(
     project_dir: Path,
     *,
@@ -192,21 +209,21 @@ def run_live_benchmark(
     ``lift_web_threads`` and ``pin_cpu`` switch the runner's two measures besides its own
     ``SCHED_FIFO`` (:meth:`backend.runner.Runner._take_realtime`) for comparison. The headless
     tick of the same project is measured first (:func:`headless_tick_median`)."""
-    import httpx
-
     from backend.app import create_app
     from backend.runner import favour_control_thread
     from backend.server import ServerThread, free_port
     from backend.session import Session
     from backend.viewer import SceneMirror, viewer_options
 
-    headless_s = headless_tick_median(project_dir, rate_hz=rate_hz, realtime=realtime)
-    paced_s = paced_tick_mean(project_dir, rate_hz=rate_hz, realtime=realtime,
-                              lift_web_threads=lift_web_threads, pin_cpu=pin_cpu)
+    references = {
+        "headless_tick_median_s": headless_tick_median(project_dir, rate_hz=rate_hz,
+                                                       realtime=realtime),
+        "paced_tick_mean_s": paced_tick_mean(project_dir, rate_hz=rate_hz, realtime=realtime,
+                                             lift_web_threads=lift_web_threads,
+                                             pin_cpu=pin_cpu)}
     favour_control_thread()
     session = Session.open(project_dir, realtime=realtime, rate_hz=rate_hz)
-    session.runner.lift_web_threads = lift_web_threads
-    session.runner.pin_cpu = pin_cpu
+    session.runner.lift_web_threads, session.runner.pin_cpu = lift_web_threads, pin_cpu
     viewer_options(session).show_vkc_chains = vkc_chains
     mirror = SceneMirror(session, port=viser_port or free_port()) if viewer else None
     app = create_app(session)
@@ -227,16 +244,7 @@ def run_live_benchmark(
         else:
             client_process = _ClientProcess(ws_url, clients, client_rate_hz)
             client_process.wait_ready()
-        # the mirror's first update builds the scene (meshes: about a second of Python):
-        # setup, not the steady state measured here
-        deadline = time.monotonic() + 60.0
-        while mirror is not None and not mirror.update_times_s and time.monotonic() < deadline:
-            time.sleep(0.05)
-        with httpx.Client(base_url=server.url, timeout=30.0) as http:
-            time.sleep(1.0)  # clients connected
-            http.post("/api/run/start").raise_for_status()
-            time.sleep(duration_s)
-            status = http.post("/api/run/stop").json()
+        status = _timed_run(server.url, mirror, duration_s)
         stop.set()
         if client_process is not None:
             results = client_process.finish()
@@ -252,8 +260,7 @@ def run_live_benchmark(
         server.stop()
     options = {"duration_s": duration_s, "clients": clients, "client_rate_hz": client_rate_hz,
                "viewer": viewer, "clients_in_process": clients_in_process,
-               "vkc_chains": vkc_chains, "headless_tick_median_s": headless_s,
-               "paced_tick_mean_s": paced_s}
+               "vkc_chains": vkc_chains, **references}
     return _figures(session, status, results, mirror, options)
 
 

@@ -6,10 +6,10 @@ from __future__ import annotations
 import socket
 import threading
 import time
-from typing import Any
 
 import uvicorn
 from fastapi import FastAPI
+from starlette.types import Message, Scope
 
 #: A path that no route answers: a request for it walks every route.
 WARM_UP_PATH = "/api/__warm_up__"
@@ -35,13 +35,13 @@ async def warm_routes(app: FastAPI) -> None:
     needed, nothing is logged) answers 404 and leaves every route built.
     """
 
-    async def receive() -> dict[str, Any]:
+    async def receive() -> Message:
         return {"type": "http.request", "body": b"", "more_body": False}
 
-    async def send(_message: dict[str, Any]) -> None:
+    async def send(_message: Message) -> None:
         return None
 
-    scope: dict[str, Any] = {
+    scope: Scope = {
         "type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "GET",
         "scheme": "http", "path": WARM_UP_PATH, "raw_path": WARM_UP_PATH.encode(),
         "root_path": "", "query_string": b"", "headers": [],
