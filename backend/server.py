@@ -22,7 +22,7 @@ def free_port(host: str = "127.0.0.1") -> int:
         return int(probe.getsockname()[1])
 
 
-async def warm_routes(app: FastAPI) -> None:
+async def warm_routes(app: FastAPI) -> int:
     """Have FastAPI build the route state it builds lazily, on the first request that walks
     the routes (every route's pydantic fields and validators), now.
 
@@ -32,14 +32,17 @@ async def warm_routes(app: FastAPI) -> None:
     ``benchmarks/bench_live_edits.py`` answered in 0.1-1.2 s and cost tens of late
     ticks). Called from the app's lifespan, before the runner starts: a ``GET`` of
     :data:`WARM_UP_PATH` handed straight to the router (past the middleware: no token is
-    needed, nothing is logged) answers 404 and leaves every route built.
+    needed, nothing is logged) answers 404 and leaves every route built. Returns the status
+    of that answer.
     """
+    status = [0]
 
     async def receive() -> Message:
         return {"type": "http.request", "body": b"", "more_body": False}
 
-    async def send(_message: Message) -> None:
-        return None
+    async def send(message: Message) -> None:
+        if message["type"] == "http.response.start":
+            status[0] = int(message["status"])
 
     scope: Scope = {
         "type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "GET",
@@ -48,6 +51,7 @@ async def warm_routes(app: FastAPI) -> None:
         "client": ("127.0.0.1", 0), "server": ("127.0.0.1", 0),
     }
     await app.router(scope, receive, send)
+    return status[0]
 
 
 class ServerThread:
