@@ -29,6 +29,62 @@ import websockets
 # (``python -m backend.bench``) needs only websockets
 
 
+#: Ticks of the headless reference (:func:`headless_tick_median`), after a warm-up of a tenth.
+HEADLESS_TICKS = 2000
+
+
+def headless_tick_median(
+    project_dir: Path, *, rate_hz: float | None = None, realtime: bool = False,
+    ticks: int = HEADLESS_TICKS,
+) -> float:
+    """Median wall time [s] of the project's tick run back to back in a thread of its own
+    (no server, no clients; ``SCHED_FIFO`` with ``realtime``): the reference that the live
+    tick's mean is compared with. The skills tick too, as in the live run."""
+    from backend.realtime import make_thread_realtime
+    from backend.session import Session
+
+    session = Session.open(project_dir, rate_hz=rate_hz)
+    runner = session.runner
+    times: list[float] = []
+
+    def measure() -> None:
+        if realtime:
+            make_thread_realtime()
+        runner.step(1)  # starts the skills
+        for _ in range(ticks + ticks // 10):
+            started = time.perf_counter()
+            runner.step(1)
+            times.append(time.perf_counter() - started)
+
+    thread = threading.Thread(target=measure, name="itasc-headless")
+    thread.start()
+    thread.join()
+    return statistics.median(times[ticks // 10:])
+
+
+def paced_tick_mean(
+    project_dir: Path, *, rate_hz: float | None = None, realtime: bool = False,
+    duration_s: float = 3.0, lift_web_threads: bool = True, pin_cpu: bool = True,
+) -> float:
+    """Mean tick time [s] of the project run by its runner at its rate in real time for
+    ``duration_s``, with no server, clients or 3D view: the live run's conditions less the
+    web side (a tick that follows a sleep finds colder caches than one run back to back)."""
+    from backend.runner import Runner
+    from backend.session import Session
+
+    session = Session.open(project_dir, realtime=realtime, rate_hz=rate_hz)
+    session.runner.lift_web_threads = lift_web_threads
+    session.runner.pin_cpu = pin_cpu
+    session.start()
+    try:
+        session.submit("start", Runner.start).result(30.0)
+        time.sleep(duration_s)
+        session.submit("stop", Runner.stop).result(30.0)
+        return session.runner.stats.tick_time_mean_s
+    finally:
+        session.close()
+
+
 def _percentile(values: list[float], fraction: float) -> float:
     if not values:
         return float("nan")
@@ -115,6 +171,23 @@ class _ClientProcess:
         return results
 
 
+def _timed_run(url: str, mirror: Any, duration_s: float) -> dict[str, Any]:
+    """Run the served session for ``duration_s`` once the mirror has drawn its scene (the
+    first update builds it, meshes: about a second of Python; setup, not the steady state
+    measured here); returns the status of the stop."""
+    import httpx
+
+    deadline = time.monotonic() + 60.0
+    while mirror is not None and not mirror.update_times_s and time.monotonic() < deadline:
+        time.sleep(0.05)
+    with httpx.Client(base_url=url, timeout=30.0) as http:
+        time.sleep(1.0)  # clients connected
+        http.post("/api/run/start").raise_for_status()
+        time.sleep(duration_s)
+        status: dict[str, Any] = http.post("/api/run/stop").json()
+    return status
+
+
 def run_live_benchmark(
     project_dir: Path,
     *,
@@ -126,18 +199,31 @@ def run_live_benchmark(
     realtime: bool = False,
     clients_in_process: bool = False,
     vkc_chains: bool = False,
+    rate_hz: float | None = None,
+    lift_web_threads: bool = True,
+    pin_cpu: bool = True,
 ) -> dict[str, Any]:
-    """Run the benchmark; returns its figures (see :func:`format_live_benchmark`)."""
-    import httpx
+    """Run the benchmark; returns its figures (see :func:`format_live_benchmark`).
 
+    ``rate_hz`` overrides the project's control rate [Hz]. With ``realtime``,
+    ``lift_web_threads`` and ``pin_cpu`` switch the runner's two measures besides its own
+    ``SCHED_FIFO`` (:meth:`backend.runner.Runner._take_realtime`) for comparison. The headless
+    tick of the same project is measured first (:func:`headless_tick_median`)."""
     from backend.app import create_app
     from backend.runner import favour_control_thread
     from backend.server import ServerThread, free_port
     from backend.session import Session
     from backend.viewer import SceneMirror, viewer_options
 
+    references = {
+        "headless_tick_median_s": headless_tick_median(project_dir, rate_hz=rate_hz,
+                                                       realtime=realtime),
+        "paced_tick_mean_s": paced_tick_mean(project_dir, rate_hz=rate_hz, realtime=realtime,
+                                             lift_web_threads=lift_web_threads,
+                                             pin_cpu=pin_cpu)}
     favour_control_thread()
-    session = Session.open(project_dir, realtime=realtime)
+    session = Session.open(project_dir, realtime=realtime, rate_hz=rate_hz)
+    session.runner.lift_web_threads, session.runner.pin_cpu = lift_web_threads, pin_cpu
     viewer_options(session).show_vkc_chains = vkc_chains
     mirror = SceneMirror(session, port=viser_port or free_port()) if viewer else None
     app = create_app(session)
@@ -158,16 +244,7 @@ def run_live_benchmark(
         else:
             client_process = _ClientProcess(ws_url, clients, client_rate_hz)
             client_process.wait_ready()
-        # the mirror's first update builds the scene (meshes: about a second of Python):
-        # setup, not the steady state measured here
-        deadline = time.monotonic() + 60.0
-        while mirror is not None and not mirror.update_times_s and time.monotonic() < deadline:
-            time.sleep(0.05)
-        with httpx.Client(base_url=server.url, timeout=30.0) as http:
-            time.sleep(1.0)  # clients connected
-            http.post("/api/run/start").raise_for_status()
-            time.sleep(duration_s)
-            status = http.post("/api/run/stop").json()
+        status = _timed_run(server.url, mirror, duration_s)
         stop.set()
         if client_process is not None:
             results = client_process.finish()
@@ -183,7 +260,7 @@ def run_live_benchmark(
         server.stop()
     options = {"duration_s": duration_s, "clients": clients, "client_rate_hz": client_rate_hz,
                "viewer": viewer, "clients_in_process": clients_in_process,
-               "vkc_chains": vkc_chains}
+               "vkc_chains": vkc_chains, **references}
     return _figures(session, status, results, mirror, options)
 
 
@@ -209,6 +286,14 @@ def _figures(session: Any, status: dict[str, Any], results: list[dict[str, Any]]
         "skipped_periods": stats["skipped_periods"],
         "tick_mean_us": stats["tick_mean_us"],
         "tick_max_us": stats["tick_max_us"],
+        "tick_cpu_mean_us": 1e6 * session.runner.stats.tick_cpu_mean_s,
+        "headless_tick_median_us": 1e6 * options["headless_tick_median_s"],
+        "live_over_headless": stats["tick_mean_us"] / (
+            1e6 * options["headless_tick_median_s"]),
+        "paced_tick_mean_us": 1e6 * options["paced_tick_mean_s"],
+        "live_over_paced": stats["tick_mean_us"] / (1e6 * options["paced_tick_mean_s"]),
+        "control_cpu": session.runner.control_cpu,
+        "web_threads_lifted": session.runner.realtime_active and session.runner.lift_web_threads,
         "frames_per_client": [r["frames"] for r in results],
         "stream_latency_ms": {
             "median": 1e3 * statistics.median(latencies) if latencies else float("nan"),
@@ -245,8 +330,16 @@ def format_live_benchmark(figures: dict[str, Any]) -> str:
             f"{figures['missed_percent']:.3f} % (target <= 1 %) = {figures['late_ticks']} late "
             f"ticks + {figures['skipped_periods']} slots skipped after stalls; "
             f"worst lateness {figures['worst_lateness_ms']:.2f} ms",
-            f"tick time: mean {figures['tick_mean_us']:.0f} us, "
-            f"max {figures['tick_max_us']:.0f} us",
+            f"tick time: mean {figures['tick_mean_us']:.0f} us (CPU "
+            f"{figures['tick_cpu_mean_us']:.0f} us), max {figures['tick_max_us']:.0f} us; "
+            f"headless median {figures['headless_tick_median_us']:.0f} us: live mean / "
+            f"headless median {figures['live_over_headless']:.2f} (target <= 1.2); paced "
+            f"without the web side: mean {figures['paced_tick_mean_us']:.0f} us, live / "
+            f"paced {figures['live_over_paced']:.2f}"
+            + ("; web threads SCHED_FIFO below the runner"
+               if figures.get("web_threads_lifted") else "")
+            + (f"; runner pinned to CPU {figures['control_cpu']}"
+               if figures.get("control_cpu") is not None else ""),
             f"stream: frames per client {figures['frames_per_client']}; latency median "
             f"{latency['median']:.2f} ms, p99 {latency['p99']:.2f} ms, "
             f"max {latency['max']:.2f} ms",
