@@ -33,6 +33,7 @@ from studio.project.packages import (
     read_package_isolated,
 )
 from studio.project.schema import CCSpec, PackageTaskSpec, ProjectSpec, VKCSpec
+from studio.project.task_import import taken_names
 from studio.project.task_io import import_task
 from studio.project.yaml_io import ProjectDocument
 
@@ -184,19 +185,7 @@ def check_against_session(
                                   [r.name for r in spec.robots])
     except PackageError as error:
         raise CommandError(str(error), path=api_path(error)) from None
-    taken = (
-        {r.name for r in spec.robots}
-        | {o.name for o in spec.objects}
-        | {v.name for v in spec.virtual_kinematic_chains}
-        | {c.name for c in spec.constraint_controllers}
-    )
-    for other in spec.tasks:
-        if other.name != name:
-            try:
-                other_vkc, other_ccs = expand_task(other, project_dir)
-            except PackageError:
-                continue  # the session could not build it either; its own problem
-            taken |= set(component_names(other_vkc, other_ccs))
+    taken = taken_names(spec, project_dir, name, skip_unreadable=True)
     clashes = sorted(set(component_names(vkc, ccs)) & taken)
     if clashes:
         raise CommandError(

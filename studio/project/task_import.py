@@ -68,9 +68,15 @@ def parse_assignments(items: Sequence[str], what: str) -> dict[str, Any]:
     return result
 
 
-def taken_names(spec: ProjectSpec, project_dir: Path, name: str) -> set[str]:
+def taken_names(
+    spec: ProjectSpec, project_dir: Path, name: str, *, skip_unreadable: bool = False
+) -> set[str]:
     """The names a task ``name`` may not give its components: the project's robots,
-    objects, VKCs and CCs, and those of its other imported tasks."""
+    objects, VKCs and CCs, and those of its other imported tasks.
+
+    An other task whose package cannot be read raises its :class:`PackageError`, or with
+    ``skip_unreadable`` is passed over (a running session could not build it either).
+    """
     taken = (
         {r.name for r in spec.robots}
         | {o.name for o in spec.objects}
@@ -78,8 +84,13 @@ def taken_names(spec: ProjectSpec, project_dir: Path, name: str) -> set[str]:
         | {c.name for c in spec.constraint_controllers}
     )
     for other in spec.tasks:
-        if other.name != name:
+        if other.name == name:
+            continue
+        try:
             taken |= set(component_names(*expand_task(other, project_dir)))
+        except PackageError:
+            if not skip_unreadable:
+                raise
     return taken
 
 
