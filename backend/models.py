@@ -6,11 +6,11 @@ Project elements on the wire are the project format's own models
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from studio.project.bounds import Gain
+from studio.project.bounds import FEW, Data, Gains, Real
 from studio.project.schema import (
     CCSpec,
     ObjectFrameSpec,
@@ -180,12 +180,12 @@ class TaskPatch(_Strict):
     merged into the CC's trajectory spec (a different ``type`` replaces it) and restarts.
     """
 
-    kp: Gain | list[Gain] | None = Field(default=None, examples=[20.0])
-    weights: Gain | list[Gain] | None = Field(default=None, examples=[1.0])
+    kp: Gains | None = Field(default=None, examples=[20.0])
+    weights: Gains | None = Field(default=None, examples=[1.0])
     active: bool | None = Field(default=None, examples=[True])
     global_weight: float | None = Field(default=None, ge=0, examples=[1.0])
-    setpoint: list[float] | None = Field(default=None, max_length=1000)
-    trajectory: dict[str, Any] | None = Field(default=None, examples=[{"speed": 0.2}])
+    setpoint: Annotated[list[Real], FEW] | None = None
+    trajectory: Data | None = Field(default=None, examples=[{"speed": 0.2}])
 
     model_config = ConfigDict(
         extra="forbid",

@@ -270,14 +270,15 @@ class Recorder:
         Raises:
             ValueError: not a recording of this format.
         """
-        if document.get("format") != RECORDING_FORMAT or document.get("version") != 1:
+        if (not isinstance(document, dict) or document.get("format") != RECORDING_FORMAT
+                or document.get("version") != 1):
             raise ValueError(f"not an {RECORDING_FORMAT} document of version 1")
         try:
             rate = float(document["rate_hz"])
             frames = [frame_from_dict(f, rate) for f in document["frames"]]
             events = [event_from_dict(e) for e in document.get("events", [])]
-        except (KeyError, TypeError, ValueError) as error:
-            raise ValueError(f"the recording cannot be read: {error!r}") from error
+        except (KeyError, TypeError, ValueError, AttributeError, ArithmeticError) as error:
+            raise ValueError(f"the recording cannot be read: {error!r:.200}") from error
         with self._lock:
             self._imported = _Source(frames, events, str(document.get("project", "")), rate)
             self._shown = None

@@ -19,6 +19,8 @@ from backend.models import NAME_PATTERN
 from backend.routes import SessionDep
 from backend.runner import Runner
 from studio.application import ConfigurationError
+from studio.project.bounds import FEW, Real
+from studio.project.bounds import Name as JointName
 
 router = APIRouter(prefix="/api", responses=ERROR_RESPONSES)
 Name = Annotated[str, Path(pattern=NAME_PATTERN, examples=["Robot"])]
@@ -44,13 +46,13 @@ class JointWeightsPatch(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    weights: float | list[float] | dict[str, float] | None = Field(
+    weights: Annotated[Real | list[Real] | dict[JointName, Real], FEW] | None = Field(
         default=None,
         examples=[{"panda_joint1": 10.0}],
         description="one weight for all joints, one per joint in order, or {joint: weight} "
         "for some (the others keep theirs)",
     )
-    locked: list[str] | None = Field(
+    locked: Annotated[list[JointName], FEW] | None = Field(
         default=None, examples=[["panda_joint7"]], description="all the locked joints"
     )
 

@@ -27,10 +27,15 @@ from backend.errors import ERROR_RESPONSES
 from backend.recording import Breakpoints, recorder_for
 from backend.routes import SessionDep
 from backend.session import Session, confined_path
+from studio.project.bounds import FEW, bounded_data
+from studio.project.limits import DataLimitError, gunzip_limited, load_json_data
 
 #: where saved recordings go, in the project folder
 RECORDINGS_DIR = "recordings"
 RECORDING_NAME = r"^[A-Za-z0-9_.-]{1,80}$"
+#: Largest recording opened from the project folder, unpacked [bytes] (a full recording of
+#: a one-robot project is a few tens of MB; a gzip bomb is refused as it unpacks).
+MAX_RECORDING_BYTES = 128 << 20
 
 router = APIRouter(prefix="/api/replay", tags=["replay"], responses=ERROR_RESPONSES)
 
@@ -64,8 +69,8 @@ class BreakpointSet(BaseModel):
     """What pauses a run: an FSM state entered, an event taken."""
 
     model_config = ConfigDict(extra="forbid")
-    states: list[str] = Field(default_factory=list, examples=[["TraceCircle"]])
-    events: list[str] = Field(default_factory=list, examples=[["e_done"]])
+    states: Annotated[list[str], FEW] = Field(default_factory=list, examples=[["TraceCircle"]])
+    events: Annotated[list[str], FEW] = Field(default_factory=list, examples=[["e_done"]])
 
 
 @router.get("", summary="The recording and the replay's state")
@@ -125,7 +130,7 @@ async def import_recording(
 ) -> dict[str, Any]:
     recorder = recorder_for(session)
     try:
-        recorder.open(document)
+        recorder.open(bounded_data(document))  # numbers finite: JSON bodies may say NaN
     except ValueError as error:
         raise CommandError(str(error), path="body") from error
     return recorder.summary()
@@ -155,9 +160,11 @@ async def open_recording(file: RecordingFile, session: SessionDep) -> dict[str, 
         raise CommandError(f"no recording {file.name!r} in {RECORDINGS_DIR}/",
                            code="not_found", path="name")
     recorder = recorder_for(session)
+    where = f"{RECORDINGS_DIR}/{path.name}"
     try:
-        recorder.open(json.loads(gzip.decompress(path.read_bytes())))
-    except (ValueError, OSError) as error:
+        text = gunzip_limited(path.read_bytes(), where, MAX_RECORDING_BYTES)
+        recorder.open(load_json_data(text, where, MAX_RECORDING_BYTES))
+    except (DataLimitError, ValueError, OSError) as error:
         raise CommandError(str(error), path="name") from error
     return recorder.summary()
 

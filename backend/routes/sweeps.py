@@ -19,13 +19,14 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Request
 from fastapi import Path as PathParam
-from pydantic import BaseModel, Field, ValidationError
+from pydantic import BaseModel, Field, StringConstraints, ValidationError
 from starlette.concurrency import run_in_threadpool
 
 from backend.commands import CommandError
 from backend.errors import ERROR_RESPONSES
 from backend.routes import SessionDep
 from backend.sweeps import SweepService
+from studio.project.bounds import MAX_TEXT_CHARS
 from studio.project.errors import ProjectError, ProjectValidationError
 from studio.project.schema import ProjectSpec
 from studio.sweep.catalog import sweep_parameters
@@ -56,8 +57,8 @@ class ProjectBody(BaseModel):
 class SweepRequest(ProjectBody):
     """A sweep, as ``itasc-studio sweep`` takes it."""
 
-    params: list[str] = Field(min_length=1, max_length=8,
-                              examples=[["CC_TraceLine.kp=1,3,10,30"]])
+    params: list[Annotated[str, StringConstraints(max_length=MAX_TEXT_CHARS)]] = Field(
+        min_length=1, max_length=8, examples=[["CC_TraceLine.kp=1,3,10,30"]])
     samples: int | None = Field(default=None, ge=1, le=10_000)
     seed: int = 0
     duration: float = Field(default=10.0, gt=0, le=3600, description="[s] per run")

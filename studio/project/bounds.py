@@ -9,7 +9,11 @@ field) when a value is beyond what the engine can run:
 * other text (descriptions, paths): at most :data:`MAX_TEXT_CHARS` characters;
 * numbers: finite; gains and weights ``0 ≤ v ≤`` :data:`MAX_GAIN`; the rate
   ``0 < rate_hz ≤`` :data:`MAX_RATE_HZ`; other reals ``|v| ≤`` :data:`MAX_MAGNITUDE`;
-* lists of elements at most :data:`MAX_ITEMS` long, lists of numbers :data:`MAX_VALUES`;
+* lists of elements at most :data:`MAX_ITEMS` long, lists of numbers :data:`MAX_VALUES`:
+  :class:`AtMost`, the one rule for the length of a list or mapping a file or a request
+  sends, refuses a longer one *before* its entries are validated (pydantic's own
+  ``max_length`` validates every entry first: a second for a million numbers), with a
+  short message (``at most 1000 values, got 1000000``);
 * free-form mappings (trajectories, chain parameters, solver options): every number
   inside finite and within :data:`MAX_MAGNITUDE`, every text within :data:`MAX_TEXT_CHARS`.
 """
@@ -18,9 +22,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Annotated, Any
 
-from pydantic import AfterValidator, Field, StringConstraints
+from pydantic import (
+    AfterValidator,
+    Field,
+    GetCoreSchemaHandler,
+    GetJsonSchemaHandler,
+    StringConstraints,
+)
+from pydantic.json_schema import JsonSchemaValue
+from pydantic_core import core_schema
 
 #: Characters of a name.
 MAX_NAME_CHARS = 128
@@ -36,6 +49,42 @@ MAX_MAGNITUDE = 1e9
 MAX_ITEMS = 1000
 #: Numbers of one list (joint positions, waypoints).
 MAX_VALUES = 10_000
+
+
+@dataclass(frozen=True)
+class AtMost:
+    """``Annotated`` marker: a list or mapping of at most ``limit`` entries.
+
+    The length is checked on the raw input, before pydantic validates a single entry, so a
+    list of a million numbers costs a ``len``; the JSON Schema shows the limit
+    (``maxItems``, ``maxProperties``). On a union (``Gain | list[Gain]``) it applies to
+    whichever member is a list or mapping.
+    """
+
+    limit: int
+
+    def check(self, value: Any) -> Any:
+        """``value`` if it is no list or mapping, or one within the limit."""
+        if isinstance(value, list | tuple | Mapping) and len(value) > self.limit:
+            kind = "entries" if isinstance(value, Mapping) else "values"
+            raise ValueError(f"at most {self.limit} {kind}, got {len(value)}")
+        return value
+
+    def __get_pydantic_core_schema__(
+        self, source: Any, handler: GetCoreSchemaHandler
+    ) -> core_schema.CoreSchema:
+        return core_schema.no_info_before_validator_function(self.check, handler(source))
+
+    def __get_pydantic_json_schema__(
+        self, schema: core_schema.CoreSchema, handler: GetJsonSchemaHandler
+    ) -> JsonSchemaValue:
+        json_schema = handler(schema)
+        for part in (json_schema, *json_schema.get("anyOf", ())):
+            if part.get("type") == "array":
+                part.setdefault("maxItems", self.limit)
+            elif part.get("type") == "object":
+                part.setdefault("maxProperties", self.limit)
+        return json_schema
 
 
 def printable_name(value: str) -> str:
@@ -55,6 +104,11 @@ def bounded_data(value: Any) -> Any:
         if isinstance(item, bool) or item is None:
             continue
         if isinstance(item, int | float):
+            # an int is compared exactly: math.isfinite(10**400) would overflow
+            if isinstance(item, int) and abs(item) > MAX_MAGNITUDE:
+                digits = int(item.bit_length() * math.log10(2)) + 1  # str() may refuse
+                raise ValueError(f"numbers must be within ±{MAX_MAGNITUDE:g}, got an integer "
+                                 f"of about {digits} digits")
             if not math.isfinite(item) or abs(item) > MAX_MAGNITUDE:
                 raise ValueError(f"numbers must be finite and within ±{MAX_MAGNITUDE:g}, "
                                  f"got {item!r:.40}")
@@ -94,9 +148,17 @@ Real = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_MAGNITUDE, le=MAX_MAG
 #: A gain or weight.
 Gain = Annotated[float, Field(allow_inf_nan=False, ge=0, le=MAX_GAIN)]
 #: Free-form data (a trajectory spec, chain parameters, solver options).
-Data = Annotated[dict[str, Any], AfterValidator(bounded_data)]
+Data = Annotated[dict[str, Any], AtMost(MAX_ITEMS), AfterValidator(bounded_data)]
+#: At most MAX_ITEMS entries (elements, outputs, joints), checked before any is validated.
+FEW = AtMost(MAX_ITEMS)
+#: At most MAX_VALUES entries (numbers of one list), checked before any is validated.
+MANY = AtMost(MAX_VALUES)
+#: One gain for every output, or one per output.
+Gains = Annotated[Gain | list[Gain], FEW]
 
 __all__ = [
+    "FEW",
+    "MANY",
     "MAX_GAIN",
     "MAX_ITEMS",
     "MAX_MAGNITUDE",
@@ -104,8 +166,10 @@ __all__ = [
     "MAX_RATE_HZ",
     "MAX_TEXT_CHARS",
     "MAX_VALUES",
+    "AtMost",
     "Data",
     "Gain",
+    "Gains",
     "Name",
     "Real",
     "bounded_data",

@@ -22,7 +22,11 @@ package's ``task.yaml`` and parameter files, JSON bodies) is read through this m
 
   and a text of more than :data:`MAX_TEXT_BYTES` is refused before parsing.
 * **JSON** (:func:`load_json_data`, :func:`json_depth`): the same depth limit; Python's
-  parser would raise ``RecursionError`` at about 1,000 levels.
+  parser would raise ``RecursionError`` at about 1,000 levels; numbers are finite (no
+  ``NaN`` or ``Infinity``, which JSON does not have, and no ``1e400``, which overflows) and
+  of at most :data:`MAX_NUMBER_CHARS` characters;
+* **gzip** (:func:`gunzip_limited`): unpacked while counting, refused past a size (a
+  gzip bomb of 100 KB unpacks to 100 MB).
 
 Every refusal is a :class:`DataLimitError` (a :class:`~studio.project.errors.ProjectError`,
 one line, ``file:line:column: message``); for ruamel it is a ``MarkedYAMLError``, which the
@@ -32,7 +36,9 @@ round-trip reader reports at its position like a syntax error.
 from __future__ import annotations
 
 import json
+import math
 import re
+import zlib
 from typing import Any
 
 import numpy as np
@@ -176,10 +182,33 @@ def reader_problem(text: str, error: BaseException) -> tuple[int, int, str]:
     return line, column, message
 
 
-def check_text_size(text: str | bytes, where: str) -> None:
-    """Refuse a text above :data:`MAX_TEXT_BYTES`."""
-    if len(text) > MAX_TEXT_BYTES:
-        raise DataLimitError(f"{where}: more than {MAX_TEXT_BYTES >> 20} MB of text")
+def _size(count: int) -> str:
+    return f"{count >> 20} MB" if count >= 1 << 20 else f"{count} bytes"
+
+
+def check_text_size(text: str | bytes, where: str, max_bytes: int = MAX_TEXT_BYTES) -> None:
+    """Refuse a text above ``max_bytes`` (:data:`MAX_TEXT_BYTES`)."""
+    if len(text) > max_bytes:
+        raise DataLimitError(f"{where}: more than {_size(max_bytes)} of text")
+
+
+def gunzip_limited(data: bytes, where: str, max_bytes: int) -> bytes:
+    """The unpacked bytes of a gzip file, refused as soon as they pass ``max_bytes``.
+
+    Raises:
+        DataLimitError: not gzip data, damaged, or more than ``max_bytes`` unpacked.
+    """
+    unpacker = zlib.decompressobj(wbits=31)  # 31: a gzip header and trailer
+    try:
+        out = unpacker.decompress(data, max_bytes + 1)
+        if len(out) > max_bytes or unpacker.unconsumed_tail:
+            raise DataLimitError(f"{where}: more than {_size(max_bytes)} unpacked")
+        out += unpacker.flush()
+    except zlib.error as error:
+        raise DataLimitError(f"{where}: not readable gzip data: {error}") from None
+    if not unpacker.eof:
+        raise DataLimitError(f"{where}: not readable gzip data: the file is cut short")
+    return out
 
 
 def check_yaml_text(text: str | bytes, where: str) -> None:
@@ -287,19 +316,40 @@ def json_depth(body: bytes, *, strings: bool = True) -> int:
     return int(np.cumsum(steps).max(initial=0))
 
 
-def load_json_data(text: str | bytes, where: str) -> Any:
-    """Plain data of a JSON text, within :data:`MAX_DEPTH` and :data:`MAX_TEXT_BYTES`.
+def _no_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _short_int(text: str) -> int:
+    if len(text) > MAX_NUMBER_CHARS:
+        raise ValueError(f"a number of {len(text)} characters (at most {MAX_NUMBER_CHARS})")
+    return int(text)
+
+
+def _finite_float(text: str) -> float:
+    if len(text) > MAX_NUMBER_CHARS:
+        raise ValueError(f"a number of {len(text)} characters (at most {MAX_NUMBER_CHARS})")
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"the number {text} is beyond the range of a float")
+    return value
+
+
+def load_json_data(text: str | bytes, where: str, max_bytes: int = MAX_TEXT_BYTES) -> Any:
+    """Plain data of a JSON text, within :data:`MAX_DEPTH` and ``max_bytes``
+    (:data:`MAX_TEXT_BYTES`).
 
     Raises:
         DataLimitError: not UTF-8, not JSON, too large or too deep.
     """
-    check_text_size(text, where)
+    check_text_size(text, where, max_bytes)
     raw = text.encode("utf-8") if isinstance(text, str) else text
     depth = json_depth(raw)
     if depth > MAX_DEPTH:
         raise DataLimitError(f"{where}: JSON nested deeper than {MAX_DEPTH} levels ({depth})")
     try:
-        return json.loads(raw.decode("utf-8"))
+        return json.loads(raw.decode("utf-8"), parse_constant=_no_constant,
+                          parse_float=_finite_float, parse_int=_short_int)
     except UnicodeDecodeError as error:
         raise DataLimitError(f"{where}: not UTF-8 text: {error}") from None
     except (ValueError, RecursionError) as error:
@@ -319,6 +369,7 @@ __all__ = [
     "check_text_size",
     "check_yaml_text",
     "guard_ruamel",
+    "gunzip_limited",
     "json_depth",
     "load_json_data",
     "load_yaml_data",

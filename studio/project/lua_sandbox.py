@@ -38,8 +38,9 @@ from studio.project.sandbox import SandboxError, WorkerError, run_limited
 #: reaches the limit in well under a second, before the wall-clock limit)
 MAX_INSTRUCTIONS = 10_000_000
 MAX_MEMORY = 64 * 1024 * 1024
-#: Wall-clock limit of running a configuration [s], and its memory [bytes].
-TIMEOUT_S = 5.0
+#: Wall-clock limit of running a configuration [s] (the manual's file runs in milliseconds;
+#: with the CLI's own start it stays within 5 s), and its memory [bytes].
+TIMEOUT_S = 2.0
 MEMORY_BYTES = 256 << 20
 #: Configuration calls a file may make.
 MAX_CALLS = 10_000

@@ -11,9 +11,11 @@ process (:func:`run_limited`), so that whatever they hold cannot
 * take the server's CPU time from its control thread: the child has its own interpreter
   and GIL; the caller only waits on a pipe.
 
-Children are forked from a *fork server* (a small process started once, with the parsing
-modules imported), not from the caller, so a multi-threaded server is never forked and a
-child starts in about 10 ms.
+A caller with threads (a server) gets children forked from a *fork server* (a small
+process started once, with the parsing modules imported), so a multi-threaded process is
+never forked and a child starts in about 10 ms. A single-threaded caller (the CLI) forks
+itself: its child has every module at once, where a fork server would first start a
+second interpreter (seconds on a loaded machine, counted in the CLI's answer).
 """
 
 from __future__ import annotations
@@ -59,7 +61,10 @@ class WorkerError(ProjectError):
 
 
 def _context_of_workers() -> Any:
+    """``fork`` for a single-threaded caller, else the fork server (started once)."""
     global _context
+    if threading.active_count() == 1:
+        return multiprocessing.get_context("fork")
     with _context_lock:
         if _context is None:
             context = multiprocessing.get_context("forkserver")

@@ -12,16 +12,17 @@ JSON Schema, and :mod:`studio.project.validation` adds the checks that need the 
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from studio.project.bounds import (
+    FEW,
+    MANY,
     MAX_ITEMS,
     MAX_MAGNITUDE,
     MAX_RATE_HZ,
     MAX_TEXT_CHARS,
-    MAX_VALUES,
     Data,
     Name,
     Real,
@@ -99,16 +100,16 @@ class RobotSpec(_Strict):
                 )
         return value
 
-    q: list[Real] | None = Field(
-        default=None, max_length=MAX_VALUES, description="initial joint positions [rad, m]"
+    q: Annotated[list[Real], MANY] | None = Field(
+        default=None, description="initial joint positions [rad, m]"
     )
-    joint_weights: Real | list[Real] | dict[Name, Real] | None = Field(
+    joint_weights: Annotated[Real | list[Real] | dict[Name, Real], FEW] | None = Field(
         default=None,
         description="joint weights Wq (cost: larger = the joint moves less; finite, > 0): "
         "one for all joints, one per joint in order, or {joint: weight}; default 1",
     )
-    locked_joints: list[Name] = Field(
-        default_factory=list, max_length=MAX_ITEMS,
+    locked_joints: Annotated[list[Name], FEW] = Field(
+        default_factory=list,
         description="joints that do not move (the limit Wq → ∞: WDLS drops them exactly, "
         "the QP solvers bound their velocity to 0)",
     )
@@ -161,16 +162,16 @@ class UncertaintySpec(_Strict):
     """Uncertain pose of an object or robot base: coordinates χu, the simulation's truth,
     the sensors."""
 
-    coordinates: list[UncertaintyCoordinateSpec] = Field(min_length=1, max_length=MAX_ITEMS)
-    truth: dict[str, float] = Field(
+    coordinates: Annotated[list[UncertaintyCoordinateSpec], FEW] = Field(min_length=1)
+    truth: Annotated[dict[str, float], FEW] = Field(
         default_factory=dict,
         description="simulation only: the true value [m] of each coordinate (default: its "
         "initial estimate)",
     )
-    truth_velocity: dict[str, float] = Field(
+    truth_velocity: Annotated[dict[str, float], FEW] = Field(
         default_factory=dict, description="simulation only: true constant rates [m/s]"
     )
-    sensors: list[LaserSensorSpec] = Field(
+    sensors: Annotated[list[LaserSensorSpec], FEW] = Field(
         default_factory=list, description="simulated sensors whose readings correct χu"
     )
 
@@ -255,10 +256,10 @@ class VKCSpec(_Strict):
         description="a ready chain of studio.tasks.library, or custom (with joints); "
         "default: cartesian, or custom when joints are given",
     )
-    parameters: dict[Name, Real] = Field(
+    parameters: Annotated[dict[Name, Real], FEW] = Field(
         default_factory=dict, description="parameters of the ready chain (radius [m])"
     )
-    joints: list[VirtualJointSpec] | None = Field(
+    joints: Annotated[list[VirtualJointSpec], FEW] | None = Field(
         default=None,
         description="the virtual joints of a custom chain in order from o1 to o2 (at least "
         "6); their values are the feature coordinates χf [m or rad]",
@@ -268,8 +269,8 @@ class VKCSpec(_Strict):
         description="custom chain: fixed offset from the last joint's frame to o2: xyz [m], "
         "rpy [rad]",
     )
-    initial: list[Real] | None = Field(
-        default=None, max_length=MAX_VALUES,
+    initial: Annotated[list[Real], MANY] | None = Field(
+        default=None,
         description="initial guess of the feature coordinates χf [m, rad]",
     )
 
@@ -293,20 +294,20 @@ class CCSpec(_Strict):
     o1: Name | None = None
     o2: Name | None = None
     priority: int = Field(default=1, ge=1, le=MAX_ITEMS)
-    outputs: list[str] | None = Field(default=None, max_length=MAX_ITEMS)
-    kp: float | list[float] = 1.0
-    weights: float | list[float] = 1.0
-    max_error: float | list[float] | None = None
+    outputs: Annotated[list[str], FEW] | None = None
+    kp: Annotated[float | list[float], FEW] = 1.0
+    weights: Annotated[float | list[float], FEW] = 1.0
+    max_error: Annotated[float | list[float], FEW] | None = None
     active: bool = Field(default=False, description="Wy_global = 1 from the start")
     trajectory: Data | None = Field(
         default=None, description="trajectory generator: {type: line, start: [...], ...}"
     )
-    ranges: dict[str, list[float | None]] | None = Field(
+    ranges: Annotated[dict[str, Annotated[list[float | None], FEW]], FEW] | None = Field(
         default=None,
         description="range outputs {output: [ymin, ymax]} (null = open side): "
         "ymin ≤ y ≤ ymax instead of tracking yd",
     )
-    control_law: dict[str, Any] | None = Field(
+    control_law: Data | None = Field(
         default=None,
         description="instead of ẏd + Kp e: {type: pd, kd: [-], filter_time: [s]} for "
         "ẏd + Kp e + Kd (ẏd − v), v the low-pass filtered output rate",
@@ -320,8 +321,6 @@ class CCSpec(_Strict):
         values = value if isinstance(value, list) else [value]
         if not values:
             raise ValueError("must be a number or a non-empty list of numbers")
-        if len(values) > MAX_ITEMS:
-            raise ValueError(f"more than {MAX_ITEMS} values")
         for v in values:
             check_gain(v)
         return value
@@ -394,7 +393,7 @@ class JointLimitsSpec(_Strict):
     enabled: bool = True
     margin: float = Field(default=0.02, ge=0, description="[rad or m] kept from each limit")
     gain: float = Field(default=10.0, gt=0, description="[1/s]: q̇ ≤ gain (upper − margin − q)")
-    overrides: dict[str, JointLimitOverride] = Field(
+    overrides: Annotated[dict[str, JointLimitOverride], FEW] = Field(
         default_factory=dict, description="per joint (Robot.joint or a unique joint name)"
     )
 
@@ -422,7 +421,7 @@ class CollisionPairSpec(_Strict):
     priority: int = Field(default=1, ge=1)
     xi: float = Field(default=0.5, gt=0, allow_inf_nan=False,
                       description="approach speed allowed at d_i [m/s]")
-    allow: list[tuple[str, str]] = Field(
+    allow: Annotated[list[tuple[str, str]], FEW] = Field(
         default_factory=list, description="self pairs: link couples not checked"
     )
 
@@ -430,7 +429,7 @@ class CollisionPairSpec(_Strict):
 class CollisionsSpec(_Strict):
     """The project's collision pairs and the rows they may take per priority level."""
 
-    pairs: list[CollisionPairSpec] = Field(default_factory=list)
+    pairs: Annotated[list[CollisionPairSpec], FEW] = Field(default_factory=list)
     max_rows: int = Field(default=8, ge=1, description="rows per priority level")
 
 
@@ -446,7 +445,7 @@ class PackageTaskSpec(_Strict):
         min_length=1, description="folder of the unpacked package, relative to the project"
     )
     version: str = Field(min_length=1, description="the package version that was imported")
-    bind: dict[Name, Name] = Field(
+    bind: Annotated[dict[Name, Name], FEW] = Field(
         default_factory=dict,
         description="role -> its name in this project: o1, o2 -> object frame, robot -> robot",
     )
@@ -462,13 +461,13 @@ class ProjectSpec(_Strict):
     name: Name
     description: str = ""
     rate_hz: float = Field(default=500.0, gt=0, le=MAX_RATE_HZ, allow_inf_nan=False)
-    robots: list[RobotSpec] = Field(default_factory=list, max_length=MAX_ITEMS)
-    objects: list[ObjectSpec] = Field(default_factory=list, max_length=MAX_ITEMS)
-    object_frames: list[ObjectFrameSpec] = Field(default_factory=list, max_length=MAX_ITEMS)
-    virtual_kinematic_chains: list[VKCSpec] = Field(default_factory=list, max_length=MAX_ITEMS)
-    constraint_controllers: list[CCSpec] = Field(default_factory=list, max_length=MAX_ITEMS)
-    tasks: list[PackageTaskSpec] = Field(
-        default_factory=list, max_length=MAX_ITEMS,
+    robots: Annotated[list[RobotSpec], FEW] = Field(default_factory=list)
+    objects: Annotated[list[ObjectSpec], FEW] = Field(default_factory=list)
+    object_frames: Annotated[list[ObjectFrameSpec], FEW] = Field(default_factory=list)
+    virtual_kinematic_chains: Annotated[list[VKCSpec], FEW] = Field(default_factory=list)
+    constraint_controllers: Annotated[list[CCSpec], FEW] = Field(default_factory=list)
+    tasks: Annotated[list[PackageTaskSpec], FEW] = Field(
+        default_factory=list,
         description="tasks from task packages (docs/packages.md)",
     )
     solver: SolverSpec = Field(default_factory=SolverSpec)

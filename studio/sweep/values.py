@@ -21,6 +21,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from studio.project.bounds import MAX_VALUES
 from studio.sweep.paths import ParameterError
 
 __all__ = ["Distribution", "ParameterValues", "parse_assignment", "parse_values"]
@@ -99,6 +100,8 @@ def _range(text: str, what: str) -> tuple[float, ...]:
         raise ParameterError(f"{what}: the n of {text!r} is not a whole number") from None
     if count < 1:
         raise ParameterError(f"{what}: the range {text!r} is empty (n = {count})")
+    if count > MAX_VALUES:
+        raise ParameterError(f"{what}: a range of at most {MAX_VALUES} values, got n = {count}")
     if count == 1 and low != high:
         raise ParameterError(f"{what}: one value cannot span {low:g}..{high:g} (n = 1)")
     if log:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 
 import pytest
@@ -115,3 +116,64 @@ def test_package_uploads_take_larger_bodies(guarded: TestClient, path: str) -> N
     answer = guarded.post(path, files=files, headers=headers)
     assert answer.status_code != 413 and 400 <= answer.status_code < 500, answer.text
     assert guarded.post("/api/events", files=files, headers=headers).status_code == 413
+
+
+# ------------------------------------------------------------------ list lengths (AtMost)
+JSON_BODY = {"Content-Type": "application/json"}
+
+
+def test_a_million_gains_are_refused_before_any_work(
+    session: Session, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With a body limit that lets it through, a 10⁶-element kp list is a 422 naming the
+    limit in one short line, and never reaches the runner; with the default limit it is 413."""
+    from backend.routes import elements
+
+    def must_not_run(*_args: object, **_kwargs: object) -> None:
+        raise AssertionError("the live edit was built from a refused list")
+
+    monkeypatch.setattr(elements, "set_task_parameters", must_not_run)
+    body = json.dumps({"kp": [1.0] * 1_000_000})
+    with TestClient(create_app(session, max_body_bytes=16 << 20)) as client:
+        answer = client.patch("/api/tasks/CC_TraceLine", content=body, headers=JSON_BODY)
+        assert answer.status_code == 422, answer.text
+        error = answer.json()["error"]
+        assert error["path"] == "body.kp"
+        assert error["message"] == "body.kp: Value error, at most 1000 values, got 1000000"
+    with TestClient(create_app(session)) as client:
+        answer = client.patch("/api/tasks/CC_TraceLine", content=body, headers=JSON_BODY)
+        assert answer.status_code == 413
+
+
+@pytest.mark.parametrize(("method", "path", "body", "field"), [
+    ("PATCH", "/api/tasks/CC_TraceLine", {"weights": [1.0] * 1001}, "body.weights"),
+    ("PATCH", "/api/tasks/CC_TraceLine", {"setpoint": [0.0] * 1001}, "body.setpoint"),
+    ("PATCH", "/api/tasks/CC_TraceLine", {"trajectory": {str(i): 1 for i in range(1001)}},
+     "body.trajectory"),
+    ("PUT", "/api/scene/robots/Robot/joint-weights", {"weights": [1.0] * 1001}, "body.weights"),
+    ("PUT", "/api/scene/robots/Robot/joint-weights", {"locked": ["j"] * 1001}, "body.locked"),
+    ("PUT", "/api/replay/breakpoints", {"states": ["S"] * 1001}, "body.states"),
+    ("POST", "/api/sweeps", {"params": ["CC_TraceLine.kp=" + "1," * 6000 + "1"]},
+     "body.params.0"),
+])
+def test_every_list_a_request_sends_is_bounded(
+    client: TestClient, method: str, path: str, body: dict[str, object], field: str
+) -> None:
+    answer = client.request(method, path, json=body)
+    assert answer.status_code == 422, answer.text
+    error = answer.json()["error"]
+    assert error["path"] == field
+    assert len(error["message"]) < 300
+
+
+def test_the_project_formats_lists_are_bounded_before_their_entries(client: TestClient) -> None:
+    """A CC with 2,000 gains, and 100,000 robots that are all invalid: one short error each
+    (not one per entry)."""
+    task = client.get("/api/tasks/CC_TraceLine").json()["spec"]
+    answer = client.put("/api/tasks/CC_TraceLine", json={**task, "kp": [1.0] * 2000})
+    assert answer.status_code == 422
+    assert "at most 1000 values, got 2000" in answer.json()["error"]["message"]
+    project = client.get("/api/project").json()
+    answer = client.post("/api/project/validate", json={**project, "robots": [{}] * 100_000})
+    assert answer.status_code == 200 and not answer.json()["valid"]
+    assert answer.json()["errors"] == ["robots: Value error, at most 1000 values, got 100000"]

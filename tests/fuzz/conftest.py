@@ -36,5 +36,5 @@ def client(session: Session) -> Iterator[TestClient]:
 
 @pytest.fixture
 def short_lua_limit(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The Lua worker's wall-clock limit at 1.5 s (5 s in use), so runaway cases end fast."""
+    """The Lua worker's wall-clock limit at 1.5 s (2 s in use), so runaway cases end fast."""
     monkeypatch.setattr(lua_sandbox, "TIMEOUT_S", 1.5)

@@ -6,7 +6,8 @@ project's digest before and after and /api/health polled every 50 ms throughout.
 
 Not a test (tests assert behaviour, not times): a real uvicorn on loopback serving a copy of
 trace_line with the viser mirror, the CLI cases as subprocesses (their peak RSS from
-``getrusage``).
+``getrusage``; ``main: s`` is the time of the command itself, after the CLI's imports,
+whose cost the first line, a valid project's ``validate``, shows).
 """
 
 from __future__ import annotations
@@ -42,6 +43,13 @@ from backend.session import Session
 from backend.viewer import SceneMirror
 
 CLI = [str(Path(sys.executable).absolute()), "-m", "studio.cli"]
+#: The CLI with the time its ``main`` took (the input's cost, after the start's imports)
+#: printed as the last line of stderr.
+TIMED_CLI = [str(Path(sys.executable).absolute()), "-c",
+             "import sys, time\nfrom studio.cli import main\nstart = time.perf_counter()\n"
+             "code = main(sys.argv[1:])\n"
+             "print(f'main: {time.perf_counter() - start:.2f} s', file=sys.stderr)\n"
+             "sys.exit(code)"]
 
 
 def rss_mb(pid: int | str = "self") -> float:
@@ -89,11 +97,12 @@ def cli(row: str, case: str, args: list[str], project: Path) -> None:
         return
     before = digest(project)
     start = time.perf_counter()
-    done = subprocess.run(CLI + args, capture_output=True, text=True, timeout=120)
+    done = subprocess.run(TIMED_CLI + args, capture_output=True, text=True, timeout=300)
     seconds = time.perf_counter() - start
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     err = done.stderr.strip().splitlines()
-    answer = f"exit {done.returncode}: {err[0] if err else ''} ({len(err)} line(s))"
+    timed = err.pop() if err and err[-1].startswith("main: ") else "main: ?"
+    answer = f"exit {done.returncode} ({timed}): {err[0] if err else ''} ({len(err)} line(s))"
     line(row, case, answer, seconds, peak, 0.0, digest(project) == before)
 
 
@@ -128,6 +137,7 @@ def main() -> None:
         line(row, case, f"{answer.status_code} {message}", seconds,
              poller.peak_mb - base, poller.worst_ms, digest(project) == before)
 
+    cli("-", "baseline: validate trace_line", ["validate", str(project)], project)
     bomb = package_zip({"task.yaml": billion_laughs()})
     for route in ROUTES:
         api("1", f"bomb zip {route.rsplit('/', 1)[1]}", "POST", route,
