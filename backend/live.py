@@ -42,6 +42,9 @@ from studio.introspection import joint_units
 DEFAULT_RATE_HZ = 30.0
 MAX_RATE_HZ = 120.0
 MIN_RATE_HZ = 0.1
+#: Longest message a client may send (``{"rate": 30}``); longer ones are ignored unparsed, so
+#: a 16 MB message does not hold the event loop in ``json.loads``.
+MAX_CLIENT_MESSAGE = 1000
 #: GIL time [s] that encoding and sending a frame may take: a client sends when the
 #: control thread's next tick is at least this far away (or waits until it is done).
 SEND_BUDGET_S = 0.0004
@@ -157,6 +160,8 @@ async def serve_live(websocket: WebSocket, session: Session, encoder: FrameEncod
         try:
             while True:
                 text = await websocket.receive_text()
+                if len(text) > MAX_CLIENT_MESSAGE:
+                    continue
                 with contextlib.suppress(ValueError, TypeError, AttributeError):
                     asked = json.loads(text).get("rate")
                     new_rate = parse_rate(str(asked))

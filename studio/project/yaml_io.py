@@ -43,6 +43,10 @@ INDENTATIONS: tuple[tuple[int, int, int], ...] = (
     (4, 6, 4),
     (4, 4, 0),
 )
+#: Largest text whose indentation is found by dumping it again [bytes]: each try costs as
+#: much as the parse (ruamel: seconds for a file near the value budget); a larger file is
+#: saved with the first indentation.
+INDENT_PROBE_BYTES = 64 << 10
 
 
 def make_yaml(indentation: tuple[int, int, int] = INDENTATIONS[0]) -> YAML:
@@ -97,7 +101,7 @@ def load_yaml_text(text: str, file: str) -> tuple[Any, tuple[int, int, int]]:
         line, column, message = reader_problem(text, error)
         issue = ProjectIssue(file, f"not valid YAML: {message}", (), line, column)
         raise ProjectValidationError([issue]) from None
-    for indentation in INDENTATIONS:
+    for indentation in INDENTATIONS if len(text) <= INDENT_PROBE_BYTES else ():
         try:
             if dump_yaml(data, indentation) == text:
                 return data, indentation

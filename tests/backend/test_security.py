@@ -177,3 +177,15 @@ def test_the_project_formats_lists_are_bounded_before_their_entries(client: Test
     answer = client.post("/api/project/validate", json={**project, "robots": [{}] * 100_000})
     assert answer.status_code == 200 and not answer.json()["valid"]
     assert answer.json()["errors"] == ["robots: Value error, at most 1000 values, got 100000"]
+
+
+def test_long_messages_to_the_live_stream_are_ignored(client: TestClient) -> None:
+    """A 200 KB message nested 200,000 deep (json.loads would raise RecursionError and hold
+    the event loop meanwhile) is ignored unparsed: the stream goes on."""
+    assert client.post("/api/run/start").is_success  # frames keep coming
+    with client.websocket_connect("/api/live?rate=120") as ws:
+        assert '"hello"' in ws.receive_text()
+        ws.send_text("[" * 200_000)
+        ws.send_text(json.dumps({"rate": 120}))
+        for _ in range(20):
+            assert ws.receive_text()

@@ -85,3 +85,21 @@ def test_joint_weights_are_bounded(client: TestClient) -> None:
     assert_refused(client.put(route, json={"weights": {f"j{i}": 1.0 for i in range(5000)}}), 422)
     assert_refused(client.put(route, json={"weights": 1e300}), 422)
     assert client.get(route).is_success
+
+
+def test_a_large_project_file_is_parsed_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A file above the indentation probe's size is not dumped again for each indentation
+    (each dump costs as much as the parse: a large file saved over the API made every
+    later load and save several times slower)."""
+    from studio.project import yaml_io
+
+    dumps: list[object] = []
+    monkeypatch.setattr(yaml_io, "dump_yaml", lambda *args: dumps.append(args) or "")
+    small = "name: x\nrobots: []\n"
+    assert yaml_io.load_yaml_text(small, "p.yaml")[1] == yaml_io.INDENTATIONS[0]
+    assert dumps  # a small file is probed
+    dumps.clear()
+    large = small + "".join(f"# {'c' * 70}\n" for _ in range(1000))
+    assert len(large) > yaml_io.INDENT_PROBE_BYTES
+    assert yaml_io.load_yaml_text(large, "p.yaml")[1] == yaml_io.INDENTATIONS[0]
+    assert dumps == []

@@ -13,7 +13,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from studio.project.errors import ProjectError
-from studio.project.lua_config import LuaImportError, run_configuration
+from studio.project.lua_config import LuaImportError
+from studio.project.lua_sandbox import execute_source
 from studio.project.packages import PackageError, read_package_bytes
 from studio.project.validation import validate_document
 from studio.project.yaml_io import ProjectDocument
@@ -103,19 +104,20 @@ def test_task_yaml_never_raises_anything_but_package_errors(extra: str, replace:
         assert str(error).startswith("fuzz.zip")
 
 
-@settings(max_examples=25, deadline=None, derandomize=True,
+@settings(max_examples=150, deadline=None, derandomize=True,
           suppress_health_check=list(HealthCheck))
 @given(body=pieces(LUA_PIECES, 25))
-def test_lua_import_never_raises_anything_but_lua_errors(
-    tmp_path_factory: pytest.TempPathFactory, body: str
-) -> None:
-    path = tmp_path_factory.mktemp("lua") / "config.lua"
-    path.write_text(lua_file(body), encoding="utf-8")
+def test_lua_import_never_raises_anything_but_lua_errors(body: str) -> None:
+    """The sandbox's Lua and value checks in this process (``execute_source``, the worker's
+    job): a bug there is a traceback here, where the worker would turn it into a message,
+    and a case costs milliseconds instead of a worker process. The pieces hold no
+    unbounded loop; the worker's own limits are rows 5 and 8 (test_rows.py)."""
+    path = "fuzz/config.lua"
     try:
-        config = run_configuration(path)
+        config = execute_source(lua_file(body), path)
     except LuaImportError as error:
         message = str(error)
-        assert message.startswith(str(path))
+        assert message.startswith(path)
         return
     for call in config.calls:
         assert all(isinstance(a, str | float) for a in call.args)

@@ -25,7 +25,7 @@ from hostile import (
 
 from studio.cli import main
 from studio.project.files import remove_stale_temporaries
-from studio.project.lua_config import LuaImportError, run_configuration
+from studio.project.lua_config import run_configuration
 from studio.project.sandbox import SandboxError, run_limited
 
 ROUTES = ("/api/packages/inspect", "/api/packages/check", "/api/packages/import")
@@ -94,18 +94,27 @@ def test_row4_save_targets_stay_inside(client: TestClient, target: str) -> None:
     assert_refused(client.post("/api/project/save", json={"path": target}), 403, 422)
 
 
-# ------------------------------------------------------------------------------- row 5
+# -------------------------------------------------------------------------- rows 5, 8
+def import_lua(tmp_path: Path, body: str, capsys: pytest.CaptureFixture[str]) -> str:
+    """``itasc-studio import-lua`` of a file whose line 4 is ``body``: exit 1, one line
+    ``error: FILE…``, nothing written; returns the message after ``error: ``."""
+    path = tmp_path / "config.lua"
+    path.write_text(lua_file(body))
+    out = tmp_path / "out"
+    code = main(["import-lua", str(path), "--robots", "Robot=panda", "-o", str(out)])
+    err = one_line_error(capsys)
+    assert code == 1 and err.count("\n") == 0, err
+    assert err.startswith(f"error: {path}"), err
+    assert not out.exists()
+    return err.removeprefix("error: ")
+
+
 @pytest.mark.parametrize("case", sorted(RUNAWAY_LUA))
 def test_row5_runaway_lua_is_stopped(
-    tmp_path: Path, case: str, short_lua_limit: None
+    tmp_path: Path, case: str, short_lua_limit: None, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    path = tmp_path / "config.lua"
-    path.write_text(lua_file(RUNAWAY_LUA[case]))
-    with pytest.raises(LuaImportError) as refused:
-        run_configuration(path)
-    message = str(refused.value)
-    assert message.startswith(f"{path}") and "\n" not in message
-    assert any(p in message for p in ("longer than", "instruction limit", "10000"))
+    message = import_lua(tmp_path, RUNAWAY_LUA[case], capsys)
+    assert any(p in message for p in ("longer than", "instruction limit", "10000")), message
 
 
 def test_row5_string_dump_is_unreachable_through_the_string_metatable(tmp_path: Path) -> None:
@@ -122,15 +131,17 @@ def test_row5_the_worker_limits_hold(tmp_path: Path) -> None:
 
 
 # ------------------------------------------------------------------------------- row 6
-@pytest.mark.parametrize("case", sorted(DAMAGED_ZIPS))
+@pytest.mark.parametrize(("index", "case"), enumerate(sorted(DAMAGED_ZIPS)))
 def test_row6_damaged_zips_are_422_and_exit_1(
     client: TestClient, project_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str],
-    case: str,
+    index: int, case: str,
 ) -> None:
+    """Each zip through one of the three routes in turn (they share one reader, and each
+    route meets four zips; row 1 sends its bomb to all three) and the CLI."""
     data = DAMAGED_ZIPS[case]()
     before = digest(project_dir)
-    for route in ROUTES:
-        assert_refused(client.post(route, files={"file": ("p.zip", data)}, data=FORM), 422)
+    route = ROUTES[index % len(ROUTES)]
+    assert_refused(client.post(route, files={"file": ("p.zip", data)}, data=FORM), 422)
     zip_path = tmp_path / "p.zip"
     zip_path.write_bytes(data)
     code = main(["import-task", str(project_dir), str(zip_path), "--as", "Line",
@@ -169,14 +180,12 @@ def test_row7_hostile_project_files(
     assert err.splitlines()[0].startswith(str(tmp_path / "project.yaml"))
 
 
-# ------------------------------------------------------------------------------- row 8
 @pytest.mark.parametrize("case", sorted(BAD_LUA_VALUES))
-def test_row8_bad_lua_values_stop_at_their_line(tmp_path: Path, case: str) -> None:
-    path = tmp_path / "config.lua"
-    path.write_text(lua_file(BAD_LUA_VALUES[case]))
-    with pytest.raises(LuaImportError) as refused:
-        run_configuration(path)
-    assert str(refused.value).startswith(f"{path}:4: ")
+def test_row8_bad_lua_values_stop_at_their_line(
+    tmp_path: Path, case: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert import_lua(tmp_path, BAD_LUA_VALUES[case], capsys).startswith(
+        f"{tmp_path / 'config.lua'}:4: ")
 
 
 # ------------------------------------------------------------------------------- row 9
