@@ -43,9 +43,7 @@ INDENTATIONS: tuple[tuple[int, int, int], ...] = (
     (4, 6, 4),
     (4, 4, 0),
 )
-#: Largest text whose indentation is found by dumping it again [bytes]: each try costs as
-#: much as the parse (ruamel: seconds for a file near the value budget); a larger file is
-#: saved with the first indentation.
+#: Largest text whose indentation is probed by dumping it again (each try costs a parse) [B].
 INDENT_PROBE_BYTES = 64 << 10
 
 
