@@ -36,40 +36,41 @@ HOSTILE_RECORDINGS: dict[str, str] = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(HOSTILE_RECORDINGS))
 def test_hostile_recordings_are_422_by_import_and_open(
-    client: TestClient, project_dir: Path, case: str
+    client: TestClient, project_dir: Path
 ) -> None:
-    text = HOSTILE_RECORDINGS[case]
+    """All cases on one session (a session costs seconds to open; the cases do not)."""
     headers = {"Content-Type": "application/json"}
-    assert_refused(client.post("/api/replay/import", content=text, headers=headers), 422)
     (project_dir / "recordings").mkdir(exist_ok=True)
-    (project_dir / "recordings" / "bad.json.gz").write_bytes(gzip.compress(text.encode()))
-    assert_refused(client.post("/api/replay/open", json={"name": "bad"}), 422)
-    assert client.get("/api/replay/export").is_success  # the live recording is still shown
+    for case, text in HOSTILE_RECORDINGS.items():
+        answer = client.post("/api/replay/import", content=text, headers=headers)
+        assert answer.status_code == 422, case
+        assert_refused(answer, 422)
+        (project_dir / "recordings" / "bad.json.gz").write_bytes(gzip.compress(text.encode()))
+        assert_refused(client.post("/api/replay/open", json={"name": "bad"}), 422)
+        assert client.get("/api/replay/export").is_success  # the live recording is shown
 
 
-@pytest.mark.parametrize("content", [
-    b"not gzip at all", gzip.compress(b"{}")[:-6], gzip.compress(deep_json().encode()),
-    gzip.compress(b"\x00" * (3 << 20)),
-], ids=["not gzip", "cut short", "JSON 100k deep", "gzip bomb"])
 def test_damaged_recording_files_are_422(
-    client: TestClient, project_dir: Path, monkeypatch: pytest.MonkeyPatch, content: bytes
+    client: TestClient, project_dir: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(replay, "MAX_RECORDING_BYTES", 1 << 20)  # the bomb: 3 MB of zeros
+    """Not gzip, cut short, JSON 100k deep, a gzip bomb (3 MB of zeros over a 1 MB limit)."""
+    monkeypatch.setattr(replay, "MAX_RECORDING_BYTES", 1 << 20)
     (project_dir / "recordings").mkdir(exist_ok=True)
-    (project_dir / "recordings" / "bad.json.gz").write_bytes(content)
-    message = assert_refused(client.post("/api/replay/open", json={"name": "bad"}), 422)
-    assert message.startswith("recordings/bad.json.gz: ")
+    for content in (b"not gzip at all", gzip.compress(b"{}")[:-6],
+                    gzip.compress(deep_json().encode()), gzip.compress(b"\x00" * (3 << 20))):
+        (project_dir / "recordings" / "bad.json.gz").write_bytes(content)
+        message = assert_refused(client.post("/api/replay/open", json={"name": "bad"}), 422)
+        assert message.startswith("recordings/bad.json.gz: ")
 
 
-@pytest.mark.parametrize("name", ["../x", "a/b", "/etc/passwd", "x\x00y", "..\\x", "", "x" * 81])
 def test_recording_names_stay_in_the_recordings_folder(
-    client: TestClient, project_dir: Path, name: str
+    client: TestClient, project_dir: Path
 ) -> None:
     before = digest(project_dir.parent)
-    for route in ("/api/replay/save", "/api/replay/open"):
-        assert_refused(client.post(route, json={"name": name}), 422)
+    for name in ("../x", "a/b", "/etc/passwd", "x\x00y", "..\\x", "", "x" * 81):
+        for route in ("/api/replay/save", "/api/replay/open"):
+            assert_refused(client.post(route, json={"name": name}), 422)
     assert digest(project_dir.parent) == before
 
 

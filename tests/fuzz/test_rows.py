@@ -131,7 +131,7 @@ def test_row5_the_worker_limits_hold(tmp_path: Path) -> None:
 
 
 # ------------------------------------------------------------------------------- row 6
-@pytest.mark.parametrize(("index", "case"), enumerate(sorted(DAMAGED_ZIPS)))
+@pytest.mark.parametrize(("index", "case"), list(enumerate(sorted(DAMAGED_ZIPS))))
 def test_row6_damaged_zips_are_422_and_exit_1(
     client: TestClient, project_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str],
     index: int, case: str,
