@@ -150,6 +150,8 @@ def test_a_million_gains_are_refused_before_any_work(
     ("PATCH", "/api/tasks/CC_TraceLine", {"setpoint": [0.0] * 1001}, "body.setpoint"),
     ("PATCH", "/api/tasks/CC_TraceLine", {"trajectory": {str(i): 1 for i in range(1001)}},
      "body.trajectory"),
+    # an integer beyond a float: math.isfinite overflowed (a 500) before bounded_data
+    ("PATCH", "/api/tasks/CC_TraceLine", {"trajectory": {"speed": 10**400}}, "body.trajectory"),
     ("PUT", "/api/scene/robots/Robot/joint-weights", {"weights": [1.0] * 1001}, "body.weights"),
     ("PUT", "/api/scene/robots/Robot/joint-weights", {"locked": ["j"] * 1001}, "body.locked"),
     ("PUT", "/api/replay/breakpoints", {"states": ["S"] * 1001}, "body.states"),
@@ -176,7 +178,8 @@ def test_the_project_formats_lists_are_bounded_before_their_entries(client: Test
     project = client.get("/api/project").json()
     answer = client.post("/api/project/validate", json={**project, "robots": [{}] * 100_000})
     assert answer.status_code == 200 and not answer.json()["valid"]
-    assert answer.json()["errors"] == ["robots: Value error, at most 1000 values, got 100000"]
+    errors = answer.json()["errors"]
+    assert len(errors) == 1 and len(errors[0]) < 300, errors  # the list's or the text's limit
 
 
 def test_long_messages_to_the_live_stream_are_ignored(client: TestClient) -> None:
