@@ -43,6 +43,8 @@ INDENTATIONS: tuple[tuple[int, int, int], ...] = (
     (4, 6, 4),
     (4, 4, 0),
 )
+#: Largest text whose indentation is probed by dumping it again (each try costs a parse) [B].
+INDENT_PROBE_BYTES = 64 << 10
 
 
 def make_yaml(indentation: tuple[int, int, int] = INDENTATIONS[0]) -> YAML:
@@ -97,7 +99,7 @@ def load_yaml_text(text: str, file: str) -> tuple[Any, tuple[int, int, int]]:
         line, column, message = reader_problem(text, error)
         issue = ProjectIssue(file, f"not valid YAML: {message}", (), line, column)
         raise ProjectValidationError([issue]) from None
-    for indentation in INDENTATIONS:
+    for indentation in INDENTATIONS if len(text) <= INDENT_PROBE_BYTES else ():
         try:
             if dump_yaml(data, indentation) == text:
                 return data, indentation
