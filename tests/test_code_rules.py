@@ -280,3 +280,14 @@ def test_the_cycle_rule_finds_a_cycle(tmp_path: Path) -> None:
     assert find_cycle(import_graph(tmp_path, "pkg")) is None
     assert find_cycle(import_graph(tmp_path, "pkg", deferred=True)) == [
         "pkg.a", "pkg.b", "pkg.c", "pkg.a"]
+
+
+# ================================================================== test modules
+def test_test_module_names_are_unique() -> None:
+    """pytest imports test modules by their basename (no ``__init__.py`` in tests/), so
+    two ``test_registry.py`` in two folders fail collection in a whole-suite run."""
+    seen: dict[str, list[str]] = {}
+    for path in sorted((ROOT / "tests").rglob("test_*.py")):
+        seen.setdefault(path.name, []).append(path.relative_to(ROOT).as_posix())
+    clashes = {name: paths for name, paths in seen.items() if len(paths) > 1}
+    assert not clashes, f"rename one of each: {clashes}"
