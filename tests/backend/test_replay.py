@@ -97,9 +97,14 @@ def test_a_recorded_run_scrubbed_to_5_s_shows_the_live_run_at_5_s(
         handle = view.handles["/robots/LeftArm/panda_link7"]
         wait_for(lambda: np.allclose(handle.position, link, atol=1e-9))
         # the trails are the recorded ones up to 5 s
-        wait_for(lambda: len(view.traces.get("CC_LaserOnTable", ())) >= 10)
-        assert np.allclose(view.traces["CC_LaserOnTable"][-1],
-                           live.snapshot.traced_points["CC_LaserOnTable"], atol=0.01)
+        # (the mirror redraws them on its own thread: until it has, the live trail,
+        # already longer than 10 points, is still shown)
+        def replayed_trail() -> bool:
+            trail = list(view.traces.get("CC_LaserOnTable", ()))
+            return len(trail) >= 10 and bool(np.allclose(
+                trail[-1], live.snapshot.traced_points["CC_LaserOnTable"], atol=0.01))
+
+        wait_for(replayed_trail)
 
         assert client.delete("/api/replay/cursor").status_code == 200
         wait_for(lambda: np.allclose(handle.position, now, atol=1e-9))
