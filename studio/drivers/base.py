@@ -202,6 +202,15 @@ class RobotDriver(ABC):
             self.fault(f"watchdog: {self.watchdog.missed} servo ticks without a command "
                        f"(limit {self.watchdog.limit}); the robot was stopped", time)
 
+    def step(self, qdot_desired: FloatArray, dt: float) -> JointReading:
+        """One control tick of this robot alone: :meth:`write` ``q̇d``, :meth:`advance` by
+        ``dt`` [s] if lockstep, then :meth:`read` (what :class:`~studio.drivers.stack.
+        RobotDrivers` does for a lone robot; a driver may do it in fewer calls)."""
+        self.write(qdot_desired)
+        if self.lockstep:
+            self.advance(dt)
+        return self.read()
+
     def advance(self, dt: float) -> None:  # noqa: B027 - a hardware driver has nothing to do
         """Move the simulation on by ``dt`` [s] (lockstep drivers); a hardware robot moves
         on its own clock and ignores this."""

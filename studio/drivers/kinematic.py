@@ -51,6 +51,20 @@ class KinematicDriver(RobotDriver):
         sim.step(command, dt)
         self.time += dt
 
+    def step(self, qdot_desired: FloatArray, dt: float) -> JointReading:
+        """:meth:`write`, :meth:`advance` and :meth:`read` in one call (the tick's path for
+        a lone robot): the command feeds the watchdog, the servo tick that follows finds
+        it, and the integrator moves on by ``dt`` [s]."""
+        sim = self.sim
+        assert sim is not None
+        self.watchdog.feed_and_tick()
+        running = self.status is DriverStatus.RUNNING
+        if running:
+            self._command_now = qdot_desired
+        sim.step(qdot_desired if running else self._zero, dt)
+        self.time += dt
+        return JointReading(sim.q, sim.qdot, self.time, self.status)
+
     def read(self) -> JointReading:
         sim = self.sim
         assert sim is not None

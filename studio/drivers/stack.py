@@ -86,16 +86,17 @@ class RobotDrivers:
         """Write ``q̇d`` to every driver, move the simulated robots on by ``dt`` [s] and
         read them all; returns the stacked ``q̇`` read."""
         single = self._single
-        if single is not None:
-            single.write(qdot_command)
-            if single.lockstep:
-                single.advance(dt)
-        else:
-            for _, cut, driver in self.parts:
-                driver.write(qdot_command[cut])
-            for _, _, driver in self.parts:
-                if driver.lockstep:
-                    driver.advance(dt)
+        if single is not None:  # one robot: its driver's step (write, advance, read)
+            reading = single.step(qdot_command, dt)
+            self.q, self.qdot = reading.q, reading.qdot
+            if reading.status is DriverStatus.FAULT:
+                self._fault(self.parts[0][0], single)
+            return self.qdot
+        for _, cut, driver in self.parts:
+            driver.write(qdot_command[cut])
+        for _, _, driver in self.parts:
+            if driver.lockstep:
+                driver.advance(dt)
         self.read()
         return self.qdot
 
@@ -108,13 +109,15 @@ class RobotDrivers:
             if reading.status is DriverStatus.FAULT:
                 self._fault(self.parts[0][0], single)
             return
-        q, qdot = self.q.copy(), self.qdot.copy()
-        for name, cut, driver in self.parts:
-            reading = driver.read()
-            q[cut], qdot[cut] = reading.q, reading.qdot
+        if not self.parts:
+            return
+        # the parts' columns follow each other in order (start() made them so)
+        readings = [driver.read() for _, _, driver in self.parts]
+        self.q = np.concatenate([reading.q for reading in readings])
+        self.qdot = np.concatenate([reading.qdot for reading in readings])
+        for (name, _, driver), reading in zip(self.parts, readings, strict=True):
             if reading.status is DriverStatus.FAULT:
                 self._fault(name, driver)
-        self.q, self.qdot = q, qdot
 
     def _fault(self, name: str, driver: RobotDriver) -> None:
         if name in self._faulted:

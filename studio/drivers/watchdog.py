@@ -52,6 +52,12 @@ class Watchdog:
             return True
         return False
 
+    def feed_and_tick(self) -> None:
+        """A command, then one servo tick (a lockstep robot's tick): the same as
+        :meth:`feed` followed by :meth:`servo_tick`, which then never trips."""
+        self._fed = False
+        self.missed = 0
+
     def reset(self) -> None:
         """Start counting afresh (on start)."""
         self.missed = 0
