@@ -39,6 +39,7 @@ from scipy.linalg.lapack import dgesv
 
 from studio.scene.frames import ObjectFrame
 from studio.spatial import FloatArray
+from studio.tasks import lapack_kernels
 
 JointKind = Literal["translation", "rotation"]
 AXES: dict[str, tuple[float, float, float]] = {
@@ -219,6 +220,10 @@ class VirtualKinematicChain:
                 f"({', '.join(self.feature_names)})"
             )
         self._initial_given = initial is not None
+        # the tick's LAPACK buffers: a Newton step, and Jf⁻¹ in dgesv's (Fortran) layout
+        self._step = np.zeros(self.n_features)
+        self._Jf_inv_buffer = lapack_kernels.fortran_buffer(self.n_features, 6)
+        lapack_kernels.warm_up()
         self.feature_velocities: FloatArray = np.zeros(self.n_features)
         self.Jf: FloatArray = np.zeros((6, self.n_features))
         self.Jf_inv: FloatArray = np.zeros((self.n_features, 6))
@@ -350,8 +355,9 @@ class VirtualKinematicChain:
                 break
             J = pin.getFrameJacobian(model, data, tip, pin.LOCAL)
             info = 1
+            step = self._step
             if square and not self.near_singular:
-                _lu, _piv, step, info = dgesv(J, error)
+                info = lapack_kernels.solve_vector(J, error, step)  # = dgesv(J, error)
             if info != 0:
                 # near a singularity, or a redundant chain: damped least-squares step, so
                 # that feature coordinates do not jump where Jf loses rank
@@ -416,18 +422,20 @@ class VirtualKinematicChain:
             Jf = self.jacobian(self.feature_coordinates)
         self.Jf = Jf
         if self.n_features == 6:
-            lu, _piv, Jf_inv, info = dgesv(Jf, self._eye6)
+            # = dgesv(Jf, I) and the pivot ratio of its LU, in one compiled call
+            Jf_inv = self._Jf_inv_buffer
+            self.rcond = lapack_kernels.invert(Jf, Jf_inv.T)
         else:  # redundant chain: minimum-norm right inverse Jfᵀ (Jf Jfᵀ)⁻¹
             lu, _piv, inner_inv, info = dgesv(Jf @ Jf.T, self._eye6)
             Jf_inv = Jf.T @ inner_inv
-        # (Python's min/max of six floats cost a third of NumPy's reductions)
-        pivots = list(map(abs, lu.diagonal().tolist()))
-        largest = max(pivots)
-        self.rcond = min(pivots) / largest if info == 0 and largest > 0 else 0.0
+            pivots = list(map(abs, lu.diagonal().tolist()))
+            largest = max(pivots)
+            self.rcond = min(pivots) / largest if info == 0 and largest > 0 else 0.0
         if self.rcond < self.singular_rcond:
             # near a chain singularity: damped least squares keeps Jf⁻¹ bounded
             self.near_singular = True
-            Jf_inv = np.linalg.solve(Jf.T @ Jf + self._singular_damping, Jf.T)
+            Jf_inv = np.asarray(
+                np.linalg.solve(Jf.T @ Jf + self._singular_damping, Jf.T), dtype=float)
         else:
             self.near_singular = False
         self.Jf_inv = Jf_inv
