@@ -156,6 +156,13 @@ class ConstraintController:
         self._has_angles = bool(angular.any())
         self._uses_features = vkc is not None and bool(self.Cf.any())
         self._uses_joints = bool(self.Cq.any())
+        # the column each output selects: y = χf[i] (or q[i]) is Cf χf + Cq q exactly, as
+        # every row of Cf | Cq holds a single 1; rows of H likewise give Cf H
+        # (used when all outputs are of one kind)
+        empty = np.zeros(0, dtype=np.intp)
+        self._feature_index: NDArray[np.intp] = (
+            np.argmax(self.Cf, axis=1) if n_features else empty)
+        self._joint_index: NDArray[np.intp] = np.argmax(self.Cq, axis=1) if n else empty
         self._set_ranges(ranges or {})
 
     def _set_ranges(self, ranges: Mapping[str, tuple[float | None, float | None]]) -> None:
@@ -300,12 +307,17 @@ class ConstraintController:
 
     # ------------------------------------------------------------------------- control tick
     def measure(self, q: FloatArray) -> FloatArray:
-        """Outputs ``y = Cf χf + Cq q`` at the current state."""
+        """Outputs ``y = Cf χf + Cq q`` at the current state (a new array)."""
         if self._uses_features and self.vkc is not None:
-            y: FloatArray = self.Cf @ self.vkc.feature_coordinates
-            if self._uses_joints:
-                y += self.Cq @ q
+            if not self._uses_joints:  # y = χf[index]: the same values as Cf χf
+                y: FloatArray = self.vkc.feature_coordinates.take(self._feature_index)
+                return y
+            y = self.Cf @ self.vkc.feature_coordinates
+            y += self.Cq @ q
             return y
+        if self._uses_joints:
+            joints: FloatArray = q.take(self._joint_index)
+            return joints
         return np.asarray(self.Cq @ q, dtype=float)
 
     def update(self, t: float, q: FloatArray) -> None:
@@ -363,6 +375,9 @@ class ConstraintController:
     def write_jacobian(self, out: FloatArray) -> None:
         """Write the CC's rows ``A = Cq + Cf H`` into ``out`` (m × n)."""
         if self._uses_features and self.vkc is not None:
+            if not self._uses_joints:  # rows of H: the same values as Cf H
+                self.vkc.H.take(self._feature_index, axis=0, out=out, mode="clip")
+                return
             np.matmul(self.Cf, self.vkc.H, out=out)
             if self._uses_joints:
                 out += self.Cq
