@@ -39,10 +39,16 @@ class Scene:
         #: called after every :meth:`update` (e.g. frames on a robot whose base is
         #: estimated move to the estimate: studio/estimation/robot_base.py)
         self.after_update: list[Callable[[], None]] = []
+        #: what :meth:`update` runs through, made again after every change of the robots
+        #: or the frames (None: to be made): the robots with their columns of ``q``, the
+        #: frames on robots with their robot
+        self._kinematics_plan: tuple[list[tuple[Robot, slice]],
+                                     list[tuple[ObjectFrame, Robot]]] | None = None
 
     # ----------------------------------------------------------------------------- building
     def add_robot(self, robot: Robot) -> None:
         """Add a robot; its joints are appended to the stacked joint vector."""
+        self._kinematics_plan = None
         self._check_new_body(robot.name)
         self.robots[robot.name] = robot
         self._joint_columns[robot.name] = slice(self.n_joints, self.n_joints + robot.n_joints)
@@ -66,6 +72,7 @@ class Scene:
             raise ValueError(f"duplicate object frame {name!r}")
         frame = self.make_object_frame(name, segment, body, T_segment_frame)
         self.object_frames[name] = frame
+        self._kinematics_plan = None
         return frame
 
     def make_object_frame(
@@ -75,6 +82,7 @@ class Scene:
         :meth:`set_object_frame`)."""
         offset = pin.SE3.Identity() if T_segment_frame is None else T_segment_frame
         frame = ObjectFrame(name, body, segment, offset)
+        self._kinematics_plan = None  # a robot's data is made again with a new frame
         if body in self.robots:
             robot = self.robots[body]
             # a serial keeps the pinocchio name unique when a frame is made again
@@ -97,6 +105,7 @@ class Scene:
     def set_object_frame(self, frame: ObjectFrame) -> None:
         """Make ``frame`` the scene's frame of its name (in the place of the one it
         replaces, else last)."""
+        self._kinematics_plan = None
         self.object_frames[frame.name] = frame
 
     # ------------------------------------------------------------------------------ editing
@@ -137,6 +146,7 @@ class Scene:
 
     def remove_object_frame(self, name: str) -> ObjectFrame:
         """Remove object frame ``name``; returns it."""
+        self._kinematics_plan = None
         frame = self.frame(name)
         del self.object_frames[name]
         return frame
@@ -148,9 +158,11 @@ class Scene:
         frame = self.frame(old)
         frame.name = new
         self.object_frames = {new if k == old else k: v for k, v in self.object_frames.items()}
+        self._kinematics_plan = None
 
     def _stack_joints(self) -> None:
         """Columns of every robot's joints in the stacked vector, in the robots' order."""
+        self._kinematics_plan = None
         self._joint_columns = {}
         self.n_joints = 0
         for robot in self.robots.values():
@@ -202,24 +214,34 @@ class Scene:
             frame.T_world_frame = obj.segment_pose(frame.segment) * frame.T_segment_frame
 
     # --------------------------------------------------------------------------- control tick
+    def _make_kinematics_plan(self) -> tuple[list[tuple[Robot, slice]],
+                                             list[tuple[ObjectFrame, Robot]]]:
+        robots = [(robot, self._joint_columns[name]) for name, robot in self.robots.items()]
+        frames = [(frame, self.robots[frame.body]) for frame in self.object_frames.values()
+                  if frame.on_robot]
+        self._kinematics_plan = (robots, frames)
+        return robots, frames
+
     def update(self, q: FloatArray) -> None:
-        """Forward kinematics of every robot at ``q`` and every object frame's pose/Jacobian."""
+        """Forward kinematics of every robot at ``q`` and every object frame's pose/Jacobian.
+
+        Runs through the plan made after the last change of the robots or frames: one
+        ``computeJointJacobians`` + ``updateFramePlacements`` per robot, then each frame on
+        a robot takes its pose and its ``WORLD`` Jacobian (into its robot's columns)."""
         # the same calls as Robot.update_kinematics / frame_pose / frame_jacobian_world,
         # inlined: this runs every tick
-        robots = self.robots
-        for name, robot in robots.items():
-            q_robot = q[self._joint_columns[name]]
-            pin.computeJointJacobians(robot.model, robot.data, q_robot)
+        plan = self._kinematics_plan
+        robots, frames = plan if plan is not None else self._make_kinematics_plan()
+        for robot, columns in robots:
+            pin.computeJointJacobians(robot.model, robot.data, q[columns])
             pin.updateFramePlacements(robot.model, robot.data)
         world = pin.WORLD
-        for frame in self.object_frames.values():
+        for frame, robot in frames:
             frame_id = frame.pin_frame_id
-            if frame_id >= 0:
-                robot = robots[frame.body]
-                data = robot.data
-                frame.T_world_frame = data.oMf[frame_id]
-                frame.J_world_frame[:, frame.joint_columns] = pin.getFrameJacobian(
-                    robot.model, data, frame_id, world
-                )
+            data = robot.data
+            frame.T_world_frame = data.oMf[frame_id]
+            frame.J_world_frame[:, frame.joint_columns] = pin.getFrameJacobian(
+                robot.model, data, frame_id, world
+            )
         for hook in self.after_update:
             hook()

@@ -156,14 +156,17 @@ class ConstraintController:
         self._has_angles = bool(angular.any())
         self._uses_features = vkc is not None and bool(self.Cf.any())
         self._uses_joints = bool(self.Cq.any())
-        # the column each output selects: y = χf[i] (or q[i]) is Cf χf + Cq q exactly, as
-        # every row of Cf | Cq holds a single 1; rows of H likewise give Cf H
-        # (used when all outputs are of one kind)
-        empty = np.zeros(0, dtype=np.intp)
-        self._feature_index: NDArray[np.intp] = (
-            np.argmax(self.Cf, axis=1) if n_features else empty)
-        self._joint_index: NDArray[np.intp] = np.argmax(self.Cq, axis=1) if n else empty
+        self._feature_index, self._joint_index = self._output_columns()
         self._set_ranges(ranges or {})
+
+    def _output_columns(self) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """The column of ``χf`` and of ``q`` each output selects: ``y = χf[i]`` (or
+        ``q[i]``) is ``Cf χf + Cq q`` exactly, as every row of ``Cf | Cq`` holds a single 1;
+        rows of ``H`` likewise give ``Cf H`` (used when all outputs are of one kind)."""
+        empty = np.zeros(0, dtype=np.intp)
+        features = np.argmax(self.Cf, axis=1) if self.Cf.shape[1] else empty
+        joints = np.argmax(self.Cq, axis=1) if self.Cq.shape[1] else empty
+        return features, joints
 
     def _set_ranges(self, ranges: Mapping[str, tuple[float | None, float | None]]) -> None:
         """Validate the range outputs and precompute what the tick needs for them."""
@@ -335,8 +338,9 @@ class ConstraintController:
         if self._has_angles and max(map(abs, error.tolist())) > math.pi:  # (no NumPy reduction)
             error = error + self.angular * (wrap_angle(error) - error)
         self.error = error
-        if self.max_error is not None:
-            error = np.clip(error, -self.max_error, self.max_error)
+        max_error = self.max_error
+        if max_error is not None:  # = np.clip(error, −max_error, max_error), a third of it
+            error = np.minimum(np.maximum(error, -max_error), max_error)
         if self.control_law is None:
             self.ydot_desired = self.yd_dot + self.kp * error
         else:
