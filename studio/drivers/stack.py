@@ -16,7 +16,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from studio.drivers.base import DriverFault, DriverSetup, DriverStatus, RobotDriver
+from studio.drivers.base import (
+    DriverFault,
+    DriverSetup,
+    DriverStatus,
+    JointReading,
+    RobotDriver,
+)
 from studio.drivers.registry import DriverChoice
 from studio.scene.scene import Scene
 from studio.spatial import FloatArray
@@ -84,20 +90,22 @@ class RobotDrivers:
     # ------------------------------------------------------------------ the control tick
     def step(self, qdot_command: FloatArray, dt: float) -> FloatArray:
         """Write ``q̇d`` to every driver, move the simulated robots on by ``dt`` [s] and
-        read them all; returns the stacked ``q̇`` read."""
+        read them all; returns the stacked ``q̇`` read.
+
+        Each robot's driver takes its tick in one :meth:`RobotDriver.step` (write, advance
+        if lockstep, read): the robots are independent, so one after the other is the
+        same as all writes, then all advances, then all reads."""
         single = self._single
-        if single is not None:  # one robot: its driver's step (write, advance, read)
+        if single is not None:  # one robot: no stacking
             reading = single.step(qdot_command, dt)
             self.q, self.qdot = reading.q, reading.qdot
             if reading.status is DriverStatus.FAULT:
                 self._fault(self.parts[0][0], single)
             return self.qdot
-        for _, cut, driver in self.parts:
-            driver.write(qdot_command[cut])
-        for _, _, driver in self.parts:
-            if driver.lockstep:
-                driver.advance(dt)
-        self.read()
+        if not self.parts:
+            return self.qdot
+        readings = [driver.step(qdot_command[cut], dt) for _, cut, driver in self.parts]
+        self._stack(readings)
         return self.qdot
 
     def read(self) -> None:
@@ -109,10 +117,12 @@ class RobotDrivers:
             if reading.status is DriverStatus.FAULT:
                 self._fault(self.parts[0][0], single)
             return
-        if not self.parts:
-            return
+        if self.parts:
+            self._stack([driver.read() for _, _, driver in self.parts])
+
+    def _stack(self, readings: list[JointReading]) -> None:
+        """``q``, ``q̇`` from the robots' readings; new faults reported."""
         # the parts' columns follow each other in order (start() made them so)
-        readings = [driver.read() for _, _, driver in self.parts]
         self.q = np.concatenate([reading.q for reading in readings])
         self.qdot = np.concatenate([reading.qdot for reading in readings])
         for (name, _, driver), reading in zip(self.parts, readings, strict=True):
