@@ -156,7 +156,17 @@ class ConstraintController:
         self._has_angles = bool(angular.any())
         self._uses_features = vkc is not None and bool(self.Cf.any())
         self._uses_joints = bool(self.Cq.any())
+        self._feature_index, self._joint_index = self._output_columns()
         self._set_ranges(ranges or {})
+
+    def _output_columns(self) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """The column of ``χf`` and of ``q`` each output selects: ``y = χf[i]`` (or
+        ``q[i]``) is ``Cf χf + Cq q`` exactly, as every row of ``Cf | Cq`` holds a single 1;
+        rows of ``H`` likewise give ``Cf H`` (used when all outputs are of one kind)."""
+        empty = np.zeros(0, dtype=np.intp)
+        features = np.argmax(self.Cf, axis=1) if self.Cf.shape[1] else empty
+        joints = np.argmax(self.Cq, axis=1) if self.Cq.shape[1] else empty
+        return features, joints
 
     def _set_ranges(self, ranges: Mapping[str, tuple[float | None, float | None]]) -> None:
         """Validate the range outputs and precompute what the tick needs for them."""
@@ -300,12 +310,17 @@ class ConstraintController:
 
     # ------------------------------------------------------------------------- control tick
     def measure(self, q: FloatArray) -> FloatArray:
-        """Outputs ``y = Cf χf + Cq q`` at the current state."""
+        """Outputs ``y = Cf χf + Cq q`` at the current state (a new array)."""
         if self._uses_features and self.vkc is not None:
-            y: FloatArray = self.Cf @ self.vkc.feature_coordinates
-            if self._uses_joints:
-                y += self.Cq @ q
+            if not self._uses_joints:  # y = χf[index]: the same values as Cf χf
+                y: FloatArray = self.vkc.feature_coordinates.take(self._feature_index)
+                return y
+            y = self.Cf @ self.vkc.feature_coordinates
+            y += self.Cq @ q
             return y
+        if self._uses_joints:
+            joints: FloatArray = q.take(self._joint_index)
+            return joints
         return np.asarray(self.Cq @ q, dtype=float)
 
     def update(self, t: float, q: FloatArray) -> None:
@@ -323,8 +338,9 @@ class ConstraintController:
         if self._has_angles and max(map(abs, error.tolist())) > math.pi:  # (no NumPy reduction)
             error = error + self.angular * (wrap_angle(error) - error)
         self.error = error
-        if self.max_error is not None:
-            error = np.clip(error, -self.max_error, self.max_error)
+        max_error = self.max_error
+        if max_error is not None:  # = np.clip(error, −max_error, max_error), a third of it
+            error = np.minimum(np.maximum(error, -max_error), max_error)
         if self.control_law is None:
             self.ydot_desired = self.yd_dot + self.kp * error
         else:
@@ -363,6 +379,9 @@ class ConstraintController:
     def write_jacobian(self, out: FloatArray) -> None:
         """Write the CC's rows ``A = Cq + Cf H`` into ``out`` (m × n)."""
         if self._uses_features and self.vkc is not None:
+            if not self._uses_joints:  # rows of H: the same values as Cf H
+                self.vkc.H.take(self._feature_index, axis=0, out=out, mode="clip")
+                return
             np.matmul(self.Cf, self.vkc.H, out=out)
             if self._uses_joints:
                 out += self.Cq
