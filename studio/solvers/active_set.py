@@ -28,6 +28,7 @@ class ActiveSetPlan:
         "active",
         "bound",
         "box",
+        "codes",
         "ff",
         "fixed",
         "free",
@@ -52,6 +53,10 @@ class ActiveSetPlan:
         active = np.flatnonzero(lower | upper)
         self.active = active
         self.sign = np.where(lower[active], -1.0, 1.0)
+        #: (m,) −1 on lower-active rows, +1 on upper-active rows, 0 elsewhere (for the
+        #: compiled tick of :mod:`studio.solvers.compiled_kkt`).
+        self.codes = np.zeros(m, dtype=np.int8)
+        self.codes[active] = np.where(lower[active], -1, 1)
         self.box = bool(active.size == 0 or active[-1] < n_box)
         #: Whether the free block of P was found (nearly) singular for this active set (the
         #: box path then goes to its proximal iteration directly).

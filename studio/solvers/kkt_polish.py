@@ -107,6 +107,15 @@ class ActiveSetKKT:
         self._ys = ys
         self._x_last = xs
 
+    @property
+    def warm_plan(self) -> ActiveSetPlan | None:
+        """The active set of the last accepted KKT solution (the next shortcut's guess)."""
+        return self._plan
+
+    def accept(self, plan: ActiveSetPlan, xs: FloatArray, ys: FloatArray) -> None:
+        """Accept ``(xs, ys)``, certified on ``plan`` by the caller (a compiled tick)."""
+        self._accept(plan, xs, ys)
+
     def _certify(self, plan: ActiveSetPlan) -> FloatArray | None:
         """The KKT solution on ``plan``'s active set if it is a KKT point of the QP, or None.
 

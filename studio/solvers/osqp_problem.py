@@ -70,6 +70,7 @@ import osqp
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from studio.solvers.active_set import ActiveSetPlan
 from studio.solvers.kkt_polish import ActiveSetKKT
 from studio.solvers.levels import FloatArray
 
@@ -273,12 +274,7 @@ class PersistentQP(ActiveSetKKT):
         if plan is not None and self.shortcut:
             xs = self._certify(plan)
             if xs is not None:
-                self.certified = True
-                self.certified_solves += 1
-                self.polished = True
-                self.status = "solved"
-                self.iterations = 0
-                self._stale = True
+                self._mark_certified()
                 return xs
         self.certified = False
         self._plan = None
@@ -306,6 +302,21 @@ class PersistentQP(ActiveSetKKT):
                         self.polished = True
                         return polished
         return x
+
+    def _mark_certified(self) -> None:
+        """The state after a certified solve (no ADMM run; OSQP has not seen its values)."""
+        self.certified = True
+        self.certified_solves += 1
+        self.polished = True
+        self.status = "solved"
+        self.iterations = 0
+        self._stale = True
+
+    def accept_certified(self, plan: ActiveSetPlan, xs: FloatArray, ys: FloatArray) -> None:
+        """Take ``xs`` (multipliers ``ys``), certified on ``plan`` by a compiled tick, as
+        this solve's result: the same state as :meth:`solve` leaves after its shortcut."""
+        self.accept(plan, xs, ys)
+        self._mark_certified()
 
     def _push(self) -> tuple[osqp.OSQP, Any]:
         """Write the current values into OSQP (set it up the first time); warm start."""

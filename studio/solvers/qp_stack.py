@@ -65,6 +65,15 @@ class LevelStack:
                 self.is_ineq[start : start + m] = flags
                 self.ineq_levels.append(i)
 
+    def copy_values(self, levels: Sequence[PriorityLevel]) -> None:
+        """Copy ``A``, ``ydot`` and ``wy`` of ``levels`` (of this structure) in, unchecked
+        (:meth:`fill` checks ``wy`` and copies the inequality bounds too)."""
+        # (slice assignment costs half of np.copyto per call)
+        for level, A, ydot, wy in zip(levels, self._A_of, self._ydot_of, self._wy_of, strict=True):
+            A[...] = level.A
+            ydot[...] = level.ydot
+            wy[...] = level.wy
+
     def fill(self, levels: Sequence[PriorityLevel]) -> None:
         """Copy the current ``A``, ``ydot``, ``wy`` (and inequality bounds) of ``levels``.
 
@@ -73,11 +82,7 @@ class LevelStack:
         """
         if self.M == 0:
             return
-        # (slice assignment costs half of np.copyto per call)
-        for level, A, ydot, wy in zip(levels, self._A_of, self._ydot_of, self._wy_of, strict=True):
-            A[...] = level.A
-            ydot[...] = level.ydot
-            wy[...] = level.wy
+        self.copy_values(levels)
         weights: list[float] = self.wy.tolist()
         wy_min = min(weights)
         total = sum(weights)

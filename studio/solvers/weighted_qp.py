@@ -37,7 +37,8 @@ is replaced by the clipped zero velocity and shows in the report's status.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,8 +46,24 @@ from numpy.typing import NDArray
 from studio.solvers.levels import FloatArray, PriorityLevel
 from studio.solvers.osqp_problem import COARSE_EPS, PersistentQP
 from studio.solvers.qp_base import QPSolverBase, QPStructure
+from studio.solvers.qp_stack import joint_weights, structure_key
+from studio.solvers.reports import SolveReport
 
 __all__ = ["WeightedQPSolver"]
+
+#: Return value of the compiled tick for a certified solution.
+_CERTIFIED = 0
+
+
+@functools.cache
+def compiled_tick() -> Callable[..., int]:
+    """The compiled tick :func:`~studio.solvers.compiled_kkt.weighted_box_tick`, compiled
+    (or loaded from numba's cache) on the first call: solvers call it when they are built,
+    so that neither numba's import nor the compilation falls into a control tick."""
+    # deferred: numba is imported only where a QP solver is built
+    from studio.solvers.compiled_kkt import weighted_tick_kernel
+
+    return weighted_tick_kernel()
 
 
 class _WeightedStructure(QPStructure):
@@ -114,6 +131,14 @@ class _WeightedStructure(QPStructure):
         #: Views of the hard rows (when ``hard_stop``) for the slack report.
         self.A_hard = stack.A[: self.hard_stop]
         self.ydot_hard = stack.ydot[: self.hard_stop]
+        #: Whether the compiled tick (:mod:`studio.solvers.compiled_kkt`) applies: no
+        #: inequality rows, the hard rows (if any) the first level's.
+        self.compiled = bool(
+            n and M and polish and not ns and (not self.hard_eq_rows.size or self.hard_stop)
+        )
+        self.free_codes = np.zeros(n, dtype=np.int8)  # the active set without bounds
+        self.no_bounds = np.zeros(0)
+        self.joint_shape = (n,)
 
 
 class WeightedQPSolver(QPSolverBase[_WeightedStructure]):
@@ -131,7 +156,7 @@ class WeightedQPSolver(QPSolverBase[_WeightedStructure]):
 
     name = "weighted_qp"
     priorities = "weighted"  # levels 2.. are soft with their weights, not strict
-    _repr_options = ("hard_first_level", *QPSolverBase._repr_options)
+    _repr_options = ("hard_first_level", *QPSolverBase._repr_options, "compiled")
 
     def __init__(
         self,
@@ -142,6 +167,7 @@ class WeightedQPSolver(QPSolverBase[_WeightedStructure]):
         eps: float = 1e-9,
         max_iter: int = 4000,
         polishing: bool = True,
+        compiled: bool = True,
     ) -> None:
         """Create the solver.
 
@@ -155,11 +181,18 @@ class WeightedQPSolver(QPSolverBase[_WeightedStructure]):
             max_iter: OSQP iteration limit (≥ 1).
             polishing: Polish the ADMM solution on its active set (exact to ~1e-10;
                 recommended; see :meth:`PersistentQP._polish`).
+            compiled: Solve the certified ticks with the compiled kernel (numba; compiled
+                or loaded from its cache here; the same result to the bit as the NumPy
+                path, several times faster; see :mod:`studio.solvers.compiled_kkt`).
 
         Raises:
             ValueError: On an out-of-range argument.
         """
         self.hard_first_level = bool(hard_first_level)
+        #: The compiled certified tick (None: off), and how many solves it took so far.
+        self.compiled = bool(compiled)
+        self._tick = compiled_tick() if compiled and polishing else None
+        self.compiled_solves = 0
         super().__init__(
             regularization=regularization,
             slack_weight=slack_weight,
@@ -181,6 +214,83 @@ class WeightedQPSolver(QPSolverBase[_WeightedStructure]):
             settings=self._settings,
             polish=self.polishing,
         )
+
+    def _set_weights(self, structure: _WeightedStructure, weights: FloatArray) -> None:
+        """``ε Wq`` and the polishing's proximal weight of the joint weights (cached)."""
+        # (the cached read-only ones of wq=None need no value comparison)
+        if weights is not structure.prox_source or weights.flags.writeable:
+            wq_list: list[float] = weights.tolist()
+            if structure.prox_for != wq_list:
+                structure.qp.set_prox(self.regularization, weights)
+                np.multiply(self.regularization, weights, out=structure.reg_wq)
+                structure.prox_for = wq_list
+            structure.prox_source = weights
+
+    def _compiled_solve(
+        self,
+        levels: Sequence[PriorityLevel],
+        wq: FloatArray | None,
+        lower: FloatArray | None,
+        upper: FloatArray | None,
+    ) -> FloatArray | None:
+        """The tick by the compiled kernel where it certifies the previous active set, or
+        None (then :meth:`solve` runs the NumPy path, which also raises on bad input).
+
+        The same structure as the last solve, the certified shortcut on, the previous
+        tick's active set known and not singular; :func:`~studio.solvers.compiled_kkt.
+        weighted_box_tick` returns the very bits the NumPy path would.
+        """
+        structure = self._structure
+        tick = self._tick
+        if tick is None or structure is None or not structure.compiled or not levels:
+            return None
+        qp = structure.qp
+        plan = qp.warm_plan
+        if plan is None or plan.proximal or not qp.shortcut:
+            return None
+        if lower is None and upper is None:
+            lo = hi = structure.no_bounds
+            codes = structure.free_codes
+        elif lower is None or upper is None:
+            return None
+        else:
+            lo, hi = lower, upper
+            codes = plan.codes
+            if lo.shape != structure.joint_shape or hi.shape != structure.joint_shape:
+                return None
+        n = structure.stack.n
+        try:
+            key = structure_key(levels, n, lo is not structure.no_bounds)[0]
+            weights = joint_weights(wq, n, self._ones)
+        except (ValueError, AttributeError):
+            return None
+        if key != self._key:
+            return None
+        self._set_weights(structure, weights)
+        stack = structure.stack
+        stack.copy_values(levels)
+        x = np.empty(n)
+        ys = np.empty(n)
+        residual = np.empty(structure.hard_stop)
+        try:
+            code = tick(
+                stack.A, stack.ydot, stack.wy, structure.cost_coef, structure.reg_wq, lo, hi,
+                codes, structure.hard_stop, qp.P, qp.q, x, ys, residual,
+            )
+        except TypeError:  # arrays of another type or layout than the kernel's signature
+            return None
+        if code != _CERTIFIED:
+            return None
+        qp.accept_certified(plan, x, ys[: plan.active.size])
+        self.compiled_solves += 1
+        report = SolveReport(self.name, setup=False, setup_count=self._setup_count)
+        report.statuses.append("solved")
+        report.iterations.append(0)
+        report.certified.append(True)
+        if structure.hard_stop:
+            report.add_amounts(residual, structure.hard_level, structure.hard_row, "equality")
+        self.last_report = report
+        return x
 
     def solve(
         self,
@@ -205,17 +315,13 @@ class WeightedQPSolver(QPSolverBase[_WeightedStructure]):
             ValueError: On inconsistent shapes, a negative ``wy`` or an invalid ``wq``, or if
                 there are no levels and no ``wq``/bounds to tell n.
         """
+        qdot = self._compiled_solve(levels, wq, lower, upper)
+        if qdot is not None:
+            return qdot
         structure, n, box, weights, report = self._begin(levels, wq, lower, upper)
         stack = structure.stack
         qp = structure.qp
-        # (the cached read-only ones of wq=None need no value comparison)
-        if weights is not structure.prox_source or weights.flags.writeable:
-            wq_list: list[float] = weights.tolist()
-            if structure.prox_for != wq_list:
-                qp.set_prox(self.regularization, weights)
-                np.multiply(self.regularization, weights, out=structure.reg_wq)
-                structure.prox_for = wq_list
-            structure.prox_source = weights
+        self._set_weights(structure, weights)
 
         # Cost: H = Aᵀ diag(c wy) A + ε Wq, q = −Aᵀ diag(c wy) ẏ°d (equality rows).
         np.multiply(stack.wy, structure.cost_coef, out=structure.weff)
