@@ -41,7 +41,37 @@ _UNSUPPORTED = 2
 
 @numba.njit(cache=True)
 def _finite(values: FloatArray) -> bool:
-    return bool(np.isfinite(values).all())
+    for value in values.ravel():  # noqa: SIM110 (a loop: numba compiles no all(generator))
+        if not np.isfinite(value):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _ordered(lo: FloatArray, hi: FloatArray) -> bool:
+    """Whether ``lo ≤ hi`` everywhere (False also for NaN)."""
+    for j in range(lo.size):  # noqa: SIM110 (as in _finite)
+        if not lo[j] <= hi[j]:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _split(codes: NDArray[np.int8]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """``(free, fixed)``: the indices of the zero and of the nonzero codes, ascending."""
+    n = codes.size
+    free = np.empty(n, dtype=np.intp)
+    fixed = np.empty(n, dtype=np.intp)
+    nf = 0
+    nx = 0
+    for j in range(n):
+        if codes[j] == 0:
+            free[nf] = j
+            nf += 1
+        else:
+            fixed[nx] = j
+            nx += 1
+    return free[:nf], fixed[:nx]
 
 
 @numba.njit(cache=True)
@@ -71,8 +101,7 @@ def _box_kkt(
 ) -> bool:
     """``ActiveSetKKT._kkt_box``: x (and the fixed joints' multipliers ys); False: failed."""
     n = q.size
-    free = np.flatnonzero(codes == 0)
-    fixed = np.flatnonzero(codes != 0)
+    free, fixed = _split(codes)
     nf = free.size
     nx = fixed.size
     if nx == 0:
@@ -121,7 +150,7 @@ def _certified(
     tolerance = 1e-9 * (1.0 + max(x.max(), -x.min()))
     if not ((lo - x).max() <= tolerance and (x - hi).max() <= tolerance):
         return False
-    fixed = np.flatnonzero(codes != 0)
+    fixed = _split(codes)[1]
     if fixed.size == 0:
         return True
     y = ys[: fixed.size]
@@ -138,8 +167,8 @@ _VECTOR = numba.float64[::1]
 _MATRIX = numba.float64[:, ::1]
 #: The one signature the solver calls :func:`weighted_box_tick` with.
 WEIGHTED_TICK_SIGNATURE = numba.intp(
-    _MATRIX, _VECTOR, _VECTOR, _VECTOR, _VECTOR, _VECTOR, _VECTOR, numba.int8[::1],
-    numba.intp, _MATRIX, _VECTOR, _VECTOR, _VECTOR, _VECTOR,
+    _MATRIX, _VECTOR, _VECTOR, _MATRIX, _VECTOR, _VECTOR, _VECTOR, _VECTOR, _VECTOR, _VECTOR,
+    numba.int8[::1], numba.intp, _VECTOR, _VECTOR, _VECTOR,
 )
 
 
@@ -154,30 +183,63 @@ def weighted_tick_kernel() -> Callable[..., int]:
 
 
 @numba.njit(cache=True)
+def _stacked(
+    A0: FloatArray, y0: FloatArray, w0: FloatArray, A1: FloatArray, y1: FloatArray,
+    w1: FloatArray, M: int, n: int,
+) -> tuple[FloatArray, FloatArray, FloatArray, bool]:
+    """The two row blocks stacked (as ``LevelStack.fill``), and whether their shapes fit."""
+    m0 = A0.shape[0]
+    m1 = A1.shape[0]
+    fits = (
+        m0 + m1 == M and A0.shape[1] == n and A1.shape[1] == n and y0.size == m0
+        and w0.size == m0 and y1.size == m1 and w1.size == m1
+    )
+    A = np.empty((M, n))
+    ydot = np.empty(M)
+    wy = np.empty(M)
+    if fits:
+        A[:m0] = A0
+        A[m0:] = A1
+        ydot[:m0] = y0
+        ydot[m0:] = y1
+        wy[:m0] = w0
+        wy[m0:] = w1
+    return A, ydot, wy, fits
+
+
+@numba.njit(cache=True)
 def weighted_box_tick(
-    A: FloatArray, ydot: FloatArray, wy: FloatArray, cost_coef: FloatArray,
-    reg_wq: FloatArray, lo: FloatArray, hi: FloatArray, codes: NDArray[np.int8],
-    hard_stop: int, P: FloatArray, q: FloatArray, x: FloatArray, ys: FloatArray,
+    A0: FloatArray, y0: FloatArray, w0: FloatArray, A1: FloatArray, y1: FloatArray,
+    w1: FloatArray, cost_coef: FloatArray, reg_wq: FloatArray, lo: FloatArray,
+    hi: FloatArray, codes: NDArray[np.int8], hard_stop: int, x: FloatArray, ys: FloatArray,
     residual: FloatArray,
 ) -> int:
     """One certified tick of the weighted QP (module docstring); :data:`CERTIFIED` or not.
 
     Args:
-        A, ydot, wy: The stacked rows (M, n), (M,), (M,) of all levels.
-        cost_coef: (M,) cost factor of every row (``slack_weight`` on the hard rows).
+        A0, y0, w0, A1, y1, w1: The rows ``A``, ``ẏ°d``, ``wy`` of the levels in two blocks
+            stacked one above the other (a solver of one or two levels passes the levels'
+            own arrays, the second block empty for one; with more, the stacked rows and an
+            empty block); every shape is checked here.
+        cost_coef: (M,) cost factor of every stacked row (``slack_weight`` on the hard rows).
         reg_wq: (n,) ``ε Wq``.
         lo, hi: (n,) the joint-velocity box, or both (0,) for none.
         codes: (n,) the active set to try: −1 joint at its lower bound, +1 at its upper
             bound, 0 free (all 0 without a box).
         hard_stop: The hard rows are rows ``0 … hard_stop − 1`` (0: none).
-        P, q: (n, n) and (n,) buffers that receive the cost.
         x: (n,) receives q̇ (clipped into the box).
         ys: (n,) receives the multipliers of the fixed joints (in joint order) first.
         residual: (hard_stop,) receives ``|a q̇ − ẏ°d|`` of the hard rows (0 where wy = 0).
     """
-    M, n = A.shape
+    M = cost_coef.size
+    n = reg_wq.size
+    if M == 0 or n == 0 or x.size != n or codes.size != n or residual.size != hard_stop:
+        return _UNSUPPORTED
+    A, ydot, wy, fits = _stacked(A0, y0, w0, A1, y1, w1, M, n)
+    if not fits or hard_stop > M:
+        return _UNSUPPORTED
     box = lo.size > 0
-    if box and not (_finite(lo - hi) and (lo - hi).max() <= 0.0):
+    if box and not (lo.size == n and hi.size == n and _ordered(lo, hi)):
         return _UNSUPPORTED  # crossed or NaN bounds: the NumPy path repairs or rejects them
     if not (_finite(A) and _finite(ydot) and _finite(wy) and wy.min() >= 0.0):
         return _UNSUPPORTED
@@ -186,10 +248,10 @@ def weighted_box_tick(
         weight = wy[k] * cost_coef[k]
         for i in range(n):
             AtW[i, k] = A[k, i] * weight
-    P[:, :] = np.dot(AtW, A)
+    P = np.dot(AtW, A)
     for i in range(n):
         P[i, i] = P[i, i] + reg_wq[i]
-    q[:] = -np.dot(AtW, ydot)
+    q = -np.dot(AtW, ydot)
     if not _box_kkt(P, q, lo, hi, codes, x, ys):
         return _NOT_CERTIFIED
     if not _certified(x, ys, lo, hi, codes):

@@ -137,6 +137,9 @@ class _WeightedStructure(QPStructure):
             n and M and polish and not ns and (not self.hard_eq_rows.size or self.hard_stop)
         )
         self.free_codes = np.zeros(n, dtype=np.int8)  # the active set without bounds
+        self.level_count = len(rows)
+        self.first_rows = rows[0] if rows else 0
+        self.empty_block = (np.zeros((0, n)), np.zeros(0), np.zeros(0))
         self.no_bounds = np.zeros(0)
         self.joint_shape = (n,)
 
@@ -226,6 +229,34 @@ class WeightedQPSolver(QPSolverBase[_WeightedStructure]):
                 structure.prox_for = wq_list
             structure.prox_source = weights
 
+    def _blocks(
+        self, structure: _WeightedStructure, levels: Sequence[PriorityLevel], bounds: bool
+    ) -> tuple[FloatArray, ...] | None:
+        """The two row blocks of the compiled tick, or None where the structure changed.
+
+        One or two equality-only levels: their own arrays (the kernel checks their shapes
+        against the structure); otherwise the structure key is compared and the levels are
+        stacked into the structure's buffers.
+        """
+        count = len(levels)
+        if count == structure.level_count and count <= 2 and bounds == bool(structure.nb):
+            first = levels[0]
+            if first.inequality is None and first.A.shape[0] == structure.first_rows:
+                if count == 1:
+                    return (first.A, first.ydot, first.wy, *structure.empty_block)
+                second = levels[1]
+                if second.inequality is None:
+                    return (first.A, first.ydot, first.wy, second.A, second.ydot, second.wy)
+        try:
+            key = structure_key(levels, structure.stack.n, bounds)[0]
+        except (ValueError, AttributeError):
+            return None
+        if key != self._key:
+            return None
+        stack = structure.stack
+        stack.copy_values(levels)
+        return (stack.A, stack.ydot, stack.wy, *structure.empty_block)
+
     def _compiled_solve(
         self,
         levels: Sequence[PriorityLevel],
@@ -258,24 +289,23 @@ class WeightedQPSolver(QPSolverBase[_WeightedStructure]):
             codes = plan.codes
             if lo.shape != structure.joint_shape or hi.shape != structure.joint_shape:
                 return None
-        n = structure.stack.n
+        stack = structure.stack
+        n = stack.n
         try:
-            key = structure_key(levels, n, lo is not structure.no_bounds)[0]
             weights = joint_weights(wq, n, self._ones)
         except (ValueError, AttributeError):
             return None
-        if key != self._key:
+        blocks = self._blocks(structure, levels, lo is not structure.no_bounds)
+        if blocks is None:
             return None
         self._set_weights(structure, weights)
-        stack = structure.stack
-        stack.copy_values(levels)
         x = np.empty(n)
         ys = np.empty(n)
         residual = np.empty(structure.hard_stop)
         try:
             code = tick(
-                stack.A, stack.ydot, stack.wy, structure.cost_coef, structure.reg_wq, lo, hi,
-                codes, structure.hard_stop, qp.P, qp.q, x, ys, residual,
+                *blocks, structure.cost_coef, structure.reg_wq, lo, hi, codes,
+                structure.hard_stop, x, ys, residual,
             )
         except TypeError:  # arrays of another type or layout than the kernel's signature
             return None
