@@ -25,12 +25,25 @@ or prismatic joints without limits) get infinite position bounds.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from studio.solvers.levels import FloatArray
 
 __all__ = ["JointLimits"]
+
+
+@functools.cache
+def _bounds_kernel() -> Callable[[FloatArray, FloatArray, FloatArray, FloatArray], None]:
+    """The compiled bounds (compiled or loaded from numba's cache on the first call, when a
+    :class:`JointLimits` is built: never in a control tick)."""
+    # deferred: numba is imported only where joint limits are built
+    from studio.solvers.compiled_limits import bounds_kernel
+
+    return bounds_kernel()
 
 
 def _per_joint(value: ArrayLike, n: int, name: str) -> FloatArray:
@@ -126,6 +139,11 @@ class JointLimits:
         self._kq = np.empty(n)
         self._lo = np.empty(n)
         self._hi = np.empty(n)
+        #: The rows of the compiled bounds (studio.solvers.compiled_limits), and the kernel.
+        self._params = np.ascontiguousarray(
+            np.stack([self._neg_gain, self._kb_lower, self._kb_upper, self._vmin, self._vmax])
+        )
+        self._kernel = _bounds_kernel()
 
     def velocity_bounds(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Joint-velocity bounds ``(q̇_lower, q̇_upper)`` [rad/s or m/s] at positions ``q``.
@@ -140,6 +158,11 @@ class JointLimits:
             Two (n,) arrays owned by this object and overwritten by the next call (copy them
             to keep them).
         """
+        try:
+            self._kernel(self._params, q, self._lo, self._hi)
+            return self._lo, self._hi
+        except TypeError:  # q of another type or layout: the NumPy calls below
+            pass
         kq = np.multiply(self._neg_gain, q, out=self._kq)  # −k q
         lo = np.add(self._kb_lower, kq, out=self._lo)
         hi = np.add(self._kb_upper, kq, out=self._hi)
