@@ -6,7 +6,9 @@ the problem are those of :func:`studio.solvers.benchmarking.qp_benchmark_cases` 
 -e .[bench]``), with the fastest QP backend qpsolvers has. Each repeat is a fresh run; the
 table shows the best median of the repeats (the machine's noise only ever adds time), and
 the ratios both of those best medians and within each run (the cases of one run are timed
-one after the other, under about the same load).
+one after the other, under about the same load). Last, the weighted QP with its compiled
+certified tick against the same solver on its NumPy path (``compiled=False``), alternately
+in this process (the A/B of studio/solvers/compiled_kkt.py; the answers are the same bits).
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ from __future__ import annotations
 import argparse
 import statistics
 
-from studio.solvers.benchmarking import qp_benchmark_cases
+from studio.solvers.benchmarking import qp_benchmark_cases, time_solver
+from studio.solvers.weighted_qp import WeightedQPSolver
 
 
 def main() -> None:
@@ -59,10 +62,28 @@ def main() -> None:
         pink = best["panda_frame/pink"]["tick_us_median"]
         print(
             f"pink / weighted QP: {pink / weighted:.2f} of the best medians, "
-            f"{within_runs(in_run['pink'], min(in_run['pink']))} (target ≥ 2)"
+            f"{within_runs(in_run['pink'], min(in_run['pink']))} (target ≥ 4, issue 16)"
         )
     else:
         print("pink is not installed: pip install -e .[bench]")
+    compiled_vs_numpy(args.quick, max(1, args.repeats))
+
+
+def compiled_vs_numpy(quick: bool, rounds: int) -> None:
+    """The weighted QP's solve with and without the compiled tick, alternately."""
+    ticks, warmup = (300, 50) if quick else (3000, 200)
+    figures: dict[bool, list[float]] = {True: [], False: []}
+    for _ in range(rounds):
+        for compiled in (False, True):
+            solver = WeightedQPSolver(compiled=compiled)
+            result = time_solver(solver, split=False, ticks=ticks, warmup=warmup)
+            figures[compiled].append(result["solve_us_median"])
+    numpy_us = statistics.median(figures[False])
+    compiled_us = statistics.median(figures[True])
+    print(
+        f"weighted QP solve, median of {rounds} alternating runs: NumPy path {numpy_us:.1f} µs, "
+        f"compiled tick {compiled_us:.1f} µs ({numpy_us / compiled_us:.1f}×)"
+    )
 
 
 if __name__ == "__main__":

@@ -47,7 +47,7 @@ from studio.solvers.limits import JointLimits
 from studio.solvers.wdls import WDLSPrioritySolver
 from studio.solvers.weighted_qp import WeightedQPSolver
 
-__all__ = ["PandaFrameProblem", "qp_benchmark_cases"]
+__all__ = ["PandaFrameProblem", "qp_benchmark_cases", "time_solver"]
 
 RATE_HZ = 500.0
 GAIN = 10.0
@@ -148,9 +148,11 @@ def _summary(step_s: list[float], solve_s: list[float]) -> dict[str, float]:
     }
 
 
-def _time_ours(
+def time_solver(
     solver: PrioritySolver, *, split: bool, ticks: int, warmup: int, bounds: bool = True
 ) -> dict[str, float]:
+    """Time ``solver`` on the problem (three levels with ``split``; joint limits as bounds
+    with ``bounds``): the figures of one case of :func:`qp_benchmark_cases`."""
     problem = PandaFrameProblem(split=split)
     clock = time.perf_counter
     step_s: list[float] = []
@@ -245,13 +247,13 @@ def qp_benchmark_cases(*, quick: bool = False) -> dict[str, dict[str, float]]:
     ticks = 300 if quick else 3000
     warmup = 50 if quick else 200
     cases: dict[str, dict[str, float]] = {
-        "panda_frame/weighted_qp": _time_ours(
+        "panda_frame/weighted_qp": time_solver(
             WeightedQPSolver(), split=False, ticks=ticks, warmup=warmup
         ),
-        "panda_frame/cascade_qp_3": _time_ours(
+        "panda_frame/cascade_qp_3": time_solver(
             CascadeQPSolver(), split=True, ticks=ticks, warmup=warmup
         ),
-        "panda_frame/wdls": _time_ours(
+        "panda_frame/wdls": time_solver(
             WDLSPrioritySolver(), split=False, ticks=ticks, warmup=warmup, bounds=False
         ),
     }
