@@ -53,7 +53,8 @@ final q̇ is clipped into ``[lower, upper]`` (the exact projection onto the box)
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -66,6 +67,16 @@ from studio.solvers.qp_stack import LevelStack
 from studio.solvers.reports import SolveReport
 
 __all__ = ["CascadeQPSolver"]
+
+
+@functools.cache
+def _one_qp_kernel() -> Callable[..., int]:
+    """The compiled one-QP tick, compiled (or loaded from numba's cache) on the first call,
+    when a cascade solver is built: never in a control tick."""
+    # deferred: numba is imported only where a QP solver is built
+    from studio.solvers.compiled_cascade import one_qp_kernel
+
+    return one_qp_kernel()
 
 #: Largest violation [row units] of the constraints of the levels above that an unconverged,
 #: unpolished level result may have to be used (else the level keeps the q̇ from above).
@@ -194,6 +205,7 @@ class CascadeQPSolver(QPSolverBase[_CascadeStructure]):
     """
 
     name = "cascade_qp"
+    _repr_options = (*QPSolverBase._repr_options, "compiled")
 
     def __init__(
         self,
@@ -203,6 +215,7 @@ class CascadeQPSolver(QPSolverBase[_CascadeStructure]):
         eps: float = 1e-9,
         max_iter: int = 4000,
         polishing: bool = True,
+        compiled: bool = True,
     ) -> None:
         """Create the solver.
 
@@ -216,6 +229,9 @@ class CascadeQPSolver(QPSolverBase[_CascadeStructure]):
             polishing: Polish the ADMM solution on its active set (exact to ~1e-10;
                 recommended; see :meth:`PersistentQP._polish`); it also enables the
                 certified shortcuts.
+            compiled: Solve the one-QP ticks with the compiled kernel (numba; compiled or
+                loaded from its cache here; the same bits as the NumPy path; see
+                :mod:`studio.solvers.compiled_cascade`).
 
         Raises:
             ValueError: On an out-of-range argument.
@@ -227,6 +243,10 @@ class CascadeQPSolver(QPSolverBase[_CascadeStructure]):
             max_iter=max_iter,
             polishing=polishing,
         )
+        self.compiled = bool(compiled)
+        #: The compiled one-QP tick (None: off), and how many solves it took so far.
+        self._one_qp = _one_qp_kernel() if compiled and polishing else None
+        self.compiled_solves = 0
 
     def _build(
         self, n: int, rows: list[int], inequality: list[NDArray[np.bool_] | None], has_bounds: bool
@@ -270,7 +290,12 @@ class CascadeQPSolver(QPSolverBase[_CascadeStructure]):
         if shortcut is not None and self.polishing and self.regularization and stack.wy_positive:
             # Every level above the last achieved: one certified QP (no OSQP, no per-level
             # KKT solves; see studio.solvers.cascade_shortcut).
-            qdot = shortcut.solve(structure.reg_wq, lo, hi)
+            if self._one_qp is None:
+                qdot = shortcut.solve(structure.reg_wq, lo, hi)
+            else:
+                before = shortcut.compiled_solves
+                qdot = shortcut.solve_compiled(self._one_qp, structure.reg_wq, lo, hi)
+                self.compiled_solves += shortcut.compiled_solves - before
             if qdot is not None:
                 count = len(structure.levels)
                 report.statuses.extend(["solved"] * count)

@@ -41,6 +41,8 @@ that solution met the levels above (otherwise the next ticks go level by level d
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import lapack
@@ -73,6 +75,7 @@ class _HeldPlan:
 
     __slots__ = (
         "bound",
+        "codes",
         "e_take",
         "ff",
         "free",
@@ -101,6 +104,9 @@ class _HeldPlan:
         self.bound = np.where(lower[held], held, n + held)
         self.sign = np.where(lower[held], -1.0, 1.0)
         self.sign[lower[held] & upper[held]] = 0.0
+        #: (n,) for the compiled tick: −1 held at lower, +1 at upper, 2 at both, 0 free.
+        self.codes = np.where(lower & upper, 2, np.where(lower, -1, np.where(upper, 1, 0)))
+        self.codes = self.codes.astype(np.int8)
         free = self.free
         self.ff = (free[:, None] * n + free[None, :]).reshape(-1)
         self.fx = (free[:, None] * n + held[None, :]).reshape(-1)
@@ -151,6 +157,8 @@ class AchievedShortcut:
         self.r = np.zeros(n)
         self._bounds = np.zeros(2 * n)  # lower and upper side by side
         self.held: _HeldPlan | None = None
+        #: How many solves the compiled kernel certified (:meth:`solve_compiled`).
+        self.compiled_solves = 0
         self._plans: dict[tuple[bytes, ...], _HeldPlan] = {}
 
     def remember(
@@ -220,6 +228,32 @@ class AchievedShortcut:
     def forget(self) -> None:
         """No active set known (the next tick runs the level-by-level cascade)."""
         self.held = None
+
+    def solve_compiled(
+        self,
+        kernel: Callable[..., int],
+        reg_wq: FloatArray,
+        lower: FloatArray | None,
+        upper: FloatArray | None,
+    ) -> FloatArray | None:
+        """:meth:`solve` by the compiled ``kernel`` (:func:`~studio.solvers.compiled_cascade.
+        one_qp_tick`: the same bits) where it applies and certifies, else :meth:`solve`."""
+        plan = self.held
+        if plan is not None and not self.ranges and self.n and (lower is None) == (upper is None):
+            x = np.empty(self.n)
+            lo = _EMPTY if lower is None else lower
+            hi = _EMPTY if upper is None else upper
+            try:
+                code = kernel(
+                    self.A_last, self.w_last, self.b_last, self.E, self.e, reg_wq, lo, hi,
+                    plan.codes, x,
+                )
+            except TypeError:  # arrays of another type or layout than the kernel's signature
+                code = -1
+            if code == 0:
+                self.compiled_solves += 1
+                return x
+        return self.solve(reg_wq, lower, upper)
 
     def solve(
         self, reg_wq: FloatArray, lower: FloatArray | None, upper: FloatArray | None

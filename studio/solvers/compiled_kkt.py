@@ -28,7 +28,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from studio.solvers.compiled_lapack import cholesky_solve, cholesky_upper, matvec
+from studio.solvers.compiled_lapack import cholesky_solve, cholesky_upper, finite_sum, matvec
 from studio.solvers.levels import FloatArray
 
 __all__ = ["CERTIFIED", "weighted_box_tick", "weighted_tick_kernel"]
@@ -143,7 +143,7 @@ def _certified(
     x: FloatArray, ys: FloatArray, lo: FloatArray, hi: FloatArray, codes: NDArray[np.int8]
 ) -> bool:
     """The checks of ``ActiveSetKKT._certify`` for box rows ``lo ≤ x ≤ hi`` (all rows)."""
-    if not _finite(x):
+    if not finite_sum(x):
         return False
     if lo.size == 0:
         return True

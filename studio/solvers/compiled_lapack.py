@@ -31,7 +31,7 @@ from numba.extending import get_cython_function_address
 
 from studio.solvers.levels import FloatArray
 
-__all__ = ["cholesky_solve", "cholesky_upper", "matvec"]
+__all__ = ["cholesky_solve", "cholesky_solve_many", "cholesky_upper", "finite_sum", "matvec"]
 
 
 def _lapack(name: str, arguments: int) -> Any:
@@ -96,3 +96,39 @@ def matvec(M: FloatArray, x: FloatArray) -> FloatArray:
         return out
     product: FloatArray = np.dot(M, x)
     return product
+
+
+@numba.njit(cache=True)
+def cholesky_solve_many(F: FloatArray, B: FloatArray) -> FloatArray:
+    """``dpotrs('U')`` with several right-hand sides ``B`` (k, c), as
+    ``scipy.linalg.lapack.dpotrs(factor, B)``: returns a C-ordered (c, k) buffer ``Y`` whose
+    transpose is the (Fortran-ordered) solution."""
+    k, count = B.shape
+    Y = np.empty((count, k))
+    for i in range(k):
+        for c in range(count):
+            Y[c, i] = B[i, c]
+    uplo = np.full(1, _UPPER, dtype=np.uint8)
+    ints = np.full(5, k, dtype=np.int32)  # n, nrhs, lda, ldb, info
+    ints[1] = count
+    _dpotrs(
+        uplo.ctypes,
+        ints[0:1].ctypes,
+        ints[1:2].ctypes,
+        F.ctypes,
+        ints[2:3].ctypes,
+        Y.ctypes,
+        ints[3:4].ctypes,
+        ints[4:5].ctypes,
+    )
+    return Y
+
+
+@numba.njit(cache=True)
+def finite_sum(x: FloatArray) -> bool:
+    """Whether ``sum(x.tolist())`` is finite, the NumPy paths' test of a solution (a NaN or
+    inf entry, or an overflowing sum, fails it): summed left to right as Python does."""
+    total = 0.0
+    for value in x:
+        total += value
+    return bool(total - total == 0.0)

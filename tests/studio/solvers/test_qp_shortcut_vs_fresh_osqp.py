@@ -339,6 +339,18 @@ def _count_one_qp_ticks(solver: CascadeQPSolver, seen: list[tuple[int, int]]) ->
         return x
 
     shortcut.solve = solve  # type: ignore[method-assign]
+    original_compiled = shortcut.solve_compiled
+
+    def solve_compiled(*args: Any) -> FloatArray | None:
+        """The compiled one-QP tick (its NumPy fallback calls ``solve`` above)."""
+        before = shortcut.compiled_solves
+        x = original_compiled(*args)
+        if shortcut.compiled_solves > before:
+            assert x is not None and shortcut.held is not None
+            seen.append((int(shortcut.held.rows.size), int(shortcut.held.held.size)))
+        return x
+
+    shortcut.solve_compiled = solve_compiled  # type: ignore[method-assign]
 
 
 def test_cascade_one_qp_shortcut_with_range_rows_above_equals_fresh_osqp() -> None:
