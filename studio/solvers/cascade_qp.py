@@ -248,6 +248,14 @@ class CascadeQPSolver(QPSolverBase[_CascadeStructure]):
         self._one_qp = _one_qp_kernel() if compiled and polishing else None
         self.compiled_solves = 0
 
+    def __getstate__(self) -> dict[str, object]:
+        """Pickled without the kernel: :meth:`__setstate__` takes the unpickling process's."""
+        return {**self.__dict__, "_one_qp": None}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._one_qp = _one_qp_kernel() if self.compiled and self.polishing else None
+
     def _build(
         self, n: int, rows: list[int], inequality: list[NDArray[np.bool_] | None], has_bounds: bool
     ) -> _CascadeStructure:

@@ -145,6 +145,14 @@ class JointLimits:
         )
         self._kernel = _bounds_kernel()
 
+    def __getstate__(self) -> dict[str, object]:
+        """Pickled without the kernel: :meth:`__setstate__` takes the unpickling process's."""
+        return {**self.__dict__, "_kernel": None}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._kernel = _bounds_kernel()
+
     def velocity_bounds(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Joint-velocity bounds ``(q̇_lower, q̇_upper)`` [rad/s or m/s] at positions ``q``.
 

@@ -204,6 +204,14 @@ class WeightedQPSolver(QPSolverBase[_WeightedStructure]):
             polishing=polishing,
         )
 
+    def __getstate__(self) -> dict[str, object]:
+        """Pickled without the kernel: :meth:`__setstate__` takes the unpickling process's."""
+        return {**self.__dict__, "_tick": None}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._tick = compiled_tick() if self.compiled and self.polishing else None
+
     def _build(
         self, n: int, rows: list[int], inequality: list[NDArray[np.bool_] | None], has_bounds: bool
     ) -> _WeightedStructure:

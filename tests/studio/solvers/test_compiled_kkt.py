@@ -7,6 +7,7 @@ studio/solvers/compiled_lapack.py), so every comparison here is ``assert_array_e
 
 from __future__ import annotations
 
+import pickle
 from collections.abc import Callable
 
 import numba
@@ -203,3 +204,18 @@ def test_other_array_types_and_bad_input_take_the_numpy_path() -> None:
     levels[1].wy[0] = np.nan
     with pytest.raises(ValueError, match="every wy must be ≥ 0"):
         fast.solve(levels, lower=lower, upper=upper)
+
+
+def test_a_pickled_solver_takes_the_kernel_of_the_unpickling_process() -> None:
+    rng = np.random.default_rng(9)
+    at = _drifting(rng, [6, 7], 7)
+    lower, upper = -np.full(7, 0.3), np.full(7, 0.3)
+    solver = pickle.loads(pickle.dumps(WeightedQPSolver()))
+    reference = WeightedQPSolver(compiled=False)
+    for tick in range(20):
+        levels = at(tick)
+        np.testing.assert_array_equal(
+            solver.solve(levels, lower=lower, upper=upper),
+            reference.solve(levels, lower=lower, upper=upper),
+        )
+    assert solver.compiled_solves == 19

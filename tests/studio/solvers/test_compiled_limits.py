@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 
 from studio.solvers.limits import JointLimits
@@ -38,4 +40,12 @@ def test_compiled_bounds_equal_the_numpy_calls() -> None:
     q = np.full(n, np.nan)
     expected = _numpy_bounds(limits, q)
     for got, want in zip(limits.velocity_bounds(q), expected, strict=True):
+        np.testing.assert_array_equal(got, want)
+
+
+def test_pickled_limits_compute_the_same_bounds() -> None:
+    limits = JointLimits([-1.0, -2.0], [1.0, 2.0], [0.5, 3.0])
+    copy = pickle.loads(pickle.dumps(limits))
+    q = np.array([0.3, -1.99])
+    for got, want in zip(copy.velocity_bounds(q), _numpy_bounds(limits, q), strict=True):
         np.testing.assert_array_equal(got, want)
