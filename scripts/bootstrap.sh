@@ -49,6 +49,22 @@ check_lock() {
 export VIRTUAL_ENV="$ROOT/.venv"
 export PATH="$ROOT/.venv/bin:$PATH"
 
+# The control tick's numba kernels (studio/kernels.py): compiled once per checkout, so that
+# the first `serve` or test does not wait for the compiler (a minute or more on a loaded
+# machine; numba caches them in studio/**/__pycache__). The stamp is the engine's sources.
+compile_kernels() {
+    local hash
+    hash="$(cd "$ROOT" && find studio -name '*.py' -type f -print0 | sort -z \
+        | xargs -0 sha256sum | sha256sum | cut -c1-16)"
+    local stamp="$ROOT/.venv/.kernels-$hash"
+    [ -f "$stamp" ] && return 0
+    echo "[setup] compiling the control tick's kernels (numba, once per checkout)"
+    (cd "$ROOT" && "$ROOT/.venv/bin/python" -m studio.kernels)
+    rm -f "$ROOT"/.venv/.kernels-*
+    touch "$stamp"
+}
+compile_kernels
+
 # The browser studio (frontend/): `npm ci` and `npm run build` when its sources or the lock
 # file changed since the last build (stamp in frontend/dist). Set ITASC_SKIP_FRONTEND=1 to
 # skip it; without npm the studio serves a page saying how to build it.
