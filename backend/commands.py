@@ -8,7 +8,9 @@ the control thread never waits on a client: it drains what is there and moves on
 
 from __future__ import annotations
 
+import pickle
 import queue
+import threading
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, field
@@ -19,6 +21,10 @@ if TYPE_CHECKING:
 
 #: What a command does, run in the runner thread with the runner as argument.
 Action = Callable[["Runner"], Any]
+#: Work a command needs done before it reaches the runner, outside the control thread but
+#: in the process that owns the engine (models loaded, skills prepared, an application
+#: built); its result is handed to the command's action as a second argument.
+Prepare = Callable[["Runner"], Any]
 
 
 class CommandError(Exception):
@@ -34,6 +40,24 @@ class CommandError(Exception):
         self.code = code
         self.path = path
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickled with its code and path (it crosses to the web process)."""
+        return (_command_error, (str(self), self.code, self.path))
+
+
+def _command_error(message: str, code: str, path: str) -> CommandError:
+    return CommandError(message, code=code, path=path)
+
+
+def wire_safe(error: BaseException) -> BaseException:
+    """``error`` if it survives a pickle round trip (it can be sent to another process),
+    else a :class:`CommandError` with its type and message (code ``invalid``)."""
+    try:
+        pickle.loads(pickle.dumps(error, protocol=pickle.HIGHEST_PROTOCOL))
+    except Exception:
+        return CommandError(f"{type(error).__name__}: {error}")
+    return error
+
 
 @dataclass(slots=True)
 class Command:
@@ -42,6 +66,36 @@ class Command:
     name: str
     action: Action
     future: Future[Any] = field(default_factory=Future)
+
+
+def submit_prepared(
+    commands: CommandQueue, name: str, action: Callable[[Runner, Any], Any], prepare: Prepare,
+    runner: Runner,
+) -> Future[Any]:
+    """Run ``prepare(runner)`` in a thread of its own, then queue ``action(runner, prepared)``;
+    the returned future is the action's (or carries prepare's exception)."""
+    outer: Future[Any] = Future()
+
+    def relay(inner: Future[Any]) -> None:
+        if inner.cancelled():
+            outer.cancel()
+        elif (error := inner.exception()) is not None:
+            outer.set_exception(error)
+        else:
+            outer.set_result(inner.result())
+
+    def work() -> None:
+        if not outer.set_running_or_notify_cancel():
+            return
+        try:
+            prepared = prepare(runner)
+        except BaseException as error:  # the future carries it to the caller
+            outer.set_exception(error)
+            return
+        commands.submit(name, lambda r: action(r, prepared)).add_done_callback(relay)
+
+    threading.Thread(target=work, name=f"itasc-prepare-{name}", daemon=True).start()
+    return outer
 
 
 class CommandQueue:

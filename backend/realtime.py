@@ -137,3 +137,19 @@ def lift_python_threads(priority: int = WEB_PRIORITY, *, skip: int | None = None
         if thread_id != skip and make_thread_realtime(priority, thread_id):
             lifted += 1
     return lifted
+
+
+def other_cpus(cpu: int) -> set[int]:
+    """The CPUs the process started with, but ``cpu`` (all of them if that leaves none)."""
+    others = set(_START_CPUS) - {cpu}
+    return others or set(_START_CPUS)
+
+
+def set_process_cpus(cpus: set[int]) -> int:
+    """Restrict every thread of the process to ``cpus`` (threads started later inherit it
+    from their creator); returns how many threads were changed (0: not permitted)."""
+    try:
+        thread_ids = [int(name) for name in os.listdir("/proc/self/task")]
+    except OSError:
+        thread_ids = [0]
+    return sum(_set_affinity(thread_id, cpus) for thread_id in thread_ids)

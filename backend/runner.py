@@ -24,11 +24,12 @@ import math
 import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import Future
 from typing import Any, Protocol
 
 import numpy as np
 
-from backend.commands import Command, CommandError, CommandQueue
+from backend.commands import Command, CommandError, CommandQueue, Prepare, submit_prepared
 from backend.realtime import (
     SWITCH_INTERVAL_S,
     TIMER_SLACK_NS,
@@ -103,6 +104,9 @@ class Runner:
             GIL (0: sleep right up to the slot).
     """
 
+    #: the web side reads this runner's own application (a loop process has a twin)
+    has_twin = False
+
     def __init__(
         self,
         app: Application,
@@ -147,6 +151,9 @@ class Runner:
         self.draw_chains = False
         #: called with every published frame, in the runner thread (the run recorder)
         self.publish_listeners: list[Callable[[LiveFrame], None]] = []
+        #: set once the runner thread has asked for its scheduling (``realtime_active``,
+        #: ``control_cpu`` are final then)
+        self.scheduling_done = threading.Event()
         self._shutdown = threading.Event()
         self._thread: threading.Thread | None = None
         self._next_start = 0.0
@@ -174,6 +181,16 @@ class Runner:
         while (command := self.commands.get_nowait()) is not None:
             command.future.set_exception(CommandError("the session is shutting down",
                                                       code="unavailable"))
+
+    def submit(
+        self, name: str, action: Callable[..., Any], prepare: Prepare | None = None
+    ) -> Future[Any]:
+        """Queue ``action(runner)`` from any thread; with ``prepare``, first run
+        ``prepare(runner)`` in a thread of its own (outside the control thread) and queue
+        ``action(runner, prepared)``. Returns the future of the action's result."""
+        if prepare is None:
+            return self.commands.submit(name, action)
+        return submit_prepared(self.commands, name, action, prepare, self)
 
     @property
     def native_thread_id(self) -> int | None:
@@ -295,7 +312,10 @@ class Runner:
         return record
 
     def publish(self) -> None:
-        """Publish a new live frame (a reference swap; readers never block)."""
+        """Publish a new live frame (a reference swap; readers never block); its cost (the
+        snapshot and the listeners, e.g. the loop process's encoding) is counted in the
+        statistics of the next frame."""
+        started = time.perf_counter()
         self._frame_seq += 1
         self.latest = LiveFrame(
             seq=self._frame_seq,
@@ -312,6 +332,7 @@ class Runner:
         for listener in self.publish_listeners:
             listener(self.latest)
         self.published.set()
+        self.stats.record_publication(time.perf_counter() - started)
 
     # ------------------------------------------------------- other threads: idle windows
     def idle_wait(self, needed_s: float) -> float:
@@ -418,6 +439,7 @@ class Runner:
     def _loop(self) -> None:
         if self.realtime:
             self._take_realtime()
+        self.scheduling_done.set()
         tighten_timer_slack()
         since_publish = 0
         clock = self.clock

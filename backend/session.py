@@ -1,11 +1,19 @@
-"""A session: one open project, its application and the runner thread that ticks it.
+"""A session: one open project, its application and the control loop that ticks it.
 
-Request handlers (asyncio) and the 3D view (viser's thread pool) talk to the engine only
-through :meth:`Session.call` / :meth:`Session.submit`, i.e. the runner's command queue.
-A structural edit is planned outside the control thread (the difference of two project
-specs as edits of the application, new models loaded there) and applied by the runner
-between two ticks; a reset builds a new application outside the control thread and hands
-it over in one command.
+The loop is a :class:`~backend.runner.Runner` thread in this process (``loop="thread"``:
+unit tests, notebooks) or a :class:`~backend.loop_client.LoopProcess`, the same runner in
+a process of its own (``loop="process"``: ``serve``, the live benchmark, the browser
+tests), with the same interface. Request handlers (asyncio) and the 3D view (viser's
+thread pool) talk to the engine only through :meth:`Session.call` / :meth:`Session.submit`,
+i.e. the loop's commands; the session's structural commands are plain functions of the
+runner and their data (:mod:`backend.session_actions`), its own bookkeeping happens here
+after their results. A structural edit is planned outside the control loop (the
+difference of two project specs as edits of the application, new models loaded here) and
+applied by the runner between two ticks; a reset builds a new application outside the
+control thread and hands it over in one command. In process mode the session keeps a
+*twin* application built from the same spec (``runner.app``, never ticked) for the
+structure the web side reads; every structural edit is applied to it after the loop took
+it, and a reset rebuilds it.
 """
 
 from __future__ import annotations
@@ -13,14 +21,16 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import functools
+import logging
 from collections.abc import Callable
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, Literal, TypeVar
 
 from starlette.concurrency import run_in_threadpool
 
-from backend.commands import CommandError
+from backend.commands import CommandError, Prepare
 from backend.edits import SpecTransform, rename_element
+from backend.loop_client import LoopProcess
 from backend.project_files import (
     apply_renames,
     confined_path,
@@ -29,6 +39,17 @@ from backend.project_files import (
     updated_document,
 )
 from backend.runner import Runner
+from backend.session_actions import (
+    Parts,
+    apply_edit,
+    build_for_reset,
+    install_reloaded_skills,
+    install_retried_skills,
+    invalid,
+    prepare_skills_of,
+    reset_to,
+    set_skills_fingerprint,
+)
 from backend.session_skills import (
     SkillsOff,
     build_parts,
@@ -50,13 +71,19 @@ from studio.project.schema import ProjectSpec
 from studio.skills.project import ProjectSkills, skill_files_fingerprint, skills_dir
 from studio.skills.references import renamed_texts
 
-__all__ = ["COMMAND_TIMEOUT_S", "Session", "SkillsOff", "apply_renames", "build_parts",
-           "build_studio_parts", "confined_path", "save_spec", "updated_document"]
+__all__ = ["COMMAND_TIMEOUT_S", "LoopMode", "Session", "SkillsOff", "apply_renames",
+           "build_parts", "build_studio_parts", "confined_path", "save_spec",
+           "updated_document"]
+
+logger = logging.getLogger(__name__)
 
 T = TypeVar("T")
 
 #: How long a request waits for the runner to take its command [s].
 COMMAND_TIMEOUT_S = 15.0
+
+#: Where the control loop runs: a thread of this process, or a process of its own.
+LoopMode = Literal["thread", "process"]
 
 
 def _expanded(spec: ProjectSpec, project_dir: Path) -> Expanded | None:
@@ -67,13 +94,29 @@ def _expanded(spec: ProjectSpec, project_dir: Path) -> Expanded | None:
         return None
 
 
+def _make_loop(
+    mode: LoopMode, project_dir: Path, spec: ProjectSpec, app: Application,
+    skills: ProjectSkills | None, realtime: bool, scene_version: int = 0,
+) -> Runner | LoopProcess:
+    """The control loop of ``mode`` running ``app`` (in process mode: its twin)."""
+    if mode == "process":
+        return LoopProcess(project_dir, spec, app, skills=skills, realtime=realtime,
+                           scene_version=scene_version)
+    runner = Runner(app, spec, realtime=realtime, skills=skills)
+    if scene_version:
+        runner.scene_version = scene_version
+        runner.publish()
+    return runner
+
+
 class Session:
-    """One open project with its runner.
+    """One open project with its control loop.
 
     Args:
         project_dir: the project folder (every file path a client gives stays inside it).
         spec: the project as loaded.
-        app: the application built from ``spec``.
+        app: the application built from ``spec`` (in process mode: the twin).
+        loop: ``thread`` (a runner thread here) or ``process`` (a loop process).
     """
 
     def __init__(
@@ -85,6 +128,7 @@ class Session:
         skills: ProjectSkills | None = None,
         skills_off: SkillsOff | None = None,
         realtime: bool = False,
+        loop: LoopMode = "thread",
     ) -> None:
         self.project_dir = project_dir.resolve()
         #: the skill files' problems while they keep the skills off (None: skills fine)
@@ -95,7 +139,9 @@ class Session:
         #: the folder whose project folders the session may switch to (fixed at start)
         self.projects_root = self.project_dir.parent
         self.realtime = realtime
-        self.runner = Runner(app, spec, realtime=realtime, skills=skills)
+        self.loop_mode: LoopMode = loop
+        self.runner: Runner | LoopProcess = _make_loop(
+            loop, self.project_dir, spec, app, skills, realtime)
         self._structure_lock = asyncio.Lock()
         #: the running spec's VKCs and CCs with its task packages expanded (the packages on
         #: disk may change before the next edit: an update)
@@ -103,15 +149,17 @@ class Session:
 
     @classmethod
     def open(
-        cls, project_dir: Path, *, realtime: bool = False, rate_hz: float | None = None
+        cls, project_dir: Path, *, realtime: bool = False, rate_hz: float | None = None,
+        loop: LoopMode = "thread",
     ) -> Session:
         """Load and build the project in ``project_dir`` (raises ``ProjectError``).
 
         Skill files that fail the engine's checks do not refuse the project: it opens with
         its skills off (:attr:`skills_off` lists the problems) so that the studio's skill
         editor can fix them. ``realtime`` asks the OS for real-time scheduling of the
-        runner thread; ``rate_hz`` runs it at that control rate [Hz] instead of the
-        project's (the session's project then says so: a save writes it).
+        control thread; ``rate_hz`` runs it at that control rate [Hz] instead of the
+        project's (the session's project then says so: a save writes it). ``loop``: see
+        :class:`Session`.
         """
         spec, problems = load_project_for_studio(project_dir)
         if rate_hz is not None:
@@ -119,27 +167,34 @@ class Session:
         app, skills, off = build_studio_parts(spec, project_dir)
         if problems and off is None:  # the checks and the build disagree: keep them off
             off, skills = skills_off(project_dir, spec, problems), None
-        return cls(project_dir, spec, app, skills=skills, skills_off=off, realtime=realtime)
+        return cls(project_dir, spec, app, skills=skills, skills_off=off, realtime=realtime,
+                   loop=loop)
 
     # ------------------------------------------------------------------------ lifecycle
     def start(self) -> None:
-        """Start the runner thread."""
+        """Start the control loop (a thread, or the loop process)."""
         self.runner.start_thread()
 
     def close(self) -> None:
-        """Stop the runner thread."""
+        """Stop the control loop."""
         self.runner.shutdown()
 
     # ---------------------------------------------------------------------- the queue
-    def submit(self, name: str, action: Callable[[Runner], T]) -> concurrent.futures.Future[T]:
-        """Queue ``action`` for the runner from any thread; returns its future."""
-        return self.runner.commands.submit(name, action)
+    def submit(
+        self, name: str, action: Callable[..., T], prepare: Prepare | None = None
+    ) -> concurrent.futures.Future[T]:
+        """Queue ``action`` for the runner from any thread; returns its future (with
+        ``prepare``: see :meth:`backend.runner.Runner.submit`). In process mode the
+        action and ``prepare`` are pickled: they must not hold the session."""
+        return self.runner.submit(name, action, prepare)
 
-    async def call(self, name: str, action: Callable[[Runner], T]) -> T:
+    async def call(
+        self, name: str, action: Callable[..., T], prepare: Prepare | None = None
+    ) -> T:
         """Queue ``action`` and wait (asynchronously) for its result."""
         if not self.runner.alive:
             raise CommandError("the session's runner is not running", code="unavailable")
-        future = self.submit(name, action)
+        future = self.submit(name, action, prepare)
         try:
             return await asyncio.wait_for(asyncio.wrap_future(future), COMMAND_TIMEOUT_S)
         except TimeoutError:
@@ -160,6 +215,11 @@ class Session:
         assert frame is not None
         return frame
 
+    @property
+    def skills(self) -> Any:
+        """The running skills (in process mode: their twin, which describes them)."""
+        return self.runner.skills
+
     # --------------------------------------------------------------------- run control
     async def start_run(self) -> None:
         """Run in real time."""
@@ -175,11 +235,13 @@ class Session:
 
     async def step_run(self, count: int) -> None:
         """Run ``count`` ticks now and stay paused."""
-        await self.call("step", lambda runner: runner.step(count))
+        await self.call("step", functools.partial(Runner.step, count=count))
 
     async def post_event(self, name: str, source: str = "api") -> EventRecord:
         """Send an event (logged, streamed, and delivered to the skills when they exist)."""
-        return await self.call("event", lambda runner: runner.post_event(name, source))
+        record: EventRecord = await self.call(
+            "event", functools.partial(Runner.post_event, name=name, source=source))
+        return record
 
     async def reset(self) -> None:
         """Rebuild the application from the current project: time 0, initial ``q``, no error.
@@ -188,27 +250,26 @@ class Session:
         with problems leave the skills off, as when opening the project)."""
         async with self._structure_lock:
             spec = self.spec
-            try:
-                app, skills, off = await run_in_threadpool(
-                    build_studio_parts, spec, self.project_dir, self.skill_renames)
+            renames = dict(self.skill_renames)
+            try:  # here: the runner's application (thread) or the twin (process)
+                parts: Parts = await run_in_threadpool(
+                    build_studio_parts, spec, self.project_dir, renames)
             except Exception as error:
                 raise self._invalid(error) from error
-
-            def reset(runner: Runner) -> None:
-                runner.reset_run(app, spec, skills)
-                self.skills_off = off
-
-            await self.call("reset", reset)
+            if self.runner.has_twin:  # the loop process builds its own
+                await self.call("reset", functools.partial(reset_to, spec=spec),
+                                functools.partial(build_for_reset, spec=spec,
+                                                  project_dir=self.project_dir,
+                                                  renames=renames))
+                self.runner.app, self.runner.skills = parts[0], parts[1]
+            else:
+                await self.call("reset", functools.partial(reset_to, parts=parts, spec=spec))
+            self.skills_off = parts[2]
 
     # ------------------------------------------------------------------ project edits
     def _invalid(self, error: Exception) -> CommandError:
         """A build or plan failure as a request error (paths relative to the project)."""
-        if isinstance(error, CommandError):
-            return error
-        message = str(error) if isinstance(error, ProjectError) else (
-            f"{type(error).__name__}: {error}")
-        return CommandError(message.replace(f"{self.project_dir}/", ""),
-                            code="invalid_project")
+        return invalid(error, self.project_dir)
 
     async def apply_edit(
         self, transform: SpecTransform, *, renames: RenameFinder | None = None
@@ -218,16 +279,18 @@ class Session:
         ``transform`` makes the edited project from the current one; the difference
         becomes edits of the application (:func:`studio.project.live.plan_edit`: models
         of new bodies are loaded before, outside the control thread) that the runner
-        applies between two ticks, in one command. The robots do not stop: what the edit
-        does not touch keeps its state (joint positions, time, χf, trajectory clocks,
-        activations, tuned gains, the skills' states, monitors, ramps, queued events).
+        applies between two ticks, in one command (in process mode the plan is pickled to
+        the loop process, and applied to the twin once the loop took it). The robots do
+        not stop: what the edit does not touch keeps its state (joint positions, time, χf,
+        trajectory clocks, activations, tuned gains, the skills' states, monitors, ramps,
+        queued events).
 
         Skills: while they are on, their names are checked against the edited
         application; an edit that breaks them is undone and refused. A rename of a CC,
         VKC or robot that the skills name renames it in the running skills too (they are
-        loaded from the renamed texts and continue the old ones' run; the files follow
-        when the project is saved, :attr:`skill_renames`). While the skills are off
-        (:attr:`skills_off`) they are tried again after the edit.
+        loaded from the renamed texts, in the loop's process, and continue the old ones'
+        run; the files follow when the project is saved, :attr:`skill_renames`). While
+        the skills are off (:attr:`skills_off`) they are tried again after the edit.
 
         ``renames`` tells, from the old and the new project, which elements were only
         renamed (old name → new name): those are renamed in place.
@@ -241,45 +304,36 @@ class Session:
             new_spec = transform(spec)
             renamed = renames(spec, new_spec) if renames is not None else Renames()
             pending = composed_renames(self.skill_renames, renamed)
-            skills = self.runner.skills
+            skills_on = isinstance(self.skills, ProjectSkills)
             try:
                 plan = await run_in_threadpool(functools.partial(
                     plan_edit, spec, new_spec, self.project_dir, renamed,
-                    old_expanded=self._expanded,
-                    keep_trajectories=isinstance(skills, ProjectSkills)))
+                    old_expanded=self._expanded, keep_trajectories=skills_on))
             except Exception as error:
                 raise self._invalid(error) from error
-            fresh: ProjectSkills | SkillsOff | None = None
-            if isinstance(skills, ProjectSkills) and renames_skills(renamed):
-                fresh = await run_in_threadpool(prepare_skills, self.project_dir, new_spec,
-                                                self.runner.app, pending)
-
-            def edit(runner: Runner) -> None:
-                app = runner.app
-                try:
-                    plan.apply(app)
-                except ProjectError as error:
-                    raise self._invalid(error) from error
-                running = fresh if isinstance(fresh, ProjectSkills) else runner.skills
-                if isinstance(running, ProjectSkills) and self.skills_off is None:
-                    issues = running.name_issues(app)
-                    if issues or isinstance(fresh, SkillsOff):
-                        plan.undo(app)
-                        messages = [str(i) for i in issues] or (
-                            fresh.messages if isinstance(fresh, SkillsOff) else [])
-                        raise self._invalid(ProjectError(
-                            "the edit breaks the skills: " + "; ".join(messages)))
-                if isinstance(fresh, ProjectSkills) and isinstance(skills, ProjectSkills):
-                    fresh.carry_from(skills, {**renamed.vkcs, **renamed.tasks})
-                    runner.replace_skills(fresh)
-                runner.structure_changed(new_spec)
-                self.skill_renames = pending
-                self._expanded = plan.expanded
-
-            await self.call("edit", edit)
+            prepare = None
+            if skills_on and renames_skills(renamed):
+                prepare = functools.partial(prepare_skills_of, project_dir=self.project_dir,
+                                            spec=new_spec, renames=pending)
+            await self.call("edit", functools.partial(
+                apply_edit, plan=plan, new_spec=new_spec,
+                renamed={**renamed.vkcs, **renamed.tasks},
+                check_skills=self.skills_off is None, project_dir=self.project_dir),
+                prepare)
+            self.skill_renames = pending
+            self._expanded = plan.expanded
+            if self.runner.has_twin:
+                self._edit_twin(plan)
             if self.skills_off is not None:
                 await self._retry_skills(new_spec)
             return new_spec
+
+    def _edit_twin(self, plan: Any) -> None:
+        """The loop took ``plan``: the twin follows (same plan, same outcome)."""
+        try:
+            plan.apply(self.runner.app)
+        except ProjectError:  # cannot differ from the loop's; if it did, say so
+            logger.exception("the twin application did not take an edit the loop took")
 
     #: the name the package routes use
     restructure = apply_edit
@@ -288,19 +342,22 @@ class Session:
         """Skills that are off: load them again (after an edit or a save of their files);
         when they pass now they turn on (from their initial states), else their problems
         are updated."""
+        renames = dict(self.skill_renames)
+        self.skills_off = await self.call(
+            "skills",
+            functools.partial(install_retried_skills, project_dir=self.project_dir,
+                              spec=spec),
+            functools.partial(prepare_skills_of, project_dir=self.project_dir, spec=spec,
+                              renames=renames))
+        if self.runner.has_twin:
+            await self._describe_skills(spec, renames, on=self.skills_off is None)
+
+    async def _describe_skills(self, spec: ProjectSpec, renames: dict[str, str],
+                               *, on: bool) -> None:
+        """Process mode: the twin's skills follow the loop's (loaded here, never run)."""
         loaded = await run_in_threadpool(prepare_skills, self.project_dir, spec,
-                                         self.runner.app, self.skill_renames)
-
-        def install(runner: Runner) -> None:
-            if isinstance(loaded, ProjectSkills):
-                issues = loaded.name_issues(runner.app)
-                if issues:
-                    self.skills_off = skills_off(self.project_dir, spec, issues)
-                    return
-            self.skills_off = loaded if isinstance(loaded, SkillsOff) else None
-            runner.replace_skills(loaded if isinstance(loaded, ProjectSkills) else None)
-
-        await self.call("skills", install)
+                                         self.runner.app, renames) if on else None
+        self.runner.skills = loaded if isinstance(loaded, ProjectSkills) else None
 
     async def replace_project(self, spec: ProjectSpec) -> ProjectSpec:
         """Replace the whole project (a structural edit). Elements that were only renamed
@@ -330,39 +387,27 @@ class Session:
         """
         async with self._structure_lock:
             spec = self.spec
-            if self.skills_off is not None or not isinstance(self.runner.skills,
-                                                              ProjectSkills):
+            if self.skills_off is not None or not isinstance(self.skills, ProjectSkills):
                 await self._retry_skills(spec)
                 return
-            loaded = await run_in_threadpool(prepare_skills, self.project_dir, spec,
-                                             self.runner.app, self.skill_renames)
-            if isinstance(loaded, SkillsOff):
-                raise CommandError("; ".join(loaded.messages), code="invalid_project")
-
-            def install(runner: Runner) -> None:
-                if isinstance(loaded, ProjectSkills):
-                    issues = loaded.name_issues(runner.app)
-                    if issues:
-                        raise CommandError("; ".join(str(i) for i in issues),
-                                           code="invalid_project")
-                    old = runner.skills
-                    if isinstance(old, ProjectSkills):
-                        loaded.carry_from(old)
-                runner.replace_skills(loaded)
-
-            await self.call("skills", install)
+            renames = dict(self.skill_renames)
+            await self.call("skills", install_reloaded_skills, functools.partial(
+                prepare_skills_of, project_dir=self.project_dir, spec=spec,
+                renames=renames))
+            if self.runner.has_twin:
+                await self._describe_skills(spec, renames, on=True)
 
     # ---------------------------------------------------------------- other projects
     async def switch_to(self, project_dir: Path) -> ProjectSpec:
         """Make the project in ``project_dir`` the session's project.
 
         Skill files with problems open the project with its skills off, as
-        :meth:`open` does. The new application is built first (while the old one keeps
-        running); then the old
-        runner is stopped cleanly (its robots hold still, pending commands are refused) and
-        the new one takes over, idle at time 0. Everything that reads the session's
-        ``runner``, ``spec`` or ``frame`` (REST routes, the live stream, the 3D view)
-        follows: the live stream's next message is a ``hello`` of the new project.
+        :meth:`open` does. The new application is built first (in process mode: a new
+        loop process is started) while the old one keeps running; then the old loop is
+        stopped cleanly (its robots hold still, pending commands are refused) and the new
+        one takes over, idle at time 0. Everything that reads the session's ``runner``,
+        ``spec`` or ``frame`` (REST routes, the live stream, the 3D view) follows: the
+        live stream's next message is a ``hello`` of the new project.
 
         Raises:
             CommandError: the project cannot be loaded or built (the old one stays open).
@@ -378,19 +423,18 @@ class Session:
                 message = str(error).replace(f"{self.projects_root}/", "")
                 raise CommandError(message, code="invalid_project") from error
             old = self.runner
-            runner = Runner(app, spec, realtime=self.realtime, skills=skills)
             # live clients compare scene versions: make the new one differ from the old one's
-            runner.scene_version = old.scene_version + 1
-            runner.publish()
+            runner = _make_loop(self.loop_mode, project_dir, spec, app, skills, self.realtime,
+                                old.scene_version + 1)
             was_alive = old.alive
+            if was_alive:
+                await run_in_threadpool(runner.start_thread)
             await run_in_threadpool(old.shutdown)
             self.runner = runner
             self._expanded = _expanded(spec, project_dir)
             self.project_dir = project_dir
             self.skills_off = off
             self.skill_renames = {}
-            if was_alive:
-                runner.start_thread()
             return spec
 
     def save(self, relative_path: str = PROJECT_FILE) -> Path:
@@ -435,8 +479,11 @@ class Session:
             self.skill_renames = {
                 old: new for old, new in self.skill_renames.items() if old not in applied
             }
-            skills = self.runner.skills
-            if isinstance(skills, ProjectSkills):  # the files now say what runs
+            if isinstance(self.skills, ProjectSkills):  # the files now say what runs
                 folder = skills_dir(self.project_dir, getattr(spec, "skills", None))
-                skills.fingerprint = skill_files_fingerprint(folder)
+                fingerprint = skill_files_fingerprint(folder)
+                self.submit("skills fingerprint", functools.partial(
+                    set_skills_fingerprint, fingerprint=fingerprint))
+                if self.runner.has_twin:
+                    self.skills.fingerprint = fingerprint
         return sorted(texts)

@@ -73,6 +73,19 @@ class TickStatistics:
     #: CPU time of the ticks [s] (the control thread's): their wall time less this is
     #: what they waited (for the GIL, or for a CPU)
     tick_cpu_sum_s: float = 0.0
+    #: publications and their wall time [s] in the control thread (snapshot, listeners)
+    publications: int = 0
+    publish_time_sum_s: float = 0.0
+
+    def record_publication(self, seconds: float) -> None:
+        """Count one publication that took ``seconds`` in the control thread."""
+        self.publications += 1
+        self.publish_time_sum_s += seconds
+
+    @property
+    def publish_time_mean_s(self) -> float:
+        """Mean wall time of a publication in the control thread [s]."""
+        return self.publish_time_sum_s / self.publications if self.publications else 0.0
 
     def record(self, tick_time_s: float, lateness_s: float, cpu_time_s: float = 0.0) -> None:
         """Count one tick that took ``tick_time_s`` (``cpu_time_s`` of it on a CPU) and
@@ -118,6 +131,8 @@ class TickStatistics:
             self.tick_time_sum_s,
             self.tick_time_max_s,
             self.tick_cpu_sum_s,
+            self.publications,
+            self.publish_time_sum_s,
         )
 
 

@@ -1,0 +1,281 @@
+"""The control loop in a process of its own: the child's side.
+
+The web process (FastAPI, the 3D view's mirror, the stream encoders) and the control loop
+used to share one interpreter lock: a web thread holding it made a tick wait (measured,
+docs/backend.md "Real time: the loop and the web side"). Here the loop runs in a child
+process started as a fresh interpreter (:func:`launch`: ``python -c``, one end of a socket pair
+inherited; never ``fork`` from the threaded web process), which
+builds the application and skills from the project itself
+(:func:`backend.session_skills.build_studio_parts`) and runs the same :class:`Runner` —
+its thread, deadlines, ``SCHED_FIFO`` with ``realtime``, pinned to the last CPU.
+
+The wire (one duplex :func:`multiprocessing.Pipe`, each message one pickled tuple):
+
+* web → child: ``("command", id, name, payload)`` (``payload``: ``cloudpickle`` of
+  ``(action, prepare)``, executed as :meth:`Runner.submit` does), ``("shutdown",)``;
+* child → web: ``("ready", info)`` once the runner thread has its scheduling,
+  ``("failed", message)`` when the project cannot be built, ``("frame", LiveFrame)`` at
+  every publication (encoded in the control thread right after it, arrays as raw bytes:
+  :func:`encode_frame`), ``("result", id, ok, value, spec, seconds)`` per command (``spec``:
+  the runner's project when the command changed it, else None; ``seconds``: the
+  command's time in the control thread). A result or exception that cannot cross becomes
+  a :class:`CommandError` with its message.
+
+Frames wait in the child's sender thread (which alone writes to the pipe); when the web
+process stops reading, frames beyond :data:`MAX_PENDING_FRAMES` are dropped (never
+results), so the control thread never blocks on the web side.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import pickle
+import queue
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any
+
+import cloudpickle  # type: ignore[import-untyped]
+import numpy as np
+
+from backend.commands import CommandError, wire_safe
+from backend.realtime import control_cpu, favour_control_thread, other_cpus, set_process_cpus
+from backend.runner import Runner
+from backend.session_skills import build_studio_parts
+from backend.state import LiveFrame
+from studio.project.schema import ProjectSpec
+
+#: Encoded frames that may wait for the web process; more are dropped (the newest kept).
+MAX_PENDING_FRAMES = 64
+PROTOCOL = pickle.HIGHEST_PROTOCOL
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """What the child needs to build and run the project."""
+
+    project_dir: Path
+    spec: ProjectSpec
+    skill_renames: dict[str, str] = field(default_factory=dict)
+    realtime: bool = False
+    pin_cpu: bool = True
+    lift_web_threads: bool = True
+    scene_version: int = 0
+    draw_chains: bool = False
+    #: False: the web side keeps the skills off (their files failed the checks)
+    skills_on: bool = True
+
+
+# ------------------------------------------------------------------------------ frames
+def _array(data: bytes, dtype: str, shape: tuple[int, ...]) -> np.ndarray[Any, Any]:
+    return np.frombuffer(data, dtype=dtype).reshape(shape)
+
+
+class _FramePickler(pickle.Pickler):
+    """Pickles numpy arrays as raw bytes, dtype and shape (about half the time of
+    numpy's own reduction for the many small arrays of a snapshot)."""
+
+    def reducer_override(self, obj: Any) -> Any:
+        if type(obj) is np.ndarray:
+            return _array, (obj.tobytes(), obj.dtype.str, obj.shape)
+        return NotImplemented
+
+
+def encode_frame(frame: LiveFrame) -> bytes:
+    """The ``("frame", frame)`` message (arrays arrive read-only)."""
+    buffer = io.BytesIO()
+    _FramePickler(buffer, protocol=PROTOCOL).dump(("frame", frame))
+    return buffer.getvalue()
+
+
+# ------------------------------------------------------------------------ the child side
+class ChildLink:
+    """The child's end of the pipe: the sender thread, frames, results, commands."""
+
+    def __init__(self, conn: Connection, runner: Runner) -> None:
+        self.conn = conn
+        self.runner = runner
+        self._outbox: queue.SimpleQueue[bytes | None] = queue.SimpleQueue()
+        self._frames_pending = 0
+        self._lock = threading.Lock()
+        self._sent_spec: ProjectSpec = runner.spec
+        self.dropped_frames = 0
+        self._sender = threading.Thread(target=self._send_loop, name="itasc-loop-sender",
+                                        daemon=True)
+
+    def start(self) -> None:
+        self._sender.start()
+
+    def close(self) -> None:
+        self._outbox.put(None)
+        self._sender.join(5.0)
+
+    def send(self, message: tuple[Any, ...]) -> None:
+        """Queue a message that must arrive (pickled here, in the caller's thread)."""
+        self._outbox.put(pickle.dumps(message, protocol=PROTOCOL))
+
+    def frame_published(self, frame: LiveFrame) -> None:
+        """The runner's publish listener (control thread): encode and queue ``frame``."""
+        with self._lock:
+            if self._frames_pending >= MAX_PENDING_FRAMES:
+                self.dropped_frames += 1
+                return
+            self._frames_pending += 1
+        self._outbox.put(b"F" + encode_frame(frame))
+
+    def _send_loop(self) -> None:
+        try:
+            while (data := self._outbox.get()) is not None:
+                if data[:1] == b"F":
+                    with self._lock:
+                        self._frames_pending -= 1
+                    data = data[1:]
+                self.conn.send_bytes(data)
+        except (OSError, EOFError, ValueError):  # the web process went away
+            os._exit(0)
+
+    # --------------------------------------------------------------------- commands
+    def execute(self, command_id: int, name: str, payload: bytes) -> None:
+        """Hand a command to the runner; its result goes back when it is done."""
+        try:
+            action, prepare = pickle.loads(payload)
+        except Exception as error:
+            self._result(command_id, False, CommandError(
+                f"the command {name!r} cannot be read in the control loop: {error}"), 0.0)
+            return
+        timing = [0.0]
+
+        def timed(runner: Runner, *prepared: Any) -> Any:
+            started = time.perf_counter()
+            try:
+                return action(runner, *prepared)
+            finally:
+                timing[0] = time.perf_counter() - started
+
+        def done(future: Future[Any]) -> None:
+            error = future.exception()
+            if error is not None:
+                self._result(command_id, False, error, timing[0])
+            else:
+                self._result(command_id, True, future.result(), timing[0])
+
+        self.runner.submit(name, timed, prepare).add_done_callback(done)
+
+    def _result(self, command_id: int, ok: bool, value: Any, seconds: float) -> None:
+        spec = self.runner.spec
+        changed = spec if spec is not self._sent_spec else None
+        self._sent_spec = spec
+        if not ok:
+            value = wire_safe(value)
+        try:
+            data = cloudpickle.dumps(("result", command_id, ok, value, changed, seconds),
+                                     protocol=PROTOCOL)
+            pickle.loads(data)  # what cannot be read back must not reach the web side
+        except Exception as error:
+            kind = "result" if ok else "error"
+            data = cloudpickle.dumps(("result", command_id, False, CommandError(
+                f"the command's {kind} cannot be sent from the control loop "
+                f"({type(error).__name__}: {error}): {value!r:.200}"), changed, seconds),
+                protocol=PROTOCOL)
+        self._outbox.put(data)
+
+    def serve(self) -> None:
+        """Read commands until ``shutdown`` or the web process closes the pipe."""
+        while True:
+            try:
+                message = pickle.loads(self.conn.recv_bytes())
+            except (EOFError, OSError):
+                return
+            if message[0] == "shutdown":
+                return
+            if message[0] == "command":
+                self.execute(*message[1:])
+
+
+def _build_runner(config: LoopConfig) -> Runner:
+    app, skills, _off = build_studio_parts(config.spec, config.project_dir,
+                                           config.skill_renames)
+    runner = Runner(app, config.spec, realtime=config.realtime,
+                    skills=skills if config.skills_on else None)
+    runner.pin_cpu, runner.lift_web_threads = config.pin_cpu, config.lift_web_threads
+    runner.scene_version = config.scene_version
+    runner.draw_chains = config.draw_chains
+    return runner
+
+
+#: The child's program: read the configuration from the inherited socket, then run.
+CHILD_PROGRAM = "import sys; from backend.loop_process import main; main(int(sys.argv[1]))"
+
+
+def launch(config: LoopConfig) -> tuple[subprocess.Popen[bytes], Connection]:
+    """Start the loop process for ``config``; returns it and the web side's connection.
+
+    A fresh interpreter (not a copy of the threaded web process, and no re-import of the
+    web process's main module as ``multiprocessing``'s spawn does) that inherits one end
+    of a socket pair; the configuration is its first message."""
+    here, there = socket.socketpair()
+    root = str(Path(__file__).resolve().parents[1])
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+    try:
+        process = subprocess.Popen([sys.executable, "-c", CHILD_PROGRAM, str(there.fileno())],
+                                   pass_fds=(there.fileno(),), env=env, close_fds=True)
+    finally:
+        there.close()
+    conn = Connection(here.detach())
+    conn.send_bytes(pickle.dumps(config, protocol=PROTOCOL))
+    return process, conn
+
+
+def main(fd: int) -> None:
+    """The child's entry point: its end of the socket pair is file descriptor ``fd``."""
+    conn = Connection(fd)
+    try:
+        config = pickle.loads(conn.recv_bytes())
+    except (EOFError, OSError):
+        return
+    child_main(conn, config)
+
+
+def child_main(conn: Connection, config: LoopConfig) -> None:
+    """The child process: build, run the runner thread, serve commands, exit."""
+    favour_control_thread()
+    cpu = control_cpu() if config.realtime and config.pin_cpu else None
+    if cpu is not None:  # the child's helper threads keep off the control thread's CPU
+        set_process_cpus(other_cpus(cpu))
+    try:
+        runner = _build_runner(config)
+    except Exception as error:
+        conn.send_bytes(pickle.dumps(("failed", f"{type(error).__name__}: {error}")))
+        return
+    link = ChildLink(conn, runner)
+    runner.publish_listeners.append(link.frame_published)
+    link.start()
+    runner.start_thread()
+    runner.scheduling_done.wait(30.0)
+    link.send(("ready", {"pid": os.getpid(), "realtime_active": runner.realtime_active,
+                         "control_cpu": runner.control_cpu}))
+    runner.submit("publish", Runner.publish)  # the first frame, from the control thread
+    try:
+        link.serve()
+    finally:
+        runner.shutdown()
+        link.close()
+
+
+# ------------------------------------------------------------------ runner-side helpers
+def set_draw_chains(runner: Runner, value: bool) -> None:
+    """Runner action: whether the published snapshots carry the VKCs' joint frames."""
+    runner.draw_chains = value
+
+
+Action = Callable[[Runner], Any]
