@@ -41,10 +41,12 @@ def headless_tick_median(
     (no server, no clients; ``SCHED_FIFO`` with ``realtime``): the reference that the live
     tick's mean is compared with. The skills tick too, as in the live run."""
     from backend.realtime import make_thread_realtime
+    from backend.runner import Runner
     from backend.session import Session
 
-    session = Session.open(project_dir, rate_hz=rate_hz)
+    session = Session.open(project_dir, rate_hz=rate_hz, loop="thread")
     runner = session.runner
+    assert isinstance(runner, Runner)
     times: list[float] = []
 
     def measure() -> None:
@@ -72,7 +74,7 @@ def paced_tick_mean(
     from backend.runner import Runner
     from backend.session import Session
 
-    session = Session.open(project_dir, realtime=realtime, rate_hz=rate_hz)
+    session = Session.open(project_dir, realtime=realtime, rate_hz=rate_hz, loop="thread")
     session.runner.lift_web_threads = lift_web_threads
     session.runner.pin_cpu = pin_cpu
     session.start()
@@ -202,9 +204,13 @@ def run_live_benchmark(
     rate_hz: float | None = None,
     lift_web_threads: bool = True,
     pin_cpu: bool = True,
+    loop: str = "process",
 ) -> dict[str, Any]:
     """Run the benchmark; returns its figures (see :func:`format_live_benchmark`).
 
+    ``loop``: the control loop in a process of its own (``process``, as ``serve`` runs
+    it) or a thread of the server's process (``thread``, for comparison); its statistics
+    are the loop's own, carried in its frames.
     ``rate_hz`` overrides the project's control rate [Hz]. With ``realtime``,
     ``lift_web_threads`` and ``pin_cpu`` switch the runner's two measures besides its own
     ``SCHED_FIFO`` (:meth:`backend.runner.Runner._take_realtime`) for comparison. The headless
@@ -222,7 +228,8 @@ def run_live_benchmark(
                                              lift_web_threads=lift_web_threads,
                                              pin_cpu=pin_cpu)}
     favour_control_thread()
-    session = Session.open(project_dir, realtime=realtime, rate_hz=rate_hz)
+    session = Session.open(project_dir, realtime=realtime, rate_hz=rate_hz,
+                           loop="thread" if loop == "thread" else "process")
     session.runner.lift_web_threads, session.runner.pin_cpu = lift_web_threads, pin_cpu
     viewer_options(session).show_vkc_chains = vkc_chains
     mirror = SceneMirror(session, port=viser_port or free_port()) if viewer else None
@@ -260,7 +267,7 @@ def run_live_benchmark(
         server.stop()
     options = {"duration_s": duration_s, "clients": clients, "client_rate_hz": client_rate_hz,
                "viewer": viewer, "clients_in_process": clients_in_process,
-               "vkc_chains": vkc_chains, **references}
+               "vkc_chains": vkc_chains, "loop": loop, **references}
     return _figures(session, status, results, mirror, options)
 
 
@@ -286,7 +293,9 @@ def _figures(session: Any, status: dict[str, Any], results: list[dict[str, Any]]
         "skipped_periods": stats["skipped_periods"],
         "tick_mean_us": stats["tick_mean_us"],
         "tick_max_us": stats["tick_max_us"],
+        "loop": options["loop"],
         "tick_cpu_mean_us": 1e6 * session.runner.stats.tick_cpu_mean_s,
+        "publish_mean_us": 1e6 * session.runner.stats.publish_time_mean_s,
         "headless_tick_median_us": 1e6 * options["headless_tick_median_s"],
         "live_over_headless": stats["tick_mean_us"] / (
             1e6 * options["headless_tick_median_s"]),
@@ -325,7 +334,8 @@ def format_live_benchmark(figures: dict[str, Any]) -> str:
             f"{figures['client_rate_hz']:g} Hz "
             f"({'in the server process' if figures.get('clients_in_process') else 'own process'}), "
             f"viser mirror {'on' if figures['viewer'] else 'off'}, real-time scheduling "
-            f"{'on' if figures.get('realtime') else 'off'}",
+            f"{'on' if figures.get('realtime') else 'off'}, control loop in "
+            f"{'a thread of the server' if figures.get('loop') == 'thread' else 'its own process'}",
             f"ticks: {figures['ticks']} (expected about {expected:.0f}); missed deadlines: "
             f"{figures['missed_percent']:.3f} % (target <= 1 %) = {figures['late_ticks']} late "
             f"ticks + {figures['skipped_periods']} slots skipped after stalls; "
@@ -339,7 +349,8 @@ def format_live_benchmark(figures: dict[str, Any]) -> str:
             + ("; web threads SCHED_FIFO below the runner"
                if figures.get("web_threads_lifted") else "")
             + (f"; runner pinned to CPU {figures['control_cpu']}"
-               if figures.get("control_cpu") is not None else ""),
+               if figures.get("control_cpu") is not None else "")
+            + f"; publication (snapshot, encoding) mean {figures.get('publish_mean_us', 0):.0f} us",
             f"stream: frames per client {figures['frames_per_client']}; latency median "
             f"{latency['median']:.2f} ms, p99 {latency['p99']:.2f} ms, "
             f"max {latency['max']:.2f} ms",

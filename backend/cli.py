@@ -82,7 +82,7 @@ def _command_serve(args: argparse.Namespace) -> int:
     token, generated = resolve_token(args.host, args.token)
     start_workers()  # the worker processes that read uploads (studio.project.sandbox)
     favour_control_thread()
-    session = Session.open(Path(args.project), realtime=args.realtime)
+    session = Session.open(Path(args.project), realtime=args.realtime, loop=args.loop)
     mirror = None if args.no_viewer else SceneMirror(session, port=args.viser_port)
     if mirror is not None:
         mirror.start()
@@ -130,6 +130,7 @@ def _command_bench_live(args: argparse.Namespace) -> int:
         clients_in_process=args.clients_in_process,
         vkc_chains=args.vkc_chains,
         rate_hz=args.rate,
+        loop=args.loop,
     )
     print(format_live_benchmark(figures))
     if args.json:
@@ -163,6 +164,9 @@ def register(commands: argparse._SubParsersAction[Any]) -> None:
     serve.add_argument("--realtime", action="store_true",
                        help="ask the OS for real-time scheduling of the control thread "
                        "(SCHED_FIFO; needs root or CAP_SYS_NICE)")
+    serve.add_argument("--loop", choices=["process", "thread"], default="process",
+                       help="run the control loop in a process of its own (default) or in "
+                       "a thread of the server's process")
     serve.add_argument("--log-level", default="warning",
                        choices=["critical", "error", "warning", "info", "debug"])
     serve.set_defaults(handler=_command_serve)
@@ -192,5 +196,8 @@ def register(commands: argparse._SubParsersAction[Any]) -> None:
                        help="with the 3D view's VKC chains shown (teaching mode)")
     bench.add_argument("--rate", type=_positive, default=None, metavar="HZ",
                        help="control rate [Hz] (default: the project's)")
+    bench.add_argument("--loop", choices=["process", "thread"], default="process",
+                       help="the control loop in its own process (default, as serve runs "
+                       "it) or in a thread of the server (for comparison)")
     bench.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     bench.set_defaults(handler=_command_bench_live)

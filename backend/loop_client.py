@@ -89,6 +89,8 @@ class LoopProcess:
         #: (command name, its time in the child's control thread [s]), newest last
         self.command_times_s: collections.deque[tuple[str, float]] = collections.deque(
             maxlen=COMMAND_TIMES_KEPT)
+        #: the child's link figures (frames sent, dropped, encoding mean [s])
+        self.link_figures: dict[str, float] = {}
         self._draw_chains = False
         self._ids = itertools.count(1)
         self._futures: dict[int, tuple[str, Future[Any]]] = {}
@@ -272,6 +274,8 @@ class LoopProcess:
         kind = message[0]
         if kind == "frame":
             self._take_frame(message[1])
+        elif kind == "link":
+            self.link_figures = message[1]
         elif kind == "result":
             _, command_id, ok, value, spec, seconds = message
             if spec is not None:

@@ -15,8 +15,9 @@ The wire (one duplex :func:`multiprocessing.Pipe`, each message one pickled tupl
   ``(action, prepare)``, executed as :meth:`Runner.submit` does), ``("shutdown",)``;
 * child → web: ``("ready", info)`` once the runner thread has its scheduling,
   ``("failed", message)`` when the project cannot be built, ``("frame", LiveFrame)`` at
-  every publication (encoded in the control thread right after it, arrays as raw bytes:
-  :func:`encode_frame`), ``("result", id, ok, value, spec, seconds)`` per command (``spec``:
+  every publication (encoded by the sender thread in the loop's idle time, arrays as raw
+  bytes: :func:`encode_frame`), ``("link", figures)`` every :data:`LINK_REPORT_EVERY`
+  frames, ``("result", id, ok, value, spec, seconds)`` per command (``spec``:
   the runner's project when the command changed it, else None; ``seconds``: the
   command's time in the control thread). A result or exception that cannot cross becomes
   a :class:`CommandError` with its message.
@@ -54,8 +55,12 @@ from backend.session_skills import build_studio_parts
 from backend.state import LiveFrame
 from studio.project.schema import ProjectSpec
 
-#: Encoded frames that may wait for the web process; more are dropped (the newest kept).
+#: Frames that may wait for the web process; more are dropped (the older ones kept).
 MAX_PENDING_FRAMES = 64
+#: First guess [s] of a frame's encoding, before one was measured.
+ENCODE_GUESS_S = 0.0003
+#: The sender reports its figures (``("link", {...})``) every this many frames.
+LINK_REPORT_EVERY = 125
 PROTOCOL = pickle.HIGHEST_PROTOCOL
 
 
@@ -99,16 +104,24 @@ def encode_frame(frame: LiveFrame) -> bytes:
 
 # ------------------------------------------------------------------------ the child side
 class ChildLink:
-    """The child's end of the pipe: the sender thread, frames, results, commands."""
+    """The child's end of the pipe: the sender thread, frames, results, commands.
+
+    A published frame is handed to the sender thread as it is (the control thread only
+    takes the snapshot, as in one process); the sender encodes it when the control
+    thread's next tick is far enough away (:meth:`Runner.wait_for_idle` with 1.5 × the
+    encoding's running mean), so the encoding falls in the loop's idle time."""
 
     def __init__(self, conn: Connection, runner: Runner) -> None:
         self.conn = conn
         self.runner = runner
-        self._outbox: queue.SimpleQueue[bytes | None] = queue.SimpleQueue()
+        self._outbox: queue.SimpleQueue[bytes | LiveFrame | None] = queue.SimpleQueue()
         self._frames_pending = 0
         self._lock = threading.Lock()
         self._sent_spec: ProjectSpec = runner.spec
         self.dropped_frames = 0
+        #: running mean [s] of a frame's encoding (in the sender thread), frames encoded
+        self.encode_mean_s = ENCODE_GUESS_S
+        self.frames_sent = 0
         self._sender = threading.Thread(target=self._send_loop, name="itasc-loop-sender",
                                         daemon=True)
 
@@ -124,21 +137,36 @@ class ChildLink:
         self._outbox.put(pickle.dumps(message, protocol=PROTOCOL))
 
     def frame_published(self, frame: LiveFrame) -> None:
-        """The runner's publish listener (control thread): encode and queue ``frame``."""
+        """The runner's publish listener (control thread): queue ``frame`` (the newest
+        :data:`MAX_PENDING_FRAMES` wait; older ones are dropped)."""
         with self._lock:
             if self._frames_pending >= MAX_PENDING_FRAMES:
                 self.dropped_frames += 1
                 return
             self._frames_pending += 1
-        self._outbox.put(b"F" + encode_frame(frame))
+        self._outbox.put(frame)
+
+    def _encoded(self, frame: LiveFrame) -> bytes:
+        with self._lock:
+            self._frames_pending -= 1
+        self.runner.wait_for_idle(1.5 * self.encode_mean_s)
+        started = time.perf_counter()
+        data = encode_frame(frame)
+        self.encode_mean_s += 0.05 * (time.perf_counter() - started - self.encode_mean_s)
+        self.frames_sent += 1
+        if self.frames_sent % LINK_REPORT_EVERY == 0:
+            self._outbox.put(pickle.dumps(("link", self.figures()), protocol=PROTOCOL))
+        return data
+
+    def figures(self) -> dict[str, float]:
+        """The link's own figures: frames sent and dropped, the encoding's mean [s]."""
+        return {"frames_sent": self.frames_sent, "dropped_frames": self.dropped_frames,
+                "encode_mean_s": self.encode_mean_s}
 
     def _send_loop(self) -> None:
         try:
-            while (data := self._outbox.get()) is not None:
-                if data[:1] == b"F":
-                    with self._lock:
-                        self._frames_pending -= 1
-                    data = data[1:]
+            while (item := self._outbox.get()) is not None:
+                data = item if isinstance(item, bytes) else self._encoded(item)
                 self.conn.send_bytes(data)
         except (OSError, EOFError, ValueError):  # the web process went away
             os._exit(0)

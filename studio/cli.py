@@ -59,6 +59,7 @@ def _command_bench(args: argparse.Namespace) -> int:
         live = ["bench-live", project, "--duration", str(args.duration)]
         live += ["--rate", str(args.rate)] if args.rate else []
         live += ["--realtime"] if args.realtime else []
+        live += ["--loop", args.loop]
         return main([*live, *(["--json", args.json] if args.json else [])])
     from studio.bench import format_benchmarks, run_benchmarks
 
@@ -150,6 +151,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="control rate of --live [Hz] (default: the project's)")
     bench.add_argument("--realtime", action="store_true",
                        help="--live with real-time scheduling of the control loop (SCHED_FIFO)")
+    bench.add_argument("--loop", choices=["process", "thread"], default="process",
+                       help="--live: the control loop in its own process (default) or a thread")
     bench.set_defaults(handler=_command_bench)
     robots = commands.add_parser(
         "robots", help="list the robot models of example-robot-data",
