@@ -1,7 +1,14 @@
-"""Shared fixtures of the back-end tests: a fresh trace_line session per test."""
+"""Shared fixtures of the back-end tests: a fresh trace_line session per test.
+
+The session's control loop is a thread of the test process (fast); with
+``ITASC_TEST_LOOP=process`` the ``session`` fixture runs it in a loop process instead, so
+an API test file can be run against that mode as it is
+(``ITASC_TEST_LOOP=process pytest tests/backend/test_app.py``).
+"""
 
 from __future__ import annotations
 
+import os
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
@@ -49,10 +56,16 @@ def project_dir(tmp_path: Path) -> Path:
     return target
 
 
+#: The control loop of the ``session`` fixture: ``thread`` (default) or ``process``.
+TEST_LOOP = "process" if os.environ.get("ITASC_TEST_LOOP") == "process" else "thread"
+
+
 @pytest.fixture
-def session(project_dir: Path) -> Session:
-    """A loaded (not yet started) session."""
-    return Session.open(project_dir)
+def session(project_dir: Path) -> Iterator[Session]:
+    """A loaded (not yet started) session (closed after the test)."""
+    opened = Session.open(project_dir, loop=TEST_LOOP)
+    yield opened
+    opened.close()
 
 
 @pytest.fixture

@@ -56,6 +56,12 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Session, 
         yield session, client
 
 
+def _loop(session: Session) -> LoopProcess:
+    runner = session.runner
+    assert isinstance(runner, LoopProcess)
+    return runner
+
+
 def _steps(session: Session) -> int:
     return session.frame.snapshot.steps
 
@@ -131,8 +137,12 @@ def test_structural_edits_take_effect_within_two_ticks(
             answer = client.post(url, json=body)
             assert answer.status_code == 201, answer.text
             at_answer = _steps(session)
-            first = wait_until(lambda n=body["name"]: _steps(session) if _in_frame(
-                session, n) else None, f"{body['name']} in a frame")
+            name = str(body["name"])
+
+            def steps_with(element: str = name) -> int | None:
+                return _steps(session) if _in_frame(session, element) else None
+
+            first = wait_until(steps_with, f"{name} in a frame")
             assert first - at_answer <= 2
             assert session.frame.snapshot.time >= time_before  # no reset
             assert session.frame.state is RunState.RUNNING
@@ -212,7 +222,7 @@ def test_a_fault_in_a_tick_reaches_state_error(own: tuple[Session, TestClient]) 
 def test_a_killed_child_is_an_error_not_a_hang(own: tuple[Session, TestClient]) -> None:
     session, client = own
     client.post("/api/run/start").raise_for_status()
-    pid = session.runner.pid
+    pid = _loop(session).pid
     assert pid is not None
     os.kill(pid, signal.SIGKILL)
     wait_until(lambda: session.frame.state is RunState.ERROR, "state error after the kill")
@@ -226,7 +236,7 @@ def test_a_killed_child_is_an_error_not_a_hang(own: tuple[Session, TestClient]) 
 def test_shutdown_leaves_no_child(project_dir: Path) -> None:
     session = Session.open(project_dir, loop="process")
     session.start()
-    pid = session.runner.pid
+    pid = _loop(session).pid
     assert pid is not None
     os.kill(pid, 0)  # alive
     session.close()
