@@ -23,6 +23,7 @@ import itertools
 import logging
 import pickle
 import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -156,7 +157,8 @@ class LoopProcess:
             return
         config = LoopConfig(self.project_dir, self.spec, self.skill_renames, self.realtime,
                             self.pin_cpu, self.lift_web_threads, self.scene_version,
-                            self._draw_chains, skills_on=self.skills is not None)
+                            self._draw_chains, skills_on=self.skills is not None,
+                            sys_path=tuple(sys.path))
         process, here = launch(config)
         self._conn, self._process = here, process
         self._await_ready(here, process)

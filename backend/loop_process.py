@@ -78,6 +78,9 @@ class LoopConfig:
     draw_chains: bool = False
     #: False: the web side keeps the skills off (their files failed the checks)
     skills_on: bool = True
+    #: the web process's module search path: functions it sends by reference (defined in
+    #: modules of its own, e.g. a test module) are found in the child too
+    sys_path: tuple[str, ...] = ()
 
 
 # ------------------------------------------------------------------------------ frames
@@ -276,6 +279,7 @@ def main(fd: int) -> None:
 
 def child_main(conn: Connection, config: LoopConfig) -> None:
     """The child process: build, run the runner thread, serve commands, exit."""
+    sys.path.extend(p for p in config.sys_path if p not in sys.path)
     favour_control_thread()
     cpu = control_cpu() if config.realtime and config.pin_cpu else None
     if cpu is not None:  # the child's helper threads keep off the control thread's CPU

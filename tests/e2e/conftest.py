@@ -24,6 +24,8 @@ ROOT = Path(__file__).resolve().parents[2]
 TRACE_LINE = ROOT / "projects" / "trace_line"
 ARTIFACTS = ROOT / "test-artifacts"
 CHROMIUM = os.environ.get("ITASC_CHROMIUM", "/usr/bin/chromium")
+#: Where the studio's control loop runs (``serve``'s default: a process of its own).
+E2E_LOOP = "thread" if os.environ.get("ITASC_E2E_LOOP") == "thread" else "process"
 CHROMIUM_ARGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
     "--disable-component-update", "--disable-sync", "--no-first-run",
@@ -42,11 +44,12 @@ def _require() -> None:
 
 
 class Studio:
-    """A running studio server on a copy of trace_line."""
+    """A running studio server on a copy of trace_line, its control loop in a process of
+    its own as ``itasc-studio serve`` runs it (``ITASC_E2E_LOOP=thread``: in a thread)."""
 
     def __init__(self, project_dir: Path) -> None:
         self.project_dir = project_dir
-        self.session = Session.open(project_dir)
+        self.session = Session.open(project_dir, loop=E2E_LOOP)
         self.mirror = SceneMirror(self.session, port=free_port())
         self.mirror.start()
         mirror = self.mirror
@@ -63,6 +66,7 @@ class Studio:
     def close(self) -> None:
         self.server.stop()
         self.mirror.close()
+        self.session.close()  # the loop process too, if the lifespan did not
 
 
 @pytest.fixture(scope="module")

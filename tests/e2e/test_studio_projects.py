@@ -87,13 +87,15 @@ def test_gizmo_drag_updates_the_draft_and_numbers_move_the_run(
     page.locator('[data-tree="object:Table"]').click()
     base = page.locator("#edit-object-base-xyz")
     before = session.spec.objects[0].base.xyz
+    top_x = session.frame.snapshot.frame_poses["top_table"][0, 3]
     base.fill(f"{before[0] + 0.02}, {before[1]}, {before[2]}")
     base.press("Enter")
     wait_until(lambda: session.spec.objects[0].base.xyz[0] == pytest.approx(before[0] + 0.02),
                "the running table to move")
     steps = session.frame.snapshot.steps
-    assert session.runner.app.scene.objects["Table"].T_world_base.translation[0] == \
-        pytest.approx(before[0] + 0.02)
+    # the running engine's table (its frame, in the published frame) moved with it
+    assert session.frame.snapshot.frame_poses["top_table"][0, 3] == \
+        pytest.approx(top_x + 0.02)
     page.get_by_test_id("log-tab").click()
     page.get_by_test_id("log").get_by_text("Table: pose changed live").wait_for()
     assert session.frame.snapshot.steps >= steps                # no reset
@@ -147,14 +149,16 @@ def test_rename_keeps_the_run_and_the_save_dialog_shows_the_diff(
     page.get_by_test_id("start").click()
     page.get_by_test_id("state").get_by_text("running").wait_for()
     page.wait_for_timeout(1500)
-    started = session.runner.app.ccs["CC_TraceLine"].trajectory_start_time
+    started = session.submit(
+        "clock", lambda r: r.app.ccs["CC_TraceLine"].trajectory_start_time).result(30)
     t_rename = session.frame.snapshot.time
     name.fill("CC_Line")
     name.press("Enter")
     page.locator('[data-tree="cc:CC_Line"]').wait_for()
     wait_until(lambda: "CC_Line" in session.runner.app.ccs, "the session's rename")
     assert session.runner.state.value == "running"
-    assert session.runner.app.ccs["CC_Line"].trajectory_start_time == started
+    assert session.submit(
+        "clock", lambda r: r.app.ccs["CC_Line"].trajectory_start_time).result(30) == started
     t_after = session.frame.snapshot.time
     page.wait_for_timeout(500)
     assert session.frame.snapshot.time > t_after >= t_rename    # time goes on, no reset
