@@ -105,6 +105,35 @@ def encode_frame(frame: LiveFrame) -> bytes:
     return buffer.getvalue()
 
 
+@dataclass(frozen=True)
+class _Result:
+    """A command's outcome on its way to the web process."""
+
+    command_id: int
+    ok: bool
+    value: Any
+    spec: ProjectSpec | None
+    seconds: float
+
+
+def encode_result(result: _Result) -> bytes:
+    """The ``("result", …)`` message; a value or exception that cannot cross (or would not
+    load on the other side) becomes a :class:`CommandError` with its message."""
+    value = result.value if result.ok else wire_safe(result.value)
+    try:
+        data: bytes = cloudpickle.dumps(
+            ("result", result.command_id, result.ok, value, result.spec, result.seconds),
+            protocol=PROTOCOL)
+        pickle.loads(data)  # what cannot be read back must not reach the web side
+    except Exception as error:
+        kind = "result" if result.ok else "error"
+        data = cloudpickle.dumps(("result", result.command_id, False, CommandError(
+            f"the command's {kind} cannot be sent from the control loop "
+            f"({type(error).__name__}: {error}): {value!r:.200}"), result.spec,
+            result.seconds), protocol=PROTOCOL)
+    return data
+
+
 # ------------------------------------------------------------------------ the child side
 class ChildLink:
     """The child's end of the pipe: the sender thread, frames, results, commands.
@@ -117,7 +146,8 @@ class ChildLink:
     def __init__(self, conn: Connection, runner: Runner) -> None:
         self.conn = conn
         self.runner = runner
-        self._outbox: queue.SimpleQueue[bytes | LiveFrame | None] = queue.SimpleQueue()
+        self._outbox: queue.SimpleQueue[bytes | LiveFrame | _Result | None] = (
+            queue.SimpleQueue())
         self._frames_pending = 0
         self._lock = threading.Lock()
         self._sent_spec: ProjectSpec = runner.spec
@@ -169,7 +199,11 @@ class ChildLink:
     def _send_loop(self) -> None:
         try:
             while (item := self._outbox.get()) is not None:
-                data = item if isinstance(item, bytes) else self._encoded(item)
+                if isinstance(item, _Result):
+                    self.runner.wait_for_idle(1.5 * self.encode_mean_s)
+                    data = encode_result(item)
+                else:
+                    data = item if isinstance(item, bytes) else self._encoded(item)
                 self.conn.send_bytes(data)
         except (OSError, EOFError, ValueError):  # the web process went away
             os._exit(0)
@@ -202,22 +236,12 @@ class ChildLink:
         self.runner.submit(name, timed, prepare).add_done_callback(done)
 
     def _result(self, command_id: int, ok: bool, value: Any, seconds: float) -> None:
+        """Queue a command's result (and the runner's spec when the command changed it);
+        the sender thread encodes it (:func:`encode_result`)."""
         spec = self.runner.spec
         changed = spec if spec is not self._sent_spec else None
         self._sent_spec = spec
-        if not ok:
-            value = wire_safe(value)
-        try:
-            data = cloudpickle.dumps(("result", command_id, ok, value, changed, seconds),
-                                     protocol=PROTOCOL)
-            pickle.loads(data)  # what cannot be read back must not reach the web side
-        except Exception as error:
-            kind = "result" if ok else "error"
-            data = cloudpickle.dumps(("result", command_id, False, CommandError(
-                f"the command's {kind} cannot be sent from the control loop "
-                f"({type(error).__name__}: {error}): {value!r:.200}"), changed, seconds),
-                protocol=PROTOCOL)
-        self._outbox.put(data)
+        self._outbox.put(_Result(command_id, ok, value, changed, seconds))
 
     def serve(self) -> None:
         """Read commands until ``shutdown`` or the web process closes the pipe."""
