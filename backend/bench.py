@@ -67,14 +67,18 @@ def headless_tick_median(
 def paced_tick_mean(
     project_dir: Path, *, rate_hz: float | None = None, realtime: bool = False,
     duration_s: float = 3.0, lift_web_threads: bool = True, pin_cpu: bool = True,
+    loop: str = "thread",
 ) -> float:
     """Mean tick time [s] of the project run by its runner at its rate in real time for
     ``duration_s``, with no server, clients or 3D view: the live run's conditions less the
-    web side (a tick that follows a sleep finds colder caches than one run back to back)."""
+    web side (a tick that follows a sleep finds colder caches than one run back to back).
+    ``loop``: the runner in a thread here or in a loop process (then this process's threads
+    keep their normal scheduling, as the live run's web side does)."""
     from backend.runner import Runner
     from backend.session import Session
 
-    session = Session.open(project_dir, realtime=realtime, rate_hz=rate_hz, loop="thread")
+    session = Session.open(project_dir, realtime=realtime, rate_hz=rate_hz,
+                           loop="process" if loop == "process" else "thread")
     session.runner.lift_web_threads = lift_web_threads
     session.runner.pin_cpu = pin_cpu
     session.start()
@@ -226,7 +230,7 @@ def run_live_benchmark(
                                                        realtime=realtime),
         "paced_tick_mean_s": paced_tick_mean(project_dir, rate_hz=rate_hz, realtime=realtime,
                                              lift_web_threads=lift_web_threads,
-                                             pin_cpu=pin_cpu)}
+                                             pin_cpu=pin_cpu, loop=loop)}
     favour_control_thread()
     session = Session.open(project_dir, realtime=realtime, rate_hz=rate_hz,
                            loop="thread" if loop == "thread" else "process")

@@ -36,7 +36,7 @@ import cloudpickle  # type: ignore[import-untyped]
 
 from backend.commands import CommandError, Prepare
 from backend.loop_process import LoopConfig, launch, set_draw_chains
-from backend.realtime import other_cpus, set_process_cpus
+from backend.realtime import other_cpus, set_process_cpus, start_cpus
 from backend.runner import EVENT_LOG_SIZE, SkillsHook
 from backend.state import ErrorInfo, EventRecord, LiveFrame, RunState, TickStatistics
 from studio.application import Application
@@ -102,6 +102,8 @@ class LoopProcess:
         self._reader: threading.Thread | None = None
         self._closing = False
         self._dead = False
+        #: the web process keeps off the control thread's CPU (with ``realtime``)
+        self._kept_off = False
         self.latest: LiveFrame | None = _twin_frame(app, spec, scene_version)
 
     # ---------------------------------------------------------------------- read side
@@ -158,7 +160,7 @@ class LoopProcess:
         config = LoopConfig(self.project_dir, self.spec, self.skill_renames, self.realtime,
                             self.pin_cpu, self.lift_web_threads, self.scene_version,
                             self._draw_chains, skills_on=self.skills is not None,
-                            sys_path=tuple(sys.path))
+                            sys_path=tuple(sys.path), cpus=start_cpus())
         process, here = launch(config)
         self._conn, self._process = here, process
         self._await_ready(here, process)
@@ -166,7 +168,7 @@ class LoopProcess:
                                         daemon=True)
         self._reader.start()
         if self.realtime_active and self.control_cpu is not None:
-            set_process_cpus(other_cpus(self.control_cpu))  # the web side keeps off it
+            self._kept_off = set_process_cpus(other_cpus(self.control_cpu)) > 0
 
     def _await_ready(self, conn: Connection, process: subprocess.Popen[bytes]) -> None:
         deadline = time.monotonic() + START_TIMEOUT_S
@@ -202,6 +204,9 @@ class LoopProcess:
             except (OSError, ValueError):
                 pass
         self._stop_process(timeout)
+        if self._kept_off:  # the web process may use every CPU again
+            set_process_cpus(set(start_cpus()))
+            self._kept_off = False
         if self._reader is not None:
             self._reader.join(timeout)
             self._reader = None

@@ -49,7 +49,13 @@ import cloudpickle  # type: ignore[import-untyped]
 import numpy as np
 
 from backend.commands import CommandError, wire_safe
-from backend.realtime import control_cpu, favour_control_thread, other_cpus, set_process_cpus
+from backend.realtime import (
+    adopt_cpus,
+    control_cpu,
+    favour_control_thread,
+    other_cpus,
+    set_process_cpus,
+)
 from backend.runner import Runner
 from backend.session_skills import build_studio_parts
 from backend.state import LiveFrame
@@ -81,6 +87,8 @@ class LoopConfig:
     #: the web process's module search path: functions it sends by reference (defined in
     #: modules of its own, e.g. a test module) are found in the child too
     sys_path: tuple[str, ...] = ()
+    #: the CPUs the web process started with (it may keep off the control CPU itself)
+    cpus: frozenset[int] = frozenset()
 
 
 # ------------------------------------------------------------------------------ frames
@@ -304,6 +312,7 @@ def main(fd: int) -> None:
 def child_main(conn: Connection, config: LoopConfig) -> None:
     """The child process: build, run the runner thread, serve commands, exit."""
     sys.path.extend(p for p in config.sys_path if p not in sys.path)
+    adopt_cpus(config.cpus)
     favour_control_thread()
     cpu = control_cpu() if config.realtime and config.pin_cpu else None
     if cpu is not None:  # the child's helper threads keep off the control thread's CPU

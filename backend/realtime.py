@@ -145,6 +145,20 @@ def other_cpus(cpu: int) -> set[int]:
     return others or set(_START_CPUS)
 
 
+def start_cpus() -> frozenset[int]:
+    """The CPUs the process could use when this module was imported."""
+    return _START_CPUS
+
+
+def adopt_cpus(cpus: frozenset[int]) -> None:
+    """A loop process started by a web process that already keeps off the control CPU:
+    take ``cpus`` (the web process's own start set) as this process's start set, and allow
+    every thread on them (where permitted)."""
+    global _START_CPUS
+    if cpus and set_process_cpus(set(cpus)):
+        _START_CPUS = frozenset(cpus)
+
+
 def set_process_cpus(cpus: set[int]) -> int:
     """Restrict every thread of the process to ``cpus`` (threads started later inherit it
     from their creator); returns how many threads were changed (0: not permitted)."""
