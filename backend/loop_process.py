@@ -213,8 +213,8 @@ class ChildLink:
                 else:
                     data = item if isinstance(item, bytes) else self._encoded(item)
                 self.conn.send_bytes(data)
-        except (OSError, EOFError, ValueError):  # the web process went away
-            os._exit(0)
+        except (OSError, EOFError, ValueError):  # the web process went away: the main
+            return  # thread's read ends too, and the process with it
 
     # --------------------------------------------------------------------- commands
     def execute(self, command_id: int, name: str, payload: bytes) -> None:
