@@ -284,7 +284,13 @@ class LoopProcess:
         elif kind == "link":
             self.link_figures = message[1]
         elif kind == "result":
-            _, command_id, ok, value, spec, seconds = message
+            _, command_id, seconds, payload = message
+            try:
+                ok, value, spec = pickle.loads(payload)
+            except Exception as error:  # e.g. a class whose __init__ pickle cannot call
+                ok, value, spec = False, CommandError(
+                    f"the command's result cannot be read from the control loop "
+                    f"({type(error).__name__}: {error})"), None
             if spec is not None:
                 self.spec = spec
             with self._lock:

@@ -16,19 +16,21 @@ The wire (one duplex :func:`multiprocessing.Pipe`, each message one pickled tupl
 * child → web: ``("ready", info)`` once the runner thread has its scheduling,
   ``("failed", message)`` when the project cannot be built, ``("frame", LiveFrame)`` at
   every publication (encoded by the sender thread in the loop's idle time, arrays as raw
-  bytes: :func:`encode_frame`), ``("link", figures)`` every :data:`LINK_REPORT_EVERY`
+  bytes: :func:`encode_frame`; when the sender falls behind, the oldest waiting frames are
+  dropped, so frames stay fresh), ``("link", figures)`` every :data:`LINK_REPORT_EVERY`
   frames, ``("result", id, ok, value, spec, seconds)`` per command (``spec``:
   the runner's project when the command changed it, else None; ``seconds``: the
   command's time in the control thread). A result or exception that cannot cross becomes
   a :class:`CommandError` with its message.
 
-Frames wait in the child's sender thread (which alone writes to the pipe); when the web
-process stops reading, frames beyond :data:`MAX_PENDING_FRAMES` are dropped (never
-results), so the control thread never blocks on the web side.
+Frames wait for the child's sender thread (which alone writes to the pipe) in a ring of
+:data:`MAX_PENDING_FRAMES` (never results are dropped), so the control thread never
+blocks on the web side.
 """
 
 from __future__ import annotations
 
+import collections
 import io
 import os
 import pickle
@@ -61,8 +63,13 @@ from backend.session_skills import build_studio_parts
 from backend.state import LiveFrame
 from studio.project.schema import ProjectSpec
 
-#: Frames that may wait for the web process; more are dropped (the older ones kept).
-MAX_PENDING_FRAMES = 64
+#: Frames that may wait for the sender (about 0.13 s at 125 Hz); the oldest are dropped.
+MAX_PENDING_FRAMES = 16
+#: Longest wait [s] of the sender for the loop's idle time before it encodes anyway (a
+#: loop whose tick leaves no window must still have its frames sent, at 125 Hz).
+IDLE_WAIT_LIMIT_S = 0.003
+#: Put on the sender's queue for each published frame (the frame waits in the ring).
+FRAME_TOKEN = b""
 #: First guess [s] of a frame's encoding, before one was measured.
 ENCODE_GUESS_S = 0.0003
 #: The sender reports its figures (``("link", {...})``) every this many frames.
@@ -125,21 +132,21 @@ class _Result:
 
 
 def encode_result(result: _Result) -> bytes:
-    """The ``("result", …)`` message; a value or exception that cannot cross (or would not
-    load on the other side) becomes a :class:`CommandError` with its message."""
+    """The ``("result", id, seconds, payload)`` message; ``payload`` is ``(ok, value,
+    spec)`` pickled apart, so that the web side can refuse a value it cannot load (as a
+    :class:`CommandError`) and still know whose it was. A value or exception that cannot
+    be pickled becomes a :class:`CommandError` with its message here."""
     value = result.value if result.ok else wire_safe(result.value)
     try:
-        data: bytes = cloudpickle.dumps(
-            ("result", result.command_id, result.ok, value, result.spec, result.seconds),
-            protocol=PROTOCOL)
-        pickle.loads(data)  # what cannot be read back must not reach the web side
+        payload: bytes = cloudpickle.dumps((result.ok, value, result.spec), protocol=PROTOCOL)
     except Exception as error:
         kind = "result" if result.ok else "error"
-        data = cloudpickle.dumps(("result", result.command_id, False, CommandError(
+        payload = cloudpickle.dumps((False, CommandError(
             f"the command's {kind} cannot be sent from the control loop "
-            f"({type(error).__name__}: {error}): {value!r:.200}"), result.spec,
-            result.seconds), protocol=PROTOCOL)
-    return data
+            f"({type(error).__name__}: {error}): {value!r:.200}"), result.spec),
+            protocol=PROTOCOL)
+    return pickle.dumps(("result", result.command_id, result.seconds, payload),
+                        protocol=PROTOCOL)
 
 
 # ------------------------------------------------------------------------ the child side
@@ -149,19 +156,25 @@ class ChildLink:
     A published frame is handed to the sender thread as it is (the control thread only
     takes the snapshot, as in one process); the sender encodes it when the control
     thread's next tick is far enough away (:meth:`Runner.wait_for_idle` with 1.5 × the
-    encoding's running mean), so the encoding falls in the loop's idle time."""
+    encoding's running mean, waiting at most :data:`IDLE_WAIT_LIMIT_S`), so the encoding
+    falls in the loop's idle time. Frames wait in a ring of :data:`MAX_PENDING_FRAMES`:
+    when the sender falls behind, the oldest are dropped (the stream stays fresh). A
+    command's result goes after the newest frame published before it (older waiting
+    frames are dropped then), so the web side reads the state the command left."""
 
     def __init__(self, conn: Connection, runner: Runner) -> None:
         self.conn = conn
         self.runner = runner
-        self._outbox: queue.SimpleQueue[bytes | LiveFrame | _Result | None] = (
-            queue.SimpleQueue())
-        self._frames_pending = 0
+        self._outbox: queue.SimpleQueue[bytes | _Result | None] = queue.SimpleQueue()
+        self._frames: collections.deque[LiveFrame] = collections.deque(
+            maxlen=MAX_PENDING_FRAMES)
         self._lock = threading.Lock()
         self._sent_spec: ProjectSpec = runner.spec
         self.dropped_frames = 0
         #: running mean [s] of a frame's encoding (in the sender thread), frames encoded
         self.encode_mean_s = ENCODE_GUESS_S
+        #: running mean [s] of a command's unpickling (in the main thread)
+        self.load_mean_s = ENCODE_GUESS_S
         self.frames_sent = 0
         self._sender = threading.Thread(target=self._send_loop, name="itasc-loop-sender",
                                         daemon=True)
@@ -178,26 +191,33 @@ class ChildLink:
         self._outbox.put(pickle.dumps(message, protocol=PROTOCOL))
 
     def frame_published(self, frame: LiveFrame) -> None:
-        """The runner's publish listener (control thread): queue ``frame`` (the newest
-        :data:`MAX_PENDING_FRAMES` wait; older ones are dropped)."""
+        """The runner's publish listener (control thread): queue ``frame``."""
         with self._lock:
-            if self._frames_pending >= MAX_PENDING_FRAMES:
+            if len(self._frames) == MAX_PENDING_FRAMES:
                 self.dropped_frames += 1
-                return
-            self._frames_pending += 1
-        self._outbox.put(frame)
+            self._frames.append(frame)
+        self._outbox.put(FRAME_TOKEN)
 
-    def _encoded(self, frame: LiveFrame) -> bytes:
+    def _next_frame(self, *, newest: bool) -> LiveFrame | None:
         with self._lock:
-            self._frames_pending -= 1
-        self.runner.wait_for_idle(1.5 * self.encode_mean_s)
+            if not self._frames:
+                return None
+            if newest:
+                self.dropped_frames += len(self._frames) - 1
+                frame = self._frames[-1]
+                self._frames.clear()
+                return frame
+            return self._frames.popleft()
+
+    def _send_frame(self, frame: LiveFrame) -> None:
+        self.runner.wait_for_idle(1.5 * self.encode_mean_s, limit_s=IDLE_WAIT_LIMIT_S)
         started = time.perf_counter()
         data = encode_frame(frame)
         self.encode_mean_s += 0.05 * (time.perf_counter() - started - self.encode_mean_s)
+        self.conn.send_bytes(data)
         self.frames_sent += 1
         if self.frames_sent % LINK_REPORT_EVERY == 0:
-            self._outbox.put(pickle.dumps(("link", self.figures()), protocol=PROTOCOL))
-        return data
+            self.conn.send_bytes(pickle.dumps(("link", self.figures()), protocol=PROTOCOL))
 
     def figures(self) -> dict[str, float]:
         """The link's own figures: frames sent and dropped, the encoding's mean [s]."""
@@ -207,24 +227,36 @@ class ChildLink:
     def _send_loop(self) -> None:
         try:
             while (item := self._outbox.get()) is not None:
-                if isinstance(item, _Result):
-                    self.runner.wait_for_idle(1.5 * self.encode_mean_s)
-                    data = encode_result(item)
+                if item is FRAME_TOKEN:
+                    frame = self._next_frame(newest=False)
+                    if frame is not None:
+                        self._send_frame(frame)
+                elif isinstance(item, _Result):
+                    frame = self._next_frame(newest=True)
+                    if frame is not None:
+                        self._send_frame(frame)
+                    self.runner.wait_for_idle(1.5 * self.encode_mean_s,
+                                              limit_s=IDLE_WAIT_LIMIT_S)
+                    self.conn.send_bytes(encode_result(item))
                 else:
-                    data = item if isinstance(item, bytes) else self._encoded(item)
-                self.conn.send_bytes(data)
+                    self.conn.send_bytes(item)
         except (OSError, EOFError, ValueError):  # the web process went away: the main
             return  # thread's read ends too, and the process with it
 
     # --------------------------------------------------------------------- commands
     def execute(self, command_id: int, name: str, payload: bytes) -> None:
-        """Hand a command to the runner; its result goes back when it is done."""
+        """Hand a command to the runner; its result goes back when it is done. The
+        command is unpickled in the loop's idle time (1.5 × the running mean)."""
+        self.runner.wait_for_idle(1.5 * self.load_mean_s, limit_s=IDLE_WAIT_LIMIT_S)
+        started = time.perf_counter()
         try:
             action, prepare = pickle.loads(payload)
         except Exception as error:
             self._result(command_id, False, CommandError(
                 f"the command {name!r} cannot be read in the control loop: {error}"), 0.0)
             return
+        finally:
+            self.load_mean_s += 0.2 * (time.perf_counter() - started - self.load_mean_s)
         timing = [0.0]
 
         def timed(runner: Runner, *prepared: Any) -> Any:

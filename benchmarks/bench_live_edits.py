@@ -132,7 +132,8 @@ def main() -> None:
                         help="the control loop in its own process (default) or a thread")
     args = parser.parse_args()
     favour_control_thread()
-    SpecEdit.apply = _timed_apply  # type: ignore[method-assign]
+    if args.loop == "thread":  # (process mode: the child times its commands itself)
+        SpecEdit.apply = _timed_apply  # type: ignore[method-assign]
     runs = [one_run(args.window, args.settle, args.realtime, args.loop)
             for _ in range(max(1, args.repeats))]
     print(f"control loop: {'its own process' if args.loop == 'process' else 'a thread'}")
@@ -145,7 +146,7 @@ def main() -> None:
     extra = [run["edit_late"] - run["quiet_late"] for run in runs]
     print(f"late ticks the three edits cost (edits − quiet window): median "
           f"{statistics.median(extra)}, max {max(extra)}")
-    print(f"runner time of an edit (SpecEdit.apply) [ms]: median "
+    print(f"runner time of an edit command [ms]: median "
           f"{statistics.median(APPLY_MS):.3f}, max {max(APPLY_MS):.3f} ({len(APPLY_MS)} edits)")
 
 
