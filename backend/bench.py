@@ -300,6 +300,10 @@ def _figures(session: Any, status: dict[str, Any], results: list[dict[str, Any]]
         "loop": options["loop"],
         "tick_cpu_mean_us": 1e6 * session.runner.stats.tick_cpu_mean_s,
         "publish_mean_us": 1e6 * session.runner.stats.publish_time_mean_s,
+        # the loop process's sender: a frame's encoding (in the loop's idle time), drops
+        "frame_encoding_us": 1e6 * getattr(session.runner, "link_figures", {}).get(
+            "encode_mean_s", float("nan")),
+        "frames_dropped": getattr(session.runner, "link_figures", {}).get("dropped_frames"),
         "headless_tick_median_us": 1e6 * options["headless_tick_median_s"],
         "live_over_headless": stats["tick_mean_us"] / (
             1e6 * options["headless_tick_median_s"]),
@@ -354,7 +358,10 @@ def format_live_benchmark(figures: dict[str, Any]) -> str:
                if figures.get("web_threads_lifted") else "")
             + (f"; runner pinned to CPU {figures['control_cpu']}"
                if figures.get("control_cpu") is not None else "")
-            + f"; publication (snapshot, encoding) mean {figures.get('publish_mean_us', 0):.0f} us",
+            + f"; publication (snapshot, listeners) mean {figures.get('publish_mean_us', 0):.0f} us"
+            + (f"; frame encoding in the loop process {figures['frame_encoding_us']:.0f} us, "
+               f"{figures['frames_dropped']} frames dropped"
+               if figures.get("frames_dropped") is not None else ""),
             f"stream: frames per client {figures['frames_per_client']}; latency median "
             f"{latency['median']:.2f} ms, p99 {latency['p99']:.2f} ms, "
             f"max {latency['max']:.2f} ms",
