@@ -30,20 +30,23 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import cloudpickle  # type: ignore[import-untyped]
 
 from backend.commands import CommandError, Prepare
 from backend.loop_process import LoopConfig, launch, set_draw_chains
 from backend.realtime import other_cpus, set_process_cpus, start_cpus
-from backend.runner import EVENT_LOG_SIZE, SkillsHook
+from backend.runner import EVENT_LOG_SIZE, Runner, SkillsHook
 from backend.state import ErrorInfo, EventRecord, LiveFrame, RunState, TickStatistics
 from studio.application import Application
 from studio.project.schema import ProjectSpec
 from studio.snapshot import SnapshotTaker
 
 logger = logging.getLogger(__name__)
+
+#: Where the control loop runs: a thread of this process, or a process of its own.
+LoopMode = Literal["thread", "process"]
 
 #: How long the child may take to import, build the project and report ready [s].
 START_TIMEOUT_S = 180.0
@@ -128,6 +131,11 @@ class LoopProcess:
         """Whether the child runs and answers."""
         return (self._process is not None and not self._dead
                 and self._process.poll() is None)
+
+    @property
+    def ended(self) -> bool:
+        """Whether the child was started and ended without being asked to (it died)."""
+        return self._process is not None and not self._closing and not self.alive
 
     @property
     def draw_chains(self) -> bool:
@@ -356,3 +364,18 @@ def _twin_frame(app: Application, spec: ProjectSpec, scene_version: int) -> Live
         stats=TickStatistics(), snapshot=SnapshotTaker(app).take(links=True),
         events=(), fsm_states=(), scene_version=scene_version,
     )
+
+
+def make_loop(
+    mode: LoopMode, project_dir: Path, spec: ProjectSpec, app: Application,
+    skills: SkillsHook | None, realtime: bool, scene_version: int = 0,
+) -> Runner | LoopProcess:
+    """The control loop of ``mode`` running ``app`` (in process mode: its twin)."""
+    if mode == "process":
+        return LoopProcess(project_dir, spec, app, skills=skills, realtime=realtime,
+                           scene_version=scene_version)
+    runner = Runner(app, spec, realtime=realtime, skills=skills)
+    if scene_version:
+        runner.scene_version = scene_version
+        runner.publish()
+    return runner

@@ -24,13 +24,13 @@ import functools
 import logging
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Literal, TypeVar
+from typing import Any, TypeVar
 
 from starlette.concurrency import run_in_threadpool
 
 from backend.commands import CommandError, Prepare
 from backend.edits import SpecTransform, rename_element
-from backend.loop_client import LoopProcess
+from backend.loop_client import LoopMode, LoopProcess, make_loop
 from backend.project_files import (
     apply_renames,
     confined_path,
@@ -82,31 +82,12 @@ T = TypeVar("T")
 #: How long a request waits for the runner to take its command [s].
 COMMAND_TIMEOUT_S = 15.0
 
-#: Where the control loop runs: a thread of this process, or a process of its own.
-LoopMode = Literal["thread", "process"]
-
-
 def _expanded(spec: ProjectSpec, project_dir: Path) -> Expanded | None:
     """``spec``'s expanded VKCs and CCs (None: a package cannot be read now)."""
     try:
         return expanded_tasks(spec, project_dir)
     except ProjectError:
         return None
-
-
-def _make_loop(
-    mode: LoopMode, project_dir: Path, spec: ProjectSpec, app: Application,
-    skills: ProjectSkills | None, realtime: bool, scene_version: int = 0,
-) -> Runner | LoopProcess:
-    """The control loop of ``mode`` running ``app`` (in process mode: its twin)."""
-    if mode == "process":
-        return LoopProcess(project_dir, spec, app, skills=skills, realtime=realtime,
-                           scene_version=scene_version)
-    runner = Runner(app, spec, realtime=realtime, skills=skills)
-    if scene_version:
-        runner.scene_version = scene_version
-        runner.publish()
-    return runner
 
 
 class Session:
@@ -140,7 +121,7 @@ class Session:
         self.projects_root = self.project_dir.parent
         self.realtime = realtime
         self.loop_mode: LoopMode = loop
-        self.runner: Runner | LoopProcess = _make_loop(
+        self.runner: Runner | LoopProcess = make_loop(
             loop, self.project_dir, spec, app, skills, realtime)
         self._structure_lock = asyncio.Lock()
         #: the running spec's VKCs and CCs with its task packages expanded (the packages on
@@ -256,7 +237,9 @@ class Session:
                     build_studio_parts, spec, self.project_dir, renames)
             except Exception as error:
                 raise self._invalid(error) from error
-            if self.runner.has_twin:  # the loop process builds its own
+            if isinstance(self.runner, LoopProcess) and self.runner.ended:
+                await self._restart_loop(spec, parts, renames)
+            elif self.runner.has_twin:  # the loop process builds its own
                 await self.call("reset", functools.partial(reset_to, spec=spec),
                                 functools.partial(build_for_reset, spec=spec,
                                                   project_dir=self.project_dir,
@@ -265,6 +248,19 @@ class Session:
             else:
                 await self.call("reset", functools.partial(reset_to, parts=parts, spec=spec))
             self.skills_off = parts[2]
+
+    async def _restart_loop(self, spec: ProjectSpec, parts: Parts,
+                            renames: dict[str, str]) -> None:
+        """The loop process died: a new one runs the project from time 0 (what listened
+        to the old one's frames, e.g. the recorder, listens to the new one's)."""
+        old = self.runner
+        loop = LoopProcess(self.project_dir, spec, parts[0], skills=parts[1],
+                           realtime=self.realtime, skill_renames=renames,
+                           scene_version=old.scene_version + 1)
+        loop.publish_listeners.extend(old.publish_listeners)
+        await run_in_threadpool(loop.start_thread)
+        await run_in_threadpool(old.shutdown)
+        self.runner = loop
 
     # ------------------------------------------------------------------ project edits
     def _invalid(self, error: Exception) -> CommandError:
@@ -424,7 +420,7 @@ class Session:
                 raise CommandError(message, code="invalid_project") from error
             old = self.runner
             # live clients compare scene versions: make the new one differ from the old one's
-            runner = _make_loop(self.loop_mode, project_dir, spec, app, skills, self.realtime,
+            runner = make_loop(self.loop_mode, project_dir, spec, app, skills, self.realtime,
                                 old.scene_version + 1)
             was_alive = old.alive
             if was_alive:

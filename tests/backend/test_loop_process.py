@@ -180,6 +180,37 @@ def _refuse(_runner: Runner) -> None:
     raise CommandError("nope", code="conflict", path="x")
 
 
+def _cannot_load() -> None:
+    raise RuntimeError("not here")
+
+
+class Unloadable:
+    """Pickles, but cannot be unpickled (on the web side)."""
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return _cannot_load, ()
+
+
+class OddError(Exception):
+    """An exception pickle cannot rebuild (two arguments, one in ``args``)."""
+
+    def __init__(self, a: str, b: str) -> None:
+        super().__init__(f"{a} and {b}")
+
+
+def _odd(_runner: Runner) -> None:
+    raise OddError("this", "that")
+
+
+def test_what_cannot_cross_is_a_command_error(served: tuple[Session, TestClient]) -> None:
+    session, _client = served
+    with pytest.raises(CommandError, match="cannot be read"):
+        session.submit("unloadable", lambda r: Unloadable()).result(30.0)
+    with pytest.raises(CommandError, match="OddError: this and that"):
+        session.submit("odd", _odd).result(30.0)
+    assert session.runner.alive
+
+
 def test_command_errors_keep_their_code(served: tuple[Session, TestClient]) -> None:
     _session, client = served
     answer = client.patch("/api/tasks/CC_Nope", json={"kp": 1.0})
@@ -231,6 +262,10 @@ def test_a_killed_child_is_an_error_not_a_hang(own: tuple[Session, TestClient]) 
     answer = client.post("/api/run/start")
     assert answer.status_code == 503
     assert client.get("/api/health").json()["state"] == "error"
+    status = client.post("/api/run/reset").json()  # a new loop process
+    assert status["state"] == "idle" and status["steps"] == 0
+    assert session.runner.alive and _loop(session).pid != pid
+    assert client.post("/api/run/step", json={"count": 2}).json()["steps"] == 2
 
 
 def test_shutdown_leaves_no_child(project_dir: Path) -> None:
