@@ -40,7 +40,6 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
@@ -374,5 +373,3 @@ def set_draw_chains(runner: Runner, value: bool) -> None:
     """Runner action: whether the published snapshots carry the VKCs' joint frames."""
     runner.draw_chains = value
 
-
-Action = Callable[[Runner], Any]
