@@ -137,3 +137,33 @@ def lift_python_threads(priority: int = WEB_PRIORITY, *, skip: int | None = None
         if thread_id != skip and make_thread_realtime(priority, thread_id):
             lifted += 1
     return lifted
+
+
+def other_cpus(cpu: int) -> set[int]:
+    """The CPUs the process started with, but ``cpu`` (all of them if that leaves none)."""
+    others = set(_START_CPUS) - {cpu}
+    return others or set(_START_CPUS)
+
+
+def start_cpus() -> frozenset[int]:
+    """The CPUs the process could use when this module was imported."""
+    return _START_CPUS
+
+
+def adopt_cpus(cpus: frozenset[int]) -> None:
+    """A loop process started by a web process that already keeps off the control CPU:
+    take ``cpus`` (the web process's own start set) as this process's start set, and allow
+    every thread on them (where permitted)."""
+    global _START_CPUS
+    if cpus and set_process_cpus(set(cpus)):
+        _START_CPUS = frozenset(cpus)
+
+
+def set_process_cpus(cpus: set[int]) -> int:
+    """Restrict every thread of the process to ``cpus`` (threads started later inherit it
+    from their creator); returns how many threads were changed (0: not permitted)."""
+    try:
+        thread_ids = [int(name) for name in os.listdir("/proc/self/task")]
+    except OSError:
+        thread_ids = [0]
+    return sum(_set_affinity(thread_id, cpus) for thread_id in thread_ids)
