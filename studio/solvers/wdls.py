@@ -42,7 +42,7 @@ form: there ``Ã_i N`` is a column ``b`` with the SVD ``σ = ‖b‖``.
 Inequality rows (``ẏmin ≤ a q̇ ≤ ẏmax``) cannot be expressed by WDLS; they are approximated
 per tick: a row whose range excludes 0 (its output is out of range and must come back)
 becomes the equality toward the nearest bound, a row whose range contains 0 is switched off
-(see :func:`_inequality_rows_as_equalities`). Levels without inequality rows pay one
+(see :func:`inequality_rows_as_equalities`). Levels without inequality rows pay one
 attribute check for this.
 
 Variable damping (Maciejewski–Klein) per level, with ``dλ = 1 / bound_max``::
@@ -63,14 +63,18 @@ import math
 import warnings
 from collections.abc import Sequence
 from operator import mul as _mul
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from scipy.linalg import lapack
 
 from studio.solvers.base import PrioritySolver
+from studio.solvers.inequality_rows import inequality_rows_as_equalities
 from studio.solvers.levels import FloatArray, PriorityLevel
 from studio.solvers.reports import SolveReport
+
+if TYPE_CHECKING:
+    from studio.solvers.compiled_wdls import CompiledWDLS
 
 __all__ = ["DEFAULT_BOUND_MAX", "WDLSPrioritySolver", "variable_damping"]
 
@@ -85,6 +89,18 @@ _NAN = math.nan
 #: or overflow of the squares; outside it LAPACK's scaled computation is used).
 _BB_MIN = 1e-280
 _BB_MAX = 1e280
+
+
+def compiled_wdls(
+    rank_tolerance: float, fixed_damping: float | None, bound_max: float
+) -> CompiledWDLS:
+    """A compiled WDLS level kernel with its buffers (:mod:`studio.solvers.compiled_wdls`),
+    compiled or loaded from numba's cache; solvers build it in their constructor, so that
+    neither numba's import nor the compilation falls into a control tick."""
+    # deferred: numba is imported only where a compiled solver is built
+    from studio.solvers.compiled_wdls import CompiledWDLS
+
+    return CompiledWDLS(rank_tolerance, fixed_damping, bound_max)
 
 
 def variable_damping(sigma_min: float, bound_max: float = DEFAULT_BOUND_MAX) -> float:
@@ -146,6 +162,7 @@ class WDLSPrioritySolver(PrioritySolver):
         bound_max: float = DEFAULT_BOUND_MAX,
         damping: Literal["variable"] | float = "variable",
         rank_tolerance: float = 1e-10,
+        compiled: bool = True,
     ) -> None:
         """Create the solver.
 
@@ -158,6 +175,9 @@ class WDLSPrioritySolver(PrioritySolver):
             rank_tolerance: Relative rank tolerance: a singular value counts when
                 ``σ > rank_tolerance · max(1, σmax)`` (≥ 0). Directions below it are neither
                 used for the step nor removed from the null space.
+            compiled: Solve with the compiled level kernel (numba, a one-sided Jacobi SVD;
+                compiled when the solver is built; see :mod:`studio.solvers.compiled_wdls`),
+                the NumPy/LAPACK path where it declines. ``False``: always the NumPy path.
 
         Raises:
             ValueError: On a non-positive ``bound_max``, a negative or unknown ``damping``
@@ -198,11 +218,28 @@ class WDLSPrioritySolver(PrioritySolver):
         #: Always empty (WDLS relaxes no constraint); the same object after every solve, for
         #: code that reads the QP solvers' ``last_report``.
         self.last_report = SolveReport(self.name)
+        #: Whether the compiled kernel is used, and how many solves it took so far.
+        self.compiled = bool(compiled)
+        self.compiled_solves = 0
+        self._compiled = self._build_compiled()
+
+    def _build_compiled(self) -> CompiledWDLS | None:
+        if not self.compiled:
+            return None
+        return compiled_wdls(self.rank_tolerance, self._fixed_damping, self.bound_max)
+
+    def __getstate__(self) -> dict[str, object]:
+        """Pickled without the kernel: :meth:`__setstate__` takes the unpickling process's."""
+        return {**self.__dict__, "_compiled": None}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._compiled = self._build_compiled()
 
     def __repr__(self) -> str:
         return (
             f"WDLSPrioritySolver(bound_max={self.bound_max!r}, damping={self.damping!r}, "
-            f"rank_tolerance={self.rank_tolerance!r})"
+            f"rank_tolerance={self.rank_tolerance!r}, compiled={self.compiled!r})"
         )
 
     def solve(
@@ -230,6 +267,14 @@ class WDLSPrioritySolver(PrioritySolver):
                 its ``A``, some ``wy < 0``, ``wq`` has the wrong shape or is not positive
                 (NaN, ≤ 0), or there are no levels and no ``wq`` to tell n.
         """
+        compiled = self._compiled
+        if compiled is not None:
+            result = compiled.solve(levels, wq)
+            if result is not None:
+                qdot, self.last_damping, self.last_sigma_min, self.last_rank = result
+                self.compiled_solves += 1
+                self._warn_about_bounds(lower, upper)
+                return qdot
         # Hot path (see the module docstring). The levels are validated inside the solving
         # loop with shape-tuple comparisons and one pass over wy as Python floats; only when
         # that finds a problem does _level_error() produce the message of the first invalid
@@ -287,7 +332,7 @@ class WDLSPrioritySolver(PrioritySolver):
             if ydot.shape != m_shape or wy.shape != m_shape:
                 raise ValueError(_level_error(levels, n))
             if level.inequality is not None:
-                ydot, wy = _inequality_rows_as_equalities(level, ydot, wy)
+                ydot, wy = inequality_rows_as_equalities(level, ydot, wy)
             if m:
                 wy_list = wy.tolist()
                 total = sum(wy_list)  # NaN iff some wy is NaN (given min(wy) ≥ 0)
@@ -431,42 +476,21 @@ class WDLSPrioritySolver(PrioritySolver):
         self.last_damping = damping_log
         self.last_sigma_min = sigma_log
         self.last_rank = rank_log
+        self._warn_about_bounds(lower, upper)
+        if q is None:
+            return np.zeros(n)
+        return q
+
+    def _warn_about_bounds(self, lower: FloatArray | None, upper: FloatArray | None) -> None:
+        """The once-per-instance warning that joint-velocity bounds are ignored."""
         if (lower is not None or upper is not None) and not self._warned_bounds:
             self._warned_bounds = True
             warnings.warn(
                 "WDLSPrioritySolver ignores the joint-velocity bounds (lower/upper); use a "
                 "QP priority solver (e.g. 'weighted_qp') to enforce them",
                 RuntimeWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
-        if q is None:
-            return np.zeros(n)
-        return q
-
-
-def _inequality_rows_as_equalities(
-    level: PriorityLevel, ydot: FloatArray, wy: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """``(ydot, wy)`` of a level with its inequality rows replaced by equalities or switched off.
-
-    WDLS cannot express ``ẏmin ≤ a q̇ ≤ ẏmax``. As an approximation, an inequality row whose
-    range excludes 0 (the output is outside its range: ``ẏmin > 0`` or ``ẏmax < 0``) becomes
-    the equality ``a q̇ = ẏmin`` resp. ``a q̇ = ẏmax`` toward the nearest bound, with its
-    weight; a row whose range contains 0 (the output is inside its range) is switched off
-    (``wy = 0``). So the output is brought back when it is out of range, but nothing keeps
-    it from leaving the range in the tick it is inside (use a QP solver for that).
-    """
-    inequality = level.inequality
-    ydot_min = level.ydot_min
-    ydot_max = level.ydot_max
-    if inequality is None or ydot_min is None or ydot_max is None or not inequality.any():
-        return ydot, wy
-    below = ydot_min > 0.0  # must increase toward ẏmin
-    above = ydot_max < 0.0  # must decrease toward ẏmax
-    target = np.where(below, ydot_min, np.where(above, ydot_max, 0.0))
-    ydot = np.where(inequality, target, ydot)
-    wy = np.where(inequality & ~(below | above), 0.0, wy)
-    return ydot, wy
 
 
 def _level_error(levels: Sequence[PriorityLevel], n: int) -> str | None:

@@ -545,7 +545,7 @@ def test_lapack_non_convergence_falls_back_to_numpy(monkeypatch: pytest.MonkeyPa
         return np.zeros((1, 1)), np.zeros(1), np.zeros((1, 1)), 1
 
     monkeypatch.setattr(wdls_module, "_dgesvd", failing)
-    qdot = WDLSPrioritySolver().solve(levels, wq=wq)
+    qdot = WDLSPrioritySolver(compiled=False).solve(levels, wq=wq)  # the NumPy path
     assert len(calls) == 2
     np.testing.assert_allclose(qdot, reference, atol=1e-10)
 
@@ -608,11 +608,11 @@ def test_one_direction_left_closed_form_matches_lapack(
         wy[0] = 0.0
         levels[1] = PriorityLevel(A=levels[1].A, ydot=levels[1].ydot, wy=wy)
     wq = rng.uniform(0.2, 5.0, 7) if with_wq else None
-    solver = WDLSPrioritySolver(damping=damping)  # type: ignore[arg-type]
+    solver = WDLSPrioritySolver(damping=damping, compiled=False)  # type: ignore[arg-type]
     fast = solver.solve(levels, wq=wq)
     diagnostics = (solver.last_damping, solver.last_sigma_min, solver.last_rank)
     monkeypatch.setattr(wdls_module, "_BB_MAX", 0.0)  # disables the closed form
-    lapack_solver = WDLSPrioritySolver(damping=damping)  # type: ignore[arg-type]
+    lapack_solver = WDLSPrioritySolver(damping=damping, compiled=False)  # type: ignore[arg-type]
     reference = lapack_solver.solve(levels, wq=wq)
     np.testing.assert_allclose(fast, reference, rtol=1e-12, atol=1e-12)
     assert diagnostics[2] == lapack_solver.last_rank == [6, 1]
@@ -740,7 +740,7 @@ def test_lapack_fallback_rebuilds_an_overwritten_input(
         return np.zeros((1, 1)), np.zeros(1), np.zeros((1, 1)), 1
 
     monkeypatch.setattr(wdls_module, "_dgesvd", failing)
-    qdot = WDLSPrioritySolver().solve(levels, wq=wq)
+    qdot = WDLSPrioritySolver(compiled=False).solve(levels, wq=wq)  # the NumPy path
     assert len(calls) == 2
     np.testing.assert_allclose(qdot, reference, atol=1e-10)
     for lv, A in zip(levels, copies, strict=True):

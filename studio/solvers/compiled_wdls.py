@@ -1,0 +1,376 @@
+"""One level of the WDLS priority solver as a compiled (numba) kernel.
+
+:func:`wdls_level` does for one priority level what the loop body of
+:meth:`~studio.solvers.wdls.WDLSPrioritySolver.solve` does (the math is in the module
+docstring of :mod:`studio.solvers.wdls`): with ``M = Lq⁻¹ N`` (n × r, the remaining null
+space in q-space) and the joint velocities ``q̇`` so far, it forms the scaled level matrix
+``B = Ly A M`` of the active rows (``wy > 0``) and ``rhs = Ly (ẏ°d − A q̇)``, decomposes
+``B = W Vᵀ`` (``W = U S``) with a one-sided Jacobi SVD, applies the damping rule to
+``σmin`` (the k-th singular value, ``k = min(active rows, r)``), adds the damped step
+``M Σ_{σ_i > tol} v_i (u_iᵀ rhs) σ_i/(σ_i² + λ²)`` to ``q̇`` and replaces ``M`` by
+``M V_⊥`` (the directions at or below the rank tolerance).
+
+The SVD is another algorithm than the NumPy path's LAPACK ``dgesvd``, with the same
+accuracy (WDLS is not stiff: the results agree to ~1e-15 relative; see docs/solvers.md):
+one-sided (Hestenes) Jacobi rotates pairs of columns of ``B`` until every pair is
+orthogonal to ``max(rows, 4)·ε`` relative, accumulating the rotations in ``V`` (r × r,
+so ``V_⊥`` comes with it). Columns whose norm falls below ``1e-15 ‖B‖_F`` are numerically
+zero and are not rotated any more (a wide ``B`` has ``r − rows`` of them). ``B`` is scaled
+by its largest entry where that is outside ``[1e-100, 1e100]``, so that no square under-
+or overflows; the damped gain is computed as ``1/(σ + λ²/σ)``.
+
+The kernel declines (returns :data:`DECLINED`, the caller runs the NumPy path, which
+validates, raises and decides as before) on invalid input (shapes, ``wy < 0`` or NaN, a
+``wq`` that is not positive), non-finite values, or a Jacobi iteration that does not
+converge in :data:`MAX_SWEEPS` sweeps. Everything is called inside ``@numba.njit`` code or
+through :func:`wdls_level_kernel`.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable, Sequence
+
+import numba
+import numpy as np
+
+from studio.solvers.inequality_rows import inequality_rows_as_equalities
+from studio.solvers.levels import FloatArray, PriorityLevel
+
+__all__ = [
+    "DECLINED", "MAX_SWEEPS", "SOLVED", "WDLS_LEVEL_SIGNATURE", "CompiledWDLS", "WDLSResult",
+    "wdls_level_kernel",
+]
+
+#: Return value of :func:`wdls_level`: the level is done (``q``, ``M``, ``ctx`` updated).
+SOLVED = 0
+#: Return value of :func:`wdls_level`: not handled, run the NumPy path for the whole solve.
+DECLINED = 1
+#: Jacobi sweeps before the kernel declines (5–8 are typical for a 6 × 7 level).
+MAX_SWEEPS = 40
+#: ``ctx`` entries: the remaining null-space dimension r, the relative rank tolerance, the
+#: fixed damping (< 0: variable), ``dλ/2`` and ``dλ``.
+CTX_R, CTX_TOL, CTX_FIXED, CTX_HALF_D_LAMBDA, CTX_D_LAMBDA = range(5)
+_EPS = 2.220446049250313e-16
+_ZERO_COLUMN = 1e-30  # a column with ‖b‖² ≤ 1e-30 ‖B‖_F² is numerically zero
+_SCALE_LOW = 1e-100
+_SCALE_HIGH = 1e100
+
+
+@numba.njit(cache=True)
+def _begin(wq: FloatArray, q: FloatArray, M: FloatArray, ctx: FloatArray) -> bool:
+    """``q̇ = 0``, ``M = Lq⁻¹ = diag(1/√wq)`` (identity for an empty ``wq``), ``r = n``;
+    False for a ``wq`` of the wrong size or not in ``(0, inf]``."""
+    n = q.size
+    if wq.size != 0 and wq.size != n:
+        return False
+    M[:, :] = 0.0
+    for j in range(n):
+        q[j] = 0.0
+        if wq.size == 0:
+            M[j, j] = 1.0
+        else:
+            w = wq[j]
+            if not w > 0.0:  # also NaN
+                return False
+            M[j, j] = 1.0 / math.sqrt(w)  # 0 for inf: the joint is locked
+    ctx[CTX_R] = n
+    return True
+
+
+@numba.njit(cache=True)
+def _scaled_level(
+    A: FloatArray, ydot: FloatArray, wy: FloatArray, q: FloatArray, M: FloatArray, r: int,
+    count: int,
+) -> tuple[FloatArray, FloatArray]:
+    """``(Bt, rhs)``: ``Bt[c]`` is column c of ``B = Ly A M[:, :r]`` (active rows only),
+    ``rhs = Ly (ẏ°d − A q̇)``."""
+    m, n = A.shape
+    Bt = np.empty((r, count))
+    rhs = np.empty(count)
+    a = 0
+    for k in range(m):
+        if wy[k] > 0.0:
+            ly = math.sqrt(wy[k])
+            residual = ydot[k]
+            for j in range(n):
+                residual -= A[k, j] * q[j]
+            rhs[a] = ly * residual
+            for c in range(r):
+                total = 0.0
+                for j in range(n):
+                    total += A[k, j] * M[j, c]
+                Bt[c, a] = ly * total
+            a += 1
+    return Bt, rhs
+
+
+@numba.njit(cache=True)
+def _dot(x: FloatArray, y: FloatArray) -> float:
+    """``xᵀ y`` of two rows, summed in order (inlined: no BLAS call for a few entries)."""
+    total = 0.0
+    for a in range(x.size):
+        total += x[a] * y[a]
+    return total
+
+
+@numba.njit(cache=True)
+def jacobi_svd(Bt: FloatArray, V: FloatArray) -> bool:
+    """One-sided Jacobi: rotate the rows of ``Bt`` (the columns of B) until they are
+    mutually orthogonal, applying the same rotations to the rows of ``V`` (start: identity),
+    so that ``B Vᵀ_rows`` stays ``B_in V``. False if :data:`MAX_SWEEPS` do not suffice."""
+    r, count = Bt.shape
+    norms2 = np.empty(r)
+    tol = max(count, 4) * _EPS
+    for _sweep in range(MAX_SWEEPS):
+        fro2 = 0.0
+        for c in range(r):
+            norms2[c] = _dot(Bt[c], Bt[c])
+            fro2 += norms2[c]
+        zero2 = _ZERO_COLUMN * fro2
+        rotated = False
+        for p in range(r - 1):
+            bp_row = Bt[p]
+            vp_row = V[p]
+            for s in range(p + 1, r):
+                alpha = norms2[p]
+                beta = norms2[s]
+                if alpha <= zero2 or beta <= zero2:
+                    continue
+                bs_row = Bt[s]
+                gamma = _dot(bp_row, bs_row)
+                if abs(gamma) <= tol * math.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                cs = 1.0 / math.sqrt(1.0 + t * t)
+                sn = cs * t
+                for a in range(count):
+                    bp = bp_row[a]
+                    bs = bs_row[a]
+                    bp_row[a] = cs * bp - sn * bs
+                    bs_row[a] = sn * bp + cs * bs
+                vs_row = V[s]
+                for a in range(r):
+                    vp = vp_row[a]
+                    vs = vs_row[a]
+                    vp_row[a] = cs * vp - sn * vs
+                    vs_row[a] = sn * vp + cs * vs
+                norms2[p] = alpha - t * gamma
+                norms2[s] = beta + t * gamma
+        if not rotated:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _damping(sigma_min: float, ctx: FloatArray) -> float:
+    """λ: the fixed damping, or Maciejewski–Klein's (as ``wdls.variable_damping``)."""
+    fixed = float(ctx[CTX_FIXED])
+    if fixed >= 0.0:
+        return fixed
+    half = float(ctx[CTX_HALF_D_LAMBDA])
+    d_lambda = float(ctx[CTX_D_LAMBDA])
+    if sigma_min <= half:
+        return half
+    if sigma_min >= d_lambda:
+        return 0.0
+    return math.sqrt(sigma_min * (d_lambda - sigma_min))
+
+
+@numba.njit(cache=True)
+def _finite(values: FloatArray) -> bool:
+    for value in values.ravel():  # noqa: SIM110 (numba compiles no all(generator))
+        if not np.isfinite(value):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _active_rows(wy: FloatArray) -> int:
+    """The number of rows with ``wy > 0``; −1 if some ``wy`` is negative or NaN."""
+    count = 0
+    for w in wy:
+        if not w >= 0.0:
+            return -1
+        if w > 0.0:
+            count += 1
+    return count
+
+
+@numba.njit(cache=True)
+def wdls_level(
+    A: FloatArray, ydot: FloatArray, wy: FloatArray, wq: FloatArray, q: FloatArray,
+    M: FloatArray, ctx: FloatArray, diagnostics: FloatArray, i: int, last: bool,
+) -> int:
+    """Level ``i`` (``last``: the final one) of the WDLS solve; level 0 first initialises
+    ``q`` (n,), ``M`` (n × n) and ``ctx`` from ``wq`` ((n,) or (0,) for unit weights).
+    Writes ``(λ, σmin, rank)`` into ``diagnostics[i]``; returns :data:`SOLVED` or
+    :data:`DECLINED`."""
+    n = q.size
+    if i == 0 and not _begin(wq, q, M, ctx):
+        return DECLINED
+    m = A.shape[0]
+    if A.shape[1] != n or ydot.size != m or wy.size != m or i >= diagnostics.shape[0]:
+        return DECLINED
+    count = _active_rows(wy)
+    if count < 0:
+        return DECLINED
+    r = int(ctx[CTX_R])
+    diagnostics[i, 0] = 0.0
+    diagnostics[i, 1] = np.nan
+    diagnostics[i, 2] = 0.0
+    if r == 0 or count == 0:  # no rows, all switched off, or no null space left
+        return SOLVED
+    Bt, rhs = _scaled_level(A, ydot, wy, q, M, r, count)
+    if not (_finite(Bt) and _finite(rhs)):
+        return DECLINED
+    scale = np.abs(Bt).max()
+    if scale > _SCALE_HIGH or 0.0 < scale < _SCALE_LOW:
+        Bt /= scale
+    else:
+        scale = 1.0
+    V = np.eye(r)
+    if not jacobi_svd(Bt, V):
+        return DECLINED
+    sigma_hat = np.empty(r)
+    for c in range(r):
+        sigma_hat[c] = math.sqrt(_dot(Bt[c], Bt[c]))
+    order = np.argsort(-sigma_hat)
+    k = min(count, r)
+    sigma_max = scale * sigma_hat[order[0]]
+    sigma_min = scale * sigma_hat[order[k - 1]]
+    lam = _damping(sigma_min, ctx)
+    threshold = ctx[CTX_TOL] * (sigma_max if sigma_max > 1.0 else 1.0)
+    rank = 0
+    while rank < k and scale * sigma_hat[order[rank]] > threshold:
+        rank += 1
+    diagnostics[i, 0] = lam
+    diagnostics[i, 1] = sigma_min
+    diagnostics[i, 2] = rank
+    if rank == 0:
+        return SOLVED
+    return _step(Bt, V, rhs, sigma_hat, scale, order, rank, lam, q, M, r, last, ctx)
+
+
+@numba.njit(cache=True)
+def _step(
+    Bt: FloatArray, V: FloatArray, rhs: FloatArray, sigma_hat: FloatArray, scale: float,
+    order: np.ndarray, rank: int, lam: float, q: FloatArray, M: FloatArray, r: int,
+    last: bool, ctx: FloatArray,
+) -> int:
+    """``q̇ += M Σ_{t < rank} v_t (u_tᵀ rhs) σ_t/(σ_t² + λ²)`` and ``M ← M V_⊥``."""
+    n = q.size
+    dz = np.zeros(r)
+    for t in range(rank):
+        c = order[t]
+        sigma = scale * sigma_hat[c]
+        gain = 1.0 / sigma if lam == 0.0 else 1.0 / (sigma + lam * lam / sigma)
+        coefficient = _dot(Bt[c], rhs) / sigma_hat[c] * gain
+        for a in range(r):
+            dz[a] += coefficient * V[c, a]
+    step = np.zeros(n)
+    for j in range(n):
+        total = 0.0
+        for a in range(r):
+            total += M[j, a] * dz[a]
+        step[j] = total
+    if not _finite(step):
+        return DECLINED
+    q += step
+    remaining = r - rank
+    if remaining and not last:
+        basis = np.empty((n, remaining))
+        for t in range(remaining):
+            c = order[rank + t]
+            for j in range(n):
+                total = 0.0
+                for a in range(r):
+                    total += M[j, a] * V[c, a]
+                basis[j, t] = total
+        M[:, :remaining] = basis
+    ctx[CTX_R] = remaining
+    return SOLVED
+
+
+_MATRIX_ANY = numba.float64[:, :]
+_VECTOR_ANY = numba.float64[:]
+_VECTOR = numba.float64[::1]
+_MATRIX = numba.float64[:, ::1]
+
+#: The one signature of :func:`wdls_level`: A, ẏ°d and wy of any layout (float64).
+WDLS_LEVEL_SIGNATURE = numba.intp(
+    _MATRIX_ANY, _VECTOR_ANY, _VECTOR_ANY, _VECTOR_ANY, _VECTOR, _MATRIX, _VECTOR, _MATRIX,
+    numba.intp, numba.boolean,
+)
+
+
+@functools.cache
+def wdls_level_kernel() -> Callable[..., int]:
+    """:func:`wdls_level` compiled for :data:`WDLS_LEVEL_SIGNATURE` (or loaded from the
+    cache) once per process, further compilation disabled: a call with other argument types
+    raises ``TypeError`` instead of compiling inside a tick."""
+    wdls_level.compile(WDLS_LEVEL_SIGNATURE)
+    wdls_level.disable_compile()
+    kernel: Callable[..., int] = wdls_level
+    return kernel
+
+
+#: ``(q̇, λ per level, σmin per level, rank per level)`` of a compiled solve.
+WDLSResult = tuple[FloatArray, list[float], list[float], list[int]]
+
+
+class CompiledWDLS:
+    """The compiled level kernel of one WDLS solver and its buffers (``q̇``, ``M``, the
+    parameters and the diagnostics), reused from tick to tick."""
+
+    def __init__(self, rank_tolerance: float, fixed_damping: float | None, bound_max: float):
+        """Compile (or load) the kernel; ``fixed_damping`` None: the variable damping."""
+        self._kernel = wdls_level_kernel()
+        fixed = -1.0 if fixed_damping is None else fixed_damping
+        self._ctx = np.array([0.0, rank_tolerance, fixed, 0.5 / bound_max, 1.0 / bound_max])
+        self._no_wq = np.empty(0)
+        self._q = np.zeros(0)
+        self._M = np.zeros((0, 0))
+        self._diagnostics = np.zeros((4, 3))
+
+    def solve(
+        self, levels: Sequence[PriorityLevel], wq: FloatArray | None
+    ) -> WDLSResult | None:
+        """The WDLS solution of ``levels`` with joint weights ``wq`` and its diagnostics, or
+        None where the kernel declines (invalid input, other dtypes, non-finite values, no
+        levels): then the NumPy path must run."""
+        count = len(levels)
+        if count == 0:
+            return None
+        shape = levels[0].A.shape
+        if len(shape) != 2:
+            return None
+        n = shape[1]
+        q = self._q
+        if q.size != n:
+            q = self._q = np.zeros(n)
+            self._M = np.zeros((n, n))
+        if self._diagnostics.shape[0] < count:
+            self._diagnostics = np.zeros((count, 3))
+        diagnostics = self._diagnostics
+        kernel = self._kernel
+        M = self._M
+        ctx = self._ctx
+        weights = self._no_wq if wq is None else wq
+        last = count - 1
+        try:
+            for i, level in enumerate(levels):
+                ydot = level.ydot
+                wy = level.wy
+                if level.inequality is not None:
+                    ydot, wy = inequality_rows_as_equalities(level, ydot, wy)
+                if kernel(level.A, ydot, wy, weights, q, M, ctx, diagnostics, i, i == last):
+                    return None
+        except TypeError:  # arrays of another dtype or dimension than the signature's
+            return None
+        used = diagnostics[:count]
+        ranks = [int(rank) for rank in used[:, 2].tolist()]
+        return q.copy(), used[:, 0].tolist(), used[:, 1].tolist(), ranks
