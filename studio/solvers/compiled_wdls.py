@@ -35,11 +35,12 @@ from collections.abc import Callable, Sequence
 import numba
 import numpy as np
 
+from studio.solvers.compiled_svd import jacobi_svd, orthogonal_complement, row_dot
 from studio.solvers.inequality_rows import inequality_rows_as_equalities
 from studio.solvers.levels import FloatArray, PriorityLevel
 
 __all__ = [
-    "DECLINED", "MAX_SWEEPS", "SOLVED", "WDLS_LEVEL_SIGNATURE", "CompiledWDLS", "WDLSResult",
+    "DECLINED", "SOLVED", "WDLS_LEVEL_SIGNATURE", "CompiledWDLS", "WDLSResult",
     "wdls_level_kernel",
 ]
 
@@ -47,15 +48,9 @@ __all__ = [
 SOLVED = 0
 #: Return value of :func:`wdls_level`: not handled, run the NumPy path for the whole solve.
 DECLINED = 1
-#: Jacobi sweeps before the kernel declines (5–8 are typical for a 6 × 7 level).
-MAX_SWEEPS = 40
 #: ``ctx`` entries: the remaining null-space dimension r, the relative rank tolerance, the
 #: fixed damping (< 0: variable), ``dλ/2`` and ``dλ``.
 CTX_R, CTX_TOL, CTX_FIXED, CTX_HALF_D_LAMBDA, CTX_D_LAMBDA = range(5)
-_EPS = 2.220446049250313e-16
-_ZERO_COLUMN = 1e-30  # a column with ‖b‖² ≤ 1e-30 ‖B‖_F² is numerically zero
-_SCALE_LOW = 1e-100
-_SCALE_HIGH = 1e100
 
 
 @numba.njit(cache=True)
@@ -104,65 +99,6 @@ def _scaled_level(
                 Bt[c, a] = ly * total
             a += 1
     return Bt, rhs
-
-
-@numba.njit(cache=True)
-def _dot(x: FloatArray, y: FloatArray) -> float:
-    """``xᵀ y`` of two rows, summed in order (inlined: no BLAS call for a few entries)."""
-    total = 0.0
-    for a in range(x.size):
-        total += x[a] * y[a]
-    return total
-
-
-@numba.njit(cache=True)
-def jacobi_svd(Bt: FloatArray, V: FloatArray) -> bool:
-    """One-sided Jacobi: rotate the rows of ``Bt`` (the columns of B) until they are
-    mutually orthogonal, applying the same rotations to the rows of ``V`` (start: identity),
-    so that ``B Vᵀ_rows`` stays ``B_in V``. False if :data:`MAX_SWEEPS` do not suffice."""
-    r, count = Bt.shape
-    norms2 = np.empty(r)
-    tol = max(count, 4) * _EPS
-    for _sweep in range(MAX_SWEEPS):
-        fro2 = 0.0
-        for c in range(r):
-            norms2[c] = _dot(Bt[c], Bt[c])
-            fro2 += norms2[c]
-        zero2 = _ZERO_COLUMN * fro2
-        rotated = False
-        for p in range(r - 1):
-            bp_row = Bt[p]
-            vp_row = V[p]
-            for s in range(p + 1, r):
-                alpha = norms2[p]
-                beta = norms2[s]
-                if alpha <= zero2 or beta <= zero2:
-                    continue
-                bs_row = Bt[s]
-                gamma = _dot(bp_row, bs_row)
-                if abs(gamma) <= tol * math.sqrt(alpha * beta):
-                    continue
-                rotated = True
-                zeta = (beta - alpha) / (2.0 * gamma)
-                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                cs = 1.0 / math.sqrt(1.0 + t * t)
-                sn = cs * t
-                for a in range(count):
-                    bp = bp_row[a]
-                    bs = bs_row[a]
-                    bp_row[a] = cs * bp - sn * bs
-                    bs_row[a] = sn * bp + cs * bs
-                vs_row = V[s]
-                for a in range(r):
-                    vp = vp_row[a]
-                    vs = vs_row[a]
-                    vp_row[a] = cs * vp - sn * vs
-                    vs_row[a] = sn * vp + cs * vs
-                norms2[p] = alpha - t * gamma
-                norms2[s] = beta + t * gamma
-        if not rotated:
-            return True
-    return False
 
 
 @numba.njit(cache=True)
@@ -227,19 +163,48 @@ def wdls_level(
     Bt, rhs = _scaled_level(A, ydot, wy, q, M, r, count)
     if not (_finite(Bt) and _finite(rhs)):
         return DECLINED
-    scale = np.abs(Bt).max()
-    if scale > _SCALE_HIGH or 0.0 < scale < _SCALE_LOW:
+    largest = np.abs(Bt).max()
+    scale = 1.0
+    if largest > 0.0:  # scaled by a power of 2 (exact): no square under- or overflows
+        scale = 2.0 ** math.floor(math.log2(largest))
         Bt /= scale
-    else:
-        scale = 1.0
-    V = np.eye(r)
-    if not jacobi_svd(Bt, V):
-        return DECLINED
-    sigma_hat = np.empty(r)
-    for c in range(r):
-        sigma_hat[c] = math.sqrt(_dot(Bt[c], Bt[c]))
+    if count < r:  # wide: rotate the rows of B (count of them, no structural zeros)
+        X = Bt.T.copy()
+        G = np.eye(count)
+        if not jacobi_svd(X, G):
+            return DECLINED
+        sigma_hat, order, rank, lam = _spectrum(X, scale, count, ctx, diagnostics, i)
+        if rank == 0:
+            return SOLVED
+        dz = _wide_direction(X, G, rhs, sigma_hat, scale, order, rank, lam, r)
+        if last:
+            basis = np.empty((0, r))
+        else:
+            basis = orthogonal_complement(_unit_rows(X, sigma_hat, order, rank))
+    else:  # tall or square: rotate the columns of B, accumulating V (r × r)
+        V = np.eye(r)
+        if not jacobi_svd(Bt, V):
+            return DECLINED
+        sigma_hat, order, rank, lam = _spectrum(Bt, scale, r, ctx, diagnostics, i)
+        if rank == 0:
+            return SOLVED
+        dz = _tall_direction(Bt, V, rhs, sigma_hat, scale, order, rank, lam, r)
+        basis = V[order[rank:]]
+    return _advance(q, M, dz, basis, r, r - rank, last, ctx)
+
+
+@numba.njit(cache=True)
+def _spectrum(
+    X: FloatArray, scale: float, k: int, ctx: FloatArray, diagnostics: FloatArray, i: int
+) -> tuple[FloatArray, np.ndarray, int, float]:
+    """From the orthogonal rows of ``X`` (scaled by ``1/scale``): their norms ``σ̂``, the
+    order by decreasing σ, the rank among the first ``k`` and λ; the diagnostics of level
+    ``i``."""
+    rows = X.shape[0]
+    sigma_hat = np.empty(rows)
+    for c in range(rows):
+        sigma_hat[c] = math.sqrt(row_dot(X[c], X[c]))
     order = np.argsort(-sigma_hat)
-    k = min(count, r)
     sigma_max = scale * sigma_hat[order[0]]
     sigma_min = scale * sigma_hat[order[k - 1]]
     lam = _damping(sigma_min, ctx)
@@ -250,27 +215,63 @@ def wdls_level(
     diagnostics[i, 0] = lam
     diagnostics[i, 1] = sigma_min
     diagnostics[i, 2] = rank
-    if rank == 0:
-        return SOLVED
-    return _step(Bt, V, rhs, sigma_hat, scale, order, rank, lam, q, M, r, last, ctx)
+    return sigma_hat, order, rank, lam
 
 
 @numba.njit(cache=True)
-def _step(
+def _gain(sigma: float, lam: float) -> float:
+    """``σ/(σ² + λ²)``, without overflow of σ²."""
+    return 1.0 / sigma if lam == 0.0 else 1.0 / (sigma + lam * lam / sigma)
+
+
+@numba.njit(cache=True)
+def _tall_direction(
     Bt: FloatArray, V: FloatArray, rhs: FloatArray, sigma_hat: FloatArray, scale: float,
-    order: np.ndarray, rank: int, lam: float, q: FloatArray, M: FloatArray, r: int,
-    last: bool, ctx: FloatArray,
-) -> int:
-    """``q̇ += M Σ_{t < rank} v_t (u_tᵀ rhs) σ_t/(σ_t² + λ²)`` and ``M ← M V_⊥``."""
-    n = q.size
+    order: np.ndarray, rank: int, lam: float, r: int,
+) -> FloatArray:
+    """``Σ_{t < rank} v_t σ_t/(σ_t² + λ²) u_tᵀ rhs`` with ``u_t = B v_t/σ_t = Bt[c]/σ̂_c``."""
     dz = np.zeros(r)
     for t in range(rank):
         c = order[t]
-        sigma = scale * sigma_hat[c]
-        gain = 1.0 / sigma if lam == 0.0 else 1.0 / (sigma + lam * lam / sigma)
-        coefficient = _dot(Bt[c], rhs) / sigma_hat[c] * gain
+        coefficient = row_dot(Bt[c], rhs) / sigma_hat[c] * _gain(scale * sigma_hat[c], lam)
         for a in range(r):
             dz[a] += coefficient * V[c, a]
+    return dz
+
+
+@numba.njit(cache=True)
+def _wide_direction(
+    X: FloatArray, G: FloatArray, rhs: FloatArray, sigma_hat: FloatArray, scale: float,
+    order: np.ndarray, rank: int, lam: float, r: int,
+) -> FloatArray:
+    """The same step for ``B = Σ g_c σ_c v_cᵀ`` (``v_c = X[c]/σ̂_c``, ``u_c = G[c]``)."""
+    dz = np.zeros(r)
+    for t in range(rank):
+        c = order[t]
+        coefficient = row_dot(G[c], rhs) / sigma_hat[c] * _gain(scale * sigma_hat[c], lam)
+        for a in range(r):
+            dz[a] += coefficient * X[c, a]
+    return dz
+
+
+@numba.njit(cache=True)
+def _unit_rows(X: FloatArray, sigma_hat: FloatArray, order: np.ndarray, rank: int) -> FloatArray:
+    """The right singular vectors ``v_t = X[c]/σ̂_c`` of the first ``rank`` σ, as rows."""
+    P = np.empty((rank, X.shape[1]))
+    for t in range(rank):
+        c = order[t]
+        P[t] = X[c] / sigma_hat[c]
+    return P
+
+
+@numba.njit(cache=True)
+def _advance(
+    q: FloatArray, M: FloatArray, dz: FloatArray, basis: FloatArray, r: int, remaining: int,
+    last: bool, ctx: FloatArray,
+) -> int:
+    """``q̇ += M[:, :r] dz`` and, unless ``last``, ``M ← M[:, :r] basisᵀ`` (the remaining
+    null space, ``basis`` rows (remaining × r)); :data:`DECLINED` on a non-finite step."""
+    n = q.size
     step = np.zeros(n)
     for j in range(n):
         total = 0.0
@@ -280,17 +281,15 @@ def _step(
     if not _finite(step):
         return DECLINED
     q += step
-    remaining = r - rank
     if remaining and not last:
-        basis = np.empty((n, remaining))
+        new_M = np.empty((n, remaining))
         for t in range(remaining):
-            c = order[rank + t]
             for j in range(n):
                 total = 0.0
                 for a in range(r):
-                    total += M[j, a] * V[c, a]
-                basis[j, t] = total
-        M[:, :remaining] = basis
+                    total += M[j, a] * basis[t, a]
+                new_M[j, t] = total
+        M[:, :remaining] = new_M
     ctx[CTX_R] = remaining
     return SOLVED
 
