@@ -4,11 +4,15 @@ The solver runs in every 500 Hz control tick, whose budget for it is 50 µs, on 
 matrices (n = 7 joints), so the per-call overhead matters as much as the LAPACK work.
 
 Run with ``.venv/bin/python benchmarks/bench_wdls.py [repeats]``; every case reports the best
-of ``repeats`` (default 7) timings of 20000 calls.
+of ``repeats`` (default 7) timings of 20000 calls, of the compiled kernel (the default,
+:mod:`studio.solvers.compiled_wdls`) and of the NumPy path (``compiled=False``), measured
+alternately in one process, and their ratio.
 """
 
 from __future__ import annotations
 
+import functools
+import math
 import sys
 import timeit
 from collections.abc import Callable
@@ -42,20 +46,26 @@ def main(repeats: int = 7) -> None:
     unit = [PriorityLevel(A=one[0].A, ydot=one[0].ydot, wy=np.ones(6))]
     damped = [_damped_level(rng, n)]
     three = [_level(rng, 3, n), _level(rng, 2, n), _level(rng, 2, n)]
-    solver = WDLSPrioritySolver()
-    cases: dict[str, Callable[[], object]] = {
-        "1 level 6x7": lambda: solver.solve(one),
-        "1 level 6x7, wq": lambda: solver.solve(one, wq=wq),
-        "2 levels 6+7 rows, n=7": lambda: solver.solve(two),
-        "2 levels 6+7 rows, n=7, wq": lambda: solver.solve(two, wq=wq),
-        "1 level 6x7, all wy = 1": lambda: solver.solve(unit),
-        "1 level 6x7, damped": lambda: solver.solve(damped),
-        "3 levels 3+2+2 rows, n=7": lambda: solver.solve(three),
+    solvers = {"compiled": WDLSPrioritySolver(), "numpy": WDLSPrioritySolver(compiled=False)}
+    cases: dict[str, Callable[[WDLSPrioritySolver], object]] = {
+        "1 level 6x7": lambda s: s.solve(one),
+        "1 level 6x7, wq": lambda s: s.solve(one, wq=wq),
+        "2 levels 6+7 rows, n=7": lambda s: s.solve(two),
+        "2 levels 6+7 rows, n=7, wq": lambda s: s.solve(two, wq=wq),
+        "1 level 6x7, all wy = 1": lambda s: s.solve(unit),
+        "1 level 6x7, damped": lambda s: s.solve(damped),
+        "3 levels 3+2+2 rows, n=7": lambda s: s.solve(three),
     }
     number = 20000
+    print(f"{'case':32s} {'compiled':>9s} {'numpy':>9s}  ratio")
     for label, fn in cases.items():
-        best = min(timeit.repeat(fn, number=number, repeat=repeats)) / number
-        print(f"{label:32s} {best * 1e6:7.1f} µs")
+        best = {name: math.inf for name in solvers}
+        for _ in range(repeats):  # alternately, so that both see the same load
+            for name, solver in solvers.items():
+                seconds = timeit.timeit(functools.partial(fn, solver), number=number) / number
+                best[name] = min(best[name], seconds)
+        fast, slow = best["compiled"], best["numpy"]
+        print(f"{label:32s} {fast * 1e6:6.1f} µs {slow * 1e6:6.1f} µs  {slow / fast:5.2f}")
 
 
 if __name__ == "__main__":

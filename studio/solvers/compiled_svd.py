@@ -46,10 +46,13 @@ def row_dot(x: FloatArray, y: FloatArray) -> float:
 def jacobi_svd(Bt: FloatArray, V: FloatArray) -> bool:
     """One-sided Jacobi on the rows of ``Bt`` (k × p), the rotations accumulated in the rows
     of ``V`` (k × k, the identity on entry); see the module docstring. False if
-    :data:`MAX_SWEEPS` sweeps do not suffice."""
+    :data:`MAX_SWEEPS` sweeps do not suffice. ``Bt`` should be scaled to a largest entry
+    of order 1 (the WDLS kernel scales it by a power of 2), so that no product of squared
+    norms under- or overflows."""
     r, count = Bt.shape
     norms2 = np.empty(r)
     tol = max(count, 4) * _EPS
+    tol2 = tol * tol
     for _sweep in range(MAX_SWEEPS):
         fro2 = 0.0
         for c in range(r):
@@ -67,7 +70,7 @@ def jacobi_svd(Bt: FloatArray, V: FloatArray) -> bool:
                     continue
                 bs_row = Bt[s]
                 gamma = row_dot(bp_row, bs_row)
-                if abs(gamma) <= tol * math.sqrt(alpha * beta):
+                if gamma * gamma <= tol2 * alpha * beta:  # |γ| ≤ tol √(αβ), without a √
                     continue
                 rotated = True
                 zeta = (beta - alpha) / (2.0 * gamma)

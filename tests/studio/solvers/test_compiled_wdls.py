@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from studio.solvers.compiled_wdls import jacobi_svd
+from studio.solvers.compiled_svd import jacobi_svd, orthogonal_complement
 from studio.solvers.levels import PriorityLevel
 from studio.solvers.wdls import DEFAULT_BOUND_MAX, WDLSPrioritySolver
 
@@ -77,6 +77,16 @@ def test_jacobi_svd_is_an_svd(shape: tuple[int, int], seed: int) -> None:
     np.testing.assert_allclose(gram - np.diag(np.diag(gram)), 0.0, atol=1e-13)
     sigma = np.sort(np.sqrt(np.diag(gram)))[::-1][: min(shape)]
     np.testing.assert_allclose(sigma, np.linalg.svd(B, compute_uv=False), atol=1e-14 * sigma[0])
+
+
+@pytest.mark.parametrize(("k", "p"), [(1, 2), (1, 7), (3, 7), (6, 7), (4, 12)])
+def test_orthogonal_complement(k: int, p: int) -> None:
+    rng = np.random.default_rng(k * 100 + p)
+    P = np.linalg.qr(rng.standard_normal((p, k)))[0].T.copy()  # k orthonormal rows
+    basis = orthogonal_complement(P)
+    assert basis.shape == (p - k, p)
+    full = np.vstack([P, basis])
+    np.testing.assert_allclose(full @ full.T, np.eye(p), atol=1e-14)
 
 
 @pytest.mark.parametrize("damping", ["variable", 0.0, 0.3])
