@@ -11,19 +11,21 @@ space in q-space) and the joint velocities ``q̇`` so far, it forms the scaled l
 ``M V_⊥`` (the directions at or below the rank tolerance).
 
 The SVD is another algorithm than the NumPy path's LAPACK ``dgesvd``, with the same
-accuracy (WDLS is not stiff: the results agree to ~1e-15 relative; see docs/solvers.md):
-one-sided (Hestenes) Jacobi rotates pairs of columns of ``B`` until every pair is
-orthogonal to ``max(rows, 4)·ε`` relative, accumulating the rotations in ``V`` (r × r,
-so ``V_⊥`` comes with it). Columns whose norm falls below ``1e-15 ‖B‖_F`` are numerically
-zero and are not rotated any more (a wide ``B`` has ``r − rows`` of them). ``B`` is scaled
-by its largest entry where that is outside ``[1e-100, 1e100]``, so that no square under-
-or overflows; the damped gain is computed as ``1/(σ + λ²/σ)``.
+accuracy (WDLS is not stiff: the results agree to rounding, ~1e-15 relative on well-conditioned
+levels; see docs/solvers.md):
+the one-sided Jacobi SVD of :mod:`studio.solvers.compiled_svd`, on the rows of a wide ``B``
+(fewer active rows than null-space directions; the null space left is then the Householder
+complement of the used right singular vectors) and on the columns of a tall or square one
+(accumulating ``V``, r × r, whose columns at or below the tolerance are ``V_⊥``). ``B`` is
+scaled by a power of 2 (exact) to a largest entry in [1, 2); the damped gain is computed
+as ``1/(σ + λ²/σ)``.
 
 The kernel declines (returns :data:`DECLINED`, the caller runs the NumPy path, which
 validates, raises and decides as before) on invalid input (shapes, ``wy < 0`` or NaN, a
-``wq`` that is not positive), non-finite values, or a Jacobi iteration that does not
-converge in :data:`MAX_SWEEPS` sweeps. Everything is called inside ``@numba.njit`` code or
-through :func:`wdls_level_kernel`.
+``wq`` that is not positive), non-finite values, a level larger than :data:`MAX_ROTATED`
+(there LAPACK is faster), or a Jacobi iteration that does not
+converge in ``compiled_svd.MAX_SWEEPS`` sweeps. :class:`CompiledWDLS` runs the levels of a
+solve through :func:`wdls_level_kernel` with buffers reused from tick to tick.
 """
 
 from __future__ import annotations
@@ -34,13 +36,13 @@ from collections.abc import Callable, Sequence
 
 import numba
 import numpy as np
+from numpy.typing import NDArray
 
 from studio.solvers.compiled_svd import jacobi_svd, orthogonal_complement, row_dot
-from studio.solvers.inequality_rows import inequality_rows_as_equalities
 from studio.solvers.levels import FloatArray, PriorityLevel
 
 __all__ = [
-    "DECLINED", "SOLVED", "WDLS_LEVEL_SIGNATURE", "CompiledWDLS", "WDLSResult",
+    "DECLINED", "MAX_ROTATED", "SOLVED", "WDLS_LEVEL_SIGNATURE", "CompiledWDLS", "WDLSResult",
     "wdls_level_kernel",
 ]
 
@@ -48,6 +50,11 @@ __all__ = [
 SOLVED = 0
 #: Return value of :func:`wdls_level`: not handled, run the NumPy path for the whole solve.
 DECLINED = 1
+#: The kernel declines a level whose ``min(active rows, r)`` exceeds this: the Jacobi SVD's
+#: cost grows with its square times the sweeps, and beyond ~16–24 LAPACK's ``dgesvd`` is
+#: faster (measured: N Pandas side by side, n = 7 N: 3× faster for N = 1, 1.3× for N = 4,
+#: 1.7× slower for N = 8 with 24 rows on 56 joints).
+MAX_ROTATED = 16
 #: ``ctx`` entries: the remaining null-space dimension r, the relative rank tolerance, the
 #: fixed damping (< 0: variable), ``dλ/2`` and ``dλ``.
 CTX_R, CTX_TOL, CTX_FIXED, CTX_HALF_D_LAMBDA, CTX_D_LAMBDA = range(5)
@@ -125,6 +132,31 @@ def _finite(values: FloatArray) -> bool:
 
 
 @numba.njit(cache=True)
+def _as_equalities(
+    ydot: FloatArray, wy: FloatArray, flags: NDArray[np.bool_], ydot_min: FloatArray,
+    ydot_max: FloatArray,
+) -> tuple[FloatArray, FloatArray, bool]:
+    """``(ẏ°d, wy, ok)`` with the inequality rows (``flags``; none if empty) as equalities
+    toward the nearest bound or switched off, as ``inequality_rows_as_equalities``; ok is
+    False for flags or bounds of the wrong size."""
+    m = ydot.size
+    target = ydot.copy()
+    weight = wy.copy()
+    if flags.size == 0:
+        return target, weight, True
+    if flags.size != m or ydot_min.size != m or ydot_max.size != m:
+        return target, weight, False
+    for k in range(m):
+        if flags[k]:
+            below = ydot_min[k] > 0.0  # must increase toward ẏmin
+            above = ydot_max[k] < 0.0  # must decrease toward ẏmax
+            target[k] = ydot_min[k] if below else (ydot_max[k] if above else 0.0)
+            if not (below or above):
+                weight[k] = 0.0
+    return target, weight, True
+
+
+@numba.njit(cache=True)
 def _active_rows(wy: FloatArray) -> int:
     """The number of rows with ``wy > 0``; −1 if some ``wy`` is negative or NaN."""
     count = 0
@@ -138,10 +170,12 @@ def _active_rows(wy: FloatArray) -> int:
 
 @numba.njit(cache=True)
 def wdls_level(
-    A: FloatArray, ydot: FloatArray, wy: FloatArray, wq: FloatArray, q: FloatArray,
+    A: FloatArray, ydot_in: FloatArray, wy_in: FloatArray, flags: NDArray[np.bool_],
+    ydot_min: FloatArray, ydot_max: FloatArray, wq: FloatArray, q: FloatArray,
     M: FloatArray, ctx: FloatArray, diagnostics: FloatArray, i: int, last: bool,
 ) -> int:
-    """Level ``i`` (``last``: the final one) of the WDLS solve; level 0 first initialises
+    """Level ``i`` (``last``: the final one) of the WDLS solve, its inequality rows
+    ``flags`` with ``ydot_min``/``ydot_max`` (all (0,) for none); level 0 first initialises
     ``q`` (n,), ``M`` (n × n) and ``ctx`` from ``wq`` ((n,) or (0,) for unit weights).
     Writes ``(λ, σmin, rank)`` into ``diagnostics[i]``; returns :data:`SOLVED` or
     :data:`DECLINED`."""
@@ -149,7 +183,10 @@ def wdls_level(
     if i == 0 and not _begin(wq, q, M, ctx):
         return DECLINED
     m = A.shape[0]
-    if A.shape[1] != n or ydot.size != m or wy.size != m or i >= diagnostics.shape[0]:
+    if A.shape[1] != n or ydot_in.size != m or wy_in.size != m or i >= diagnostics.shape[0]:
+        return DECLINED
+    ydot, wy, ok = _as_equalities(ydot_in, wy_in, flags, ydot_min, ydot_max)
+    if not ok:
         return DECLINED
     count = _active_rows(wy)
     if count < 0:
@@ -160,6 +197,8 @@ def wdls_level(
     diagnostics[i, 2] = 0.0
     if r == 0 or count == 0:  # no rows, all switched off, or no null space left
         return SOLVED
+    if min(count, r) > MAX_ROTATED:
+        return DECLINED  # LAPACK's SVD is faster there
     Bt, rhs = _scaled_level(A, ydot, wy, q, M, r, count)
     if not (_finite(Bt) and _finite(rhs)):
         return DECLINED
@@ -301,8 +340,8 @@ _MATRIX = numba.float64[:, ::1]
 
 #: The one signature of :func:`wdls_level`: A, ẏ°d and wy of any layout (float64).
 WDLS_LEVEL_SIGNATURE = numba.intp(
-    _MATRIX_ANY, _VECTOR_ANY, _VECTOR_ANY, _VECTOR_ANY, _VECTOR, _MATRIX, _VECTOR, _MATRIX,
-    numba.intp, numba.boolean,
+    _MATRIX_ANY, _VECTOR_ANY, _VECTOR_ANY, numba.boolean[:], _VECTOR_ANY, _VECTOR_ANY,
+    _VECTOR_ANY, _VECTOR, _MATRIX, _VECTOR, _MATRIX, numba.intp, numba.boolean,
 )
 
 
@@ -331,6 +370,7 @@ class CompiledWDLS:
         fixed = -1.0 if fixed_damping is None else fixed_damping
         self._ctx = np.array([0.0, rank_tolerance, fixed, 0.5 / bound_max, 1.0 / bound_max])
         self._no_wq = np.empty(0)
+        self._no_flags = np.zeros(0, dtype=bool)
         self._q = np.zeros(0)
         self._M = np.zeros((0, 0))
         self._diagnostics = np.zeros((4, 3))
@@ -360,13 +400,19 @@ class CompiledWDLS:
         ctx = self._ctx
         weights = self._no_wq if wq is None else wq
         last = count - 1
+        none = self._no_wq
+        no_flags = self._no_flags
         try:
             for i, level in enumerate(levels):
-                ydot = level.ydot
-                wy = level.wy
-                if level.inequality is not None:
-                    ydot, wy = inequality_rows_as_equalities(level, ydot, wy)
-                if kernel(level.A, ydot, wy, weights, q, M, ctx, diagnostics, i, i == last):
+                flags = level.inequality
+                low = level.ydot_min
+                high = level.ydot_max
+                if flags is None or low is None or high is None:
+                    flags, low, high = no_flags, none, none  # no inequality rows
+                if kernel(
+                    level.A, level.ydot, level.wy, flags, low, high, weights, q, M, ctx,
+                    diagnostics, i, i == last,
+                ):
                     return None
         except TypeError:  # arrays of another dtype or dimension than the signature's
             return None
