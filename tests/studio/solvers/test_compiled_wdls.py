@@ -15,6 +15,7 @@ import pytest
 from numpy.typing import NDArray
 
 from studio.solvers.compiled_svd import jacobi_svd, orthogonal_complement
+from studio.solvers.compiled_wdls import MAX_ROTATED
 from studio.solvers.levels import PriorityLevel
 from studio.solvers.wdls import DEFAULT_BOUND_MAX, WDLSPrioritySolver
 
@@ -250,3 +251,15 @@ def test_results_are_fresh_arrays() -> None:
     expected = first.copy()
     first += 1.0
     np.testing.assert_array_equal(solver.solve(levels), expected)
+
+
+def test_large_levels_go_to_lapack() -> None:
+    """A level with more than MAX_ROTATED rows and directions is LAPACK's (faster there)."""
+    rng = np.random.default_rng(13)
+    levels = [level(rng, rng.standard_normal((MAX_ROTATED + 1, 30)))]
+    solver = WDLSPrioritySolver()
+    np.testing.assert_array_equal(
+        solver.solve(levels), WDLSPrioritySolver(compiled=False).solve(levels)
+    )
+    assert solver.compiled_solves == 0
+    assert_same_as_numpy([level(rng, rng.standard_normal((MAX_ROTATED, 30)))])
