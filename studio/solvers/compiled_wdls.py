@@ -416,6 +416,5 @@ class CompiledWDLS:
                     return None
         except TypeError:  # arrays of another dtype or dimension than the signature's
             return None
-        used = diagnostics[:count]
-        ranks = [int(rank) for rank in used[:, 2].tolist()]
-        return q.copy(), used[:, 0].tolist(), used[:, 1].tolist(), ranks
+        damping, sigma_min, ranks = diagnostics[:count].T.tolist()
+        return q.copy(), damping, sigma_min, list(map(int, ranks))
