@@ -24,27 +24,24 @@ The kernel declines (returns :data:`DECLINED`, the caller runs the NumPy path, w
 validates, raises and decides as before) on invalid input (shapes, ``wy < 0`` or NaN, a
 ``wq`` that is not positive), non-finite values, a level larger than :data:`MAX_ROTATED`
 (there LAPACK is faster), or a Jacobi iteration that does not
-converge in ``compiled_svd.MAX_SWEEPS`` sweeps. :class:`CompiledWDLS` runs the levels of a
-solve through :func:`wdls_level_kernel` with buffers reused from tick to tick.
+converge in ``compiled_svd.MAX_SWEEPS`` sweeps. :class:`~studio.solvers.compiled_wdls_solve.
+CompiledWDLS` runs the levels of a solve through :func:`wdls_level_kernel`.
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from studio.solvers.compiled_svd import jacobi_svd, orthogonal_complement, row_dot
-from studio.solvers.levels import FloatArray, PriorityLevel
+from studio.solvers.levels import FloatArray
 
-__all__ = [
-    "DECLINED", "MAX_ROTATED", "SOLVED", "WDLS_LEVEL_SIGNATURE", "CompiledWDLS", "WDLSResult",
-    "wdls_level_kernel",
-]
+__all__ = ["DECLINED", "MAX_ROTATED", "SOLVED", "WDLS_LEVEL_SIGNATURE", "wdls_level_kernel"]
 
 #: Return value of :func:`wdls_level`: the level is done (``q``, ``M``, ``ctx`` updated).
 SOLVED = 0
@@ -354,67 +351,3 @@ def wdls_level_kernel() -> Callable[..., int]:
     wdls_level.disable_compile()
     kernel: Callable[..., int] = wdls_level
     return kernel
-
-
-#: ``(q̇, λ per level, σmin per level, rank per level)`` of a compiled solve.
-WDLSResult = tuple[FloatArray, list[float], list[float], list[int]]
-
-
-class CompiledWDLS:
-    """The compiled level kernel of one WDLS solver and its buffers (``q̇``, ``M``, the
-    parameters and the diagnostics), reused from tick to tick."""
-
-    def __init__(self, rank_tolerance: float, fixed_damping: float | None, bound_max: float):
-        """Compile (or load) the kernel; ``fixed_damping`` None: the variable damping."""
-        self._kernel = wdls_level_kernel()
-        fixed = -1.0 if fixed_damping is None else fixed_damping
-        self._ctx = np.array([0.0, rank_tolerance, fixed, 0.5 / bound_max, 1.0 / bound_max])
-        self._no_wq = np.empty(0)
-        self._no_flags = np.zeros(0, dtype=bool)
-        self._q = np.zeros(0)
-        self._M = np.zeros((0, 0))
-        self._diagnostics = np.zeros((4, 3))
-
-    def solve(
-        self, levels: Sequence[PriorityLevel], wq: FloatArray | None
-    ) -> WDLSResult | None:
-        """The WDLS solution of ``levels`` with joint weights ``wq`` and its diagnostics, or
-        None where the kernel declines (invalid input, other dtypes, non-finite values, no
-        levels): then the NumPy path must run."""
-        count = len(levels)
-        if count == 0:
-            return None
-        shape = levels[0].A.shape
-        if len(shape) != 2:
-            return None
-        n = shape[1]
-        q = self._q
-        if q.size != n:
-            q = self._q = np.zeros(n)
-            self._M = np.zeros((n, n))
-        if self._diagnostics.shape[0] < count:
-            self._diagnostics = np.zeros((count, 3))
-        diagnostics = self._diagnostics
-        kernel = self._kernel
-        M = self._M
-        ctx = self._ctx
-        weights = self._no_wq if wq is None else wq
-        last = count - 1
-        none = self._no_wq
-        no_flags = self._no_flags
-        try:
-            for i, level in enumerate(levels):
-                flags = level.inequality
-                low = level.ydot_min
-                high = level.ydot_max
-                if flags is None or low is None or high is None:
-                    flags, low, high = no_flags, none, none  # no inequality rows
-                if kernel(
-                    level.A, level.ydot, level.wy, flags, low, high, weights, q, M, ctx,
-                    diagnostics, i, i == last,
-                ):
-                    return None
-        except TypeError:  # arrays of another dtype or dimension than the signature's
-            return None
-        damping, sigma_min, ranks = diagnostics[:count].T.tolist()
-        return q.copy(), damping, sigma_min, list(map(int, ranks))

@@ -80,7 +80,7 @@ from studio.solvers.levels import FloatArray, PriorityLevel
 from studio.solvers.reports import SolveReport
 
 if TYPE_CHECKING:
-    from studio.solvers.compiled_wdls import CompiledWDLS
+    from studio.solvers.compiled_wdls_solve import CompiledWDLS
 
 __all__ = ["DEFAULT_BOUND_MAX", "WDLSPrioritySolver", "variable_damping"]
 
@@ -104,7 +104,7 @@ def compiled_wdls(
     compiled or loaded from numba's cache; solvers build it in their constructor, so that
     neither numba's import nor the compilation falls into a control tick."""
     # deferred: numba is imported only where a compiled solver is built
-    from studio.solvers.compiled_wdls import CompiledWDLS
+    from studio.solvers.compiled_wdls_solve import CompiledWDLS
 
     return CompiledWDLS(rank_tolerance, fixed_damping, bound_max)
 

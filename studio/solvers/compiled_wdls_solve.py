@@ -1,0 +1,80 @@
+"""The WDLS solve through the compiled level kernel, with buffers reused from tick to tick.
+
+:class:`CompiledWDLS` runs :func:`~studio.solvers.compiled_wdls.wdls_level` for the levels
+of one solve and returns the result with the diagnostics, or None where the kernel declines
+(then :class:`~studio.solvers.wdls.WDLSPrioritySolver` runs its NumPy path).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from studio.solvers.compiled_wdls import wdls_level_kernel
+from studio.solvers.levels import FloatArray, PriorityLevel
+
+__all__ = ["CompiledWDLS", "WDLSResult"]
+
+#: ``(q̇, λ per level, σmin per level, rank per level)`` of a compiled solve.
+WDLSResult = tuple[FloatArray, list[float], list[float], list[int]]
+
+
+class CompiledWDLS:
+    """The compiled level kernel of one WDLS solver and its buffers (``q̇``, ``M``, the
+    parameters and the diagnostics), reused from tick to tick."""
+
+    def __init__(self, rank_tolerance: float, fixed_damping: float | None, bound_max: float):
+        """Compile (or load) the kernel; ``fixed_damping`` None: the variable damping."""
+        self._kernel = wdls_level_kernel()
+        fixed = -1.0 if fixed_damping is None else fixed_damping
+        self._ctx = np.array([0.0, rank_tolerance, fixed, 0.5 / bound_max, 1.0 / bound_max])
+        self._no_wq = np.empty(0)
+        self._no_flags = np.zeros(0, dtype=bool)
+        self._q = np.zeros(0)
+        self._M = np.zeros((0, 0))
+        self._diagnostics = np.zeros((4, 3))
+
+    def solve(
+        self, levels: Sequence[PriorityLevel], wq: FloatArray | None
+    ) -> WDLSResult | None:
+        """The WDLS solution of ``levels`` with joint weights ``wq`` and its diagnostics, or
+        None where the kernel declines (invalid input, other dtypes, non-finite values, no
+        levels): then the NumPy path must run."""
+        count = len(levels)
+        if count == 0:
+            return None
+        shape = levels[0].A.shape
+        if len(shape) != 2:
+            return None
+        n = shape[1]
+        q = self._q
+        if q.size != n:
+            q = self._q = np.zeros(n)
+            self._M = np.zeros((n, n))
+        if self._diagnostics.shape[0] < count:
+            self._diagnostics = np.zeros((count, 3))
+        diagnostics = self._diagnostics
+        kernel = self._kernel
+        M = self._M
+        ctx = self._ctx
+        weights = self._no_wq if wq is None else wq
+        last = count - 1
+        none = self._no_wq
+        no_flags = self._no_flags
+        try:
+            for i, level in enumerate(levels):
+                flags = level.inequality
+                low = level.ydot_min
+                high = level.ydot_max
+                if flags is None or low is None or high is None:
+                    flags, low, high = no_flags, none, none  # no inequality rows
+                if kernel(
+                    level.A, level.ydot, level.wy, flags, low, high, weights, q, M, ctx,
+                    diagnostics, i, i == last,
+                ):
+                    return None
+        except TypeError:  # arrays of another dtype or dimension than the signature's
+            return None
+        damping, sigma_min, ranks = diagnostics[:count].T.tolist()
+        return q.copy(), damping, sigma_min, list(map(int, ranks))
