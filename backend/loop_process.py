@@ -57,13 +57,18 @@ from backend.realtime import (
     other_cpus,
     set_process_cpus,
 )
+from backend.record_period import recording_bucket
 from backend.runner import Runner
 from backend.session_skills import build_studio_parts
 from backend.state import LiveFrame
 from studio.project.schema import ProjectSpec
 
-#: Frames that may wait for the sender (32 ms at 125 Hz); the oldest are dropped.
+#: Frames that may wait for the sender (32 ms at 125 Hz); the oldest are dropped, except
+#: the first frame of each recording period (the run's recording keeps those).
 MAX_PENDING_FRAMES = 4
+#: Recording frames that may wait besides (64 × 40 ms: 2.5 s of simulated time); beyond,
+#: the oldest is dropped too (a loop that cannot send for that long loses recording).
+MAX_PENDING_RECORDED = 64
 #: Longest wait [s] of the sender for the loop's idle time before it encodes anyway (a
 #: loop whose tick leaves no window must still have frames sent; measured at 1 kHz on
 #: laser_tracing: 3 ms kept every frame and missed 8.9 % of the deadlines, 10 ms with 4
@@ -159,16 +164,21 @@ class ChildLink:
     thread's next tick is far enough away (:meth:`Runner.wait_for_idle` with 1.5 × the
     encoding's running mean, waiting at most :data:`IDLE_WAIT_LIMIT_S`), so the encoding
     falls in the loop's idle time. Frames wait in a ring of :data:`MAX_PENDING_FRAMES`:
-    when the sender falls behind, the oldest are dropped (the stream stays fresh). A
+    when the sender falls behind, the oldest are dropped (the stream stays fresh), except
+    the first frame of each recording period (:func:`~backend.record_period.
+    recording_bucket`; up to :data:`MAX_PENDING_RECORDED` of them), which the web side's
+    recorder keeps: a loaded machine delays the recording but leaves no hole in it. A
     command's result goes after the newest frame published before it (older waiting
-    frames are dropped then), so the web side reads the state the command left."""
+    frames are dropped then, recording frames sent first), so the web side reads the
+    state the command left."""
 
     def __init__(self, conn: Connection, runner: Runner) -> None:
         self.conn = conn
         self.runner = runner
         self._outbox: queue.SimpleQueue[bytes | _Result | None] = queue.SimpleQueue()
-        self._frames: collections.deque[LiveFrame] = collections.deque(
-            maxlen=MAX_PENDING_FRAMES)
+        #: waiting frames, oldest first, each with whether the recording keeps it
+        self._frames: collections.deque[tuple[LiveFrame, bool]] = collections.deque()
+        self._last_bucket = -1
         self._lock = threading.Lock()
         self._sent_spec: ProjectSpec = runner.spec
         self.dropped_frames = 0
@@ -193,22 +203,43 @@ class ChildLink:
 
     def frame_published(self, frame: LiveFrame) -> None:
         """The runner's publish listener (control thread): queue ``frame``."""
+        bucket = recording_bucket(frame.snapshot.steps, frame.rate_hz)
+        recorded = bucket != self._last_bucket
+        self._last_bucket = bucket
         with self._lock:
-            if len(self._frames) == MAX_PENDING_FRAMES:
-                self.dropped_frames += 1
-            self._frames.append(frame)
+            self._frames.append((frame, recorded))
+            self._drop_over_limits()
         self._outbox.put(FRAME_TOKEN)
 
-    def _next_frame(self, *, newest: bool) -> LiveFrame | None:
+    def _drop_over_limits(self) -> None:
+        """Drop the oldest waiting frames beyond the limits (the lock held); the newest
+        frame always stays (the live view shows it)."""
+        frames = self._frames
+        if len(frames) <= MAX_PENDING_FRAMES:
+            return
+        for index in range(len(frames) - 1):
+            if not frames[index][1]:
+                del frames[index]
+                self.dropped_frames += 1
+                return
+        if len(frames) > MAX_PENDING_RECORDED:
+            frames.popleft()
+            self.dropped_frames += 1
+
+    def _next_frames(self, *, newest: bool) -> list[LiveFrame]:
+        """The oldest waiting frame; with ``newest``, every waiting recording frame and
+        the newest one (the others are dropped)."""
         with self._lock:
             if not self._frames:
-                return None
-            if newest:
-                self.dropped_frames += len(self._frames) - 1
-                frame = self._frames[-1]
-                self._frames.clear()
-                return frame
-            return self._frames.popleft()
+                return []
+            if not newest:
+                return [self._frames.popleft()[0]]
+            last = len(self._frames) - 1
+            kept = [frame for index, (frame, recorded) in enumerate(self._frames)
+                    if recorded or index == last]
+            self.dropped_frames += len(self._frames) - len(kept)
+            self._frames.clear()
+            return kept
 
     def _send_frame(self, frame: LiveFrame) -> None:
         self.runner.wait_for_idle(1.5 * self.encode_mean_s, limit_s=IDLE_WAIT_LIMIT_S)
@@ -229,12 +260,10 @@ class ChildLink:
         try:
             while (item := self._outbox.get()) is not None:
                 if item is FRAME_TOKEN:
-                    frame = self._next_frame(newest=False)
-                    if frame is not None:
+                    for frame in self._next_frames(newest=False):
                         self._send_frame(frame)
                 elif isinstance(item, _Result):
-                    frame = self._next_frame(newest=True)
-                    if frame is not None:
+                    for frame in self._next_frames(newest=True):
                         self._send_frame(frame)
                     self.runner.wait_for_idle(1.5 * self.encode_mean_s,
                                               limit_s=IDLE_WAIT_LIMIT_S)

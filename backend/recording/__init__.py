@@ -7,9 +7,9 @@ breakpoints on FSM states and events pause the run.
 * :mod:`~backend.recording.format` — the file format of an exported recording.
 """
 
+from backend.record_period import RECORD_PERIOD_S
 from backend.recording.format import RECORDING_FORMAT, frame_from_dict, frame_to_dict
 from backend.recording.recorder import (
-    RECORD_PERIOD_S,
     RECORDING_FRAMES,
     Breakpoints,
     Recorder,

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from backend.record_period import RECORD_PERIOD_S, recording_bucket
 from backend.recording.format import (
     RECORDING_FORMAT,
     RECORDING_VERSION,
@@ -37,8 +38,6 @@ from backend.recording.format import (
 from backend.session import Session
 from backend.state import EventRecord, LiveFrame, RunState
 
-#: Simulated time [s] between two recorded frames (a whole number of ticks at 500 Hz).
-RECORD_PERIOD_S = 0.04
 #: Frames kept (the ring buffer's cap): 6000 × 0.04 s = 4 minutes of simulated time.
 RECORDING_FRAMES = 6000
 #: Events kept with a recording.
@@ -114,8 +113,7 @@ class Recorder:
             self._events.clear()
             self._bucket = -1
         self._last_time = snapshot.time
-        every = max(1, round(frame.rate_hz * RECORD_PERIOD_S))
-        bucket = snapshot.steps // every
+        bucket = recording_bucket(snapshot.steps, frame.rate_hz)
         if bucket != self._bucket:
             self._bucket = bucket
             self._frames.append(frame)
