@@ -69,21 +69,8 @@ def cholesky_upper(M: FloatArray) -> tuple[FloatArray, int]:
 @numba.njit(cache=True)
 def cholesky_solve(F: FloatArray, rhs: FloatArray) -> FloatArray:
     """``dpotrs('U')`` with the factor of :func:`cholesky_upper`: a fresh solution of (k,)."""
-    k = F.shape[0]
     x = rhs.copy()
-    uplo = np.full(1, _UPPER, dtype=np.uint8)
-    ints = np.full(5, k, dtype=np.int32)  # n, nrhs, lda, ldb, info
-    ints[1] = 1
-    _dpotrs(
-        uplo.ctypes,
-        ints[0:1].ctypes,
-        ints[1:2].ctypes,
-        F.ctypes,
-        ints[2:3].ctypes,
-        x.ctypes,
-        ints[3:4].ctypes,
-        ints[4:5].ctypes,
-    )
+    _potrs_in_place(F, x, F.shape[0], 1)
     return x
 
 
@@ -108,6 +95,14 @@ def cholesky_solve_many(F: FloatArray, B: FloatArray) -> FloatArray:
     for i in range(k):
         for c in range(count):
             Y[c, i] = B[i, c]
+    _potrs_in_place(F, Y, k, count)
+    return Y
+
+
+@numba.njit(cache=True)
+def _potrs_in_place(F: FloatArray, X: FloatArray, k: int, count: int) -> None:
+    """``dpotrs('U')`` of the (k, k) factor ``F`` on ``count`` right-hand sides stored
+    column after column in ``X`` (overwritten by the solutions)."""
     uplo = np.full(1, _UPPER, dtype=np.uint8)
     ints = np.full(5, k, dtype=np.int32)  # n, nrhs, lda, ldb, info
     ints[1] = count
@@ -117,11 +112,10 @@ def cholesky_solve_many(F: FloatArray, B: FloatArray) -> FloatArray:
         ints[1:2].ctypes,
         F.ctypes,
         ints[2:3].ctypes,
-        Y.ctypes,
+        X.ctypes,
         ints[3:4].ctypes,
         ints[4:5].ctypes,
     )
-    return Y
 
 
 @numba.njit(cache=True)

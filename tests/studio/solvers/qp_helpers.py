@@ -6,6 +6,7 @@ conftest modules of the suite would shadow ``import conftest``.)
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -122,3 +123,30 @@ class PandaTracker:
             stats.ticks_in_margin += bool((near < 0.03).any())
             stats.ticks += 1
         return stats
+
+
+def drifting_levels(
+    rng: np.random.Generator, rows: list[int], n: int, *, target_scale: float = 1.0,
+    zero_rows: int = 0,
+) -> Callable[[int], list[PriorityLevel]]:
+    """Levels of ``rows`` rows over ``n`` joints whose values drift slowly tick by tick (the
+    active set mostly persists): ``at(tick)`` writes and returns them. ``target_scale``
+    scales the desired velocities; the first ``zero_rows`` rows of the first level get
+    weight 0."""
+    base = [rng.standard_normal((m, n)) for m in rows]
+    drift = [rng.standard_normal((m, n)) for m in rows]
+    targets = [target_scale * rng.standard_normal(m) for m in rows]
+    weights = [rng.uniform(0.2, 5.0, m) for m in rows]
+    if zero_rows:
+        weights[0][:zero_rows] = 0.0
+    levels = [PriorityLevel(np.zeros((m, n)), np.zeros(m), w.copy()) for m, w in
+              zip(rows, weights, strict=True)]
+
+    def at(tick: int) -> list[PriorityLevel]:
+        phase = 0.01 * tick
+        for level, A0, A1, y in zip(levels, base, drift, targets, strict=True):
+            level.A[...] = A0 + 0.05 * np.sin(phase) * A1
+            level.ydot[...] = y * (1.0 + 0.3 * np.cos(phase))
+        return levels
+
+    return at

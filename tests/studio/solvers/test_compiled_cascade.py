@@ -6,6 +6,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
+from qp_helpers import drifting_levels
 
 from studio.solvers.benchmarking import PandaFrameProblem
 from studio.solvers.cascade_qp import CascadeQPSolver
@@ -16,19 +17,7 @@ def _drifting(
     rng: np.random.Generator, rows: list[int], n: int
 ) -> Callable[[int], list[PriorityLevel]]:
     """Levels drifting slowly; the upper ones reachable within the bounds of the tests."""
-    base = [rng.standard_normal((m, n)) for m in rows]
-    drift = [rng.standard_normal((m, n)) for m in rows]
-    targets = [0.3 * rng.standard_normal(m) for m in rows]
-    levels = [PriorityLevel(np.zeros((m, n)), np.zeros(m), rng.uniform(0.2, 5.0, m)) for m in rows]
-
-    def at(tick: int) -> list[PriorityLevel]:
-        phase = 0.01 * tick
-        for level, A0, A1, y in zip(levels, base, drift, targets, strict=True):
-            level.A[...] = A0 + 0.05 * np.sin(phase) * A1
-            level.ydot[...] = y * (1.0 + 0.3 * np.cos(phase))
-        return levels
-
-    return at
+    return drifting_levels(rng, rows, n, target_scale=0.3)
 
 
 def _compare(

@@ -13,6 +13,7 @@ from collections.abc import Callable
 import numba
 import numpy as np
 import pytest
+from qp_helpers import drifting_levels
 from scipy.linalg import lapack
 
 from studio.solvers.benchmarking import PandaFrameProblem
@@ -61,23 +62,7 @@ def _drifting(
     rng: np.random.Generator, rows: list[int], n: int, zero_rows: int = 0
 ) -> Callable[[int], list[PriorityLevel]]:
     """Levels whose values drift slowly tick by tick (the active set mostly persists)."""
-    base = [rng.standard_normal((m, n)) for m in rows]
-    drift = [rng.standard_normal((m, n)) for m in rows]
-    targets = [rng.standard_normal(m) for m in rows]
-    weights = [rng.uniform(0.2, 5.0, m) for m in rows]
-    if zero_rows:
-        weights[0][:zero_rows] = 0.0
-    levels = [PriorityLevel(np.zeros((m, n)), np.zeros(m), w.copy()) for m, w in
-              zip(rows, weights, strict=True)]
-
-    def at(tick: int) -> list[PriorityLevel]:
-        phase = 0.01 * tick
-        for level, A0, A1, y in zip(levels, base, drift, targets, strict=True):
-            level.A[...] = A0 + 0.05 * np.sin(phase) * A1
-            level.ydot[...] = y * (1.0 + 0.3 * np.cos(phase))
-        return levels
-
-    return at
+    return drifting_levels(rng, rows, n, zero_rows=zero_rows)
 
 
 def _compare(
