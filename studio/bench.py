@@ -9,9 +9,11 @@ solver alone on the levels of one tick, with the joint-limit bounds for the QP s
 ``avoid_obstacle/<solver>`` (and ``:no_pairs``, ``collisions:exact_query``) are the cases of
 :mod:`studio.collision.bench`. Where the ``bench`` extra (pin-pink) is installed, the cases of
 :func:`studio.solvers.benchmarking.qp_benchmark_cases` (our QP solvers against pink on the
-same problem) are added. ``laser_tracing/...``, ``laser_tracing_uncertain/...`` (with their
-skills) and the scale family ``pandas_<N>/<solver>`` with its growth exponent are the cases of
-:mod:`studio.bench_applications`.
+same problem) are added; pink's entry gives ``ratio_pink_over_trace_line_wdls``, pink's
+step over our whole trace_line/wdls tick, both measured in alternating rounds of 50 ticks
+(:func:`_solver_comparison_cases`). ``laser_tracing/...``, ``laser_tracing_uncertain/...``
+(with their skills) and the scale family ``pandas_<N>/<solver>`` with its growth exponent
+are the cases of :mod:`studio.bench_applications`.
 """
 
 from __future__ import annotations
@@ -88,13 +90,24 @@ def bench_solver_alone(
 
 
 def _solver_comparison_cases(quick: bool) -> dict[str, dict[str, float]]:
-    """The QP-against-pink cases, or none when the benchmark extra is not installed."""
+    """The QP-against-pink cases, or none when the benchmark extra is not installed.
+
+    pink is measured in turns with the whole ``trace_line/wdls`` tick (rounds of 50 steps
+    of pink, then 50 ticks of a trace_line application of its own), which gives its entry
+    ``trace_line_wdls_us_median`` and ``ratio_pink_over_trace_line_wdls`` from those
+    interleaved rounds: a burst of load falls on both sides alike."""
     try:
         module = importlib.import_module("studio.solvers.benchmarking")
     except ImportError:
         return {}
+    from studio.bench_applications import timed_ticks
+
+    app = open_project(PROJECTS / "trace_line", solver="wdls")
+    against = ("trace_line_wdls", lambda ticks: timed_ticks(app, None, ticks))
     try:
-        cases: dict[str, dict[str, float]] = module.qp_benchmark_cases(quick=quick)
+        cases: dict[str, dict[str, float]] = module.qp_benchmark_cases(
+            quick=quick, against=against
+        )
     except ImportError:  # pink (the bench extra) missing
         return {}
     return cases
@@ -118,11 +131,6 @@ def run_benchmarks(*, quick: bool = False) -> dict[str, Any]:
     cases.update(application_cases(PROJECTS, quick=quick))
     cases.update(scale_cases(quick=quick))
     cases.update(_solver_comparison_cases(quick))
-    pink = cases.get("panda_frame/pink")
-    if pink is not None:
-        pink["ratio_pink_over_trace_line_wdls"] = (
-            pink["tick_us_median"] / cases["trace_line/wdls"]["tick_us_median"]
-        )
     return {"cases": cases}
 
 

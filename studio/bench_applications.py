@@ -37,6 +37,7 @@ __all__ = [
     "pandas_application",
     "pandas_project",
     "scale_cases",
+    "timed_ticks",
 ]
 
 #: the projects measured while their skills run (with the projects' own solver)
@@ -50,7 +51,7 @@ PANDA_JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 SPACING = 1.2  # [m] between two Pandas (along y)
 
 
-def _timed_ticks(app: Application, session: ProjectSkills | None, ticks: int) -> np.ndarray:
+def timed_ticks(app: Application, session: ProjectSkills | None, ticks: int) -> np.ndarray:
     """``ticks`` timed calls of ``app.tick()`` [µs], the skills stepped between them."""
     samples = np.empty(ticks)
     perf_counter_ns = time.perf_counter_ns
@@ -85,11 +86,11 @@ def bench_application(
     session = ProjectSkills(app, supervisor) if supervisor is not None else None
     if session is not None:
         session.start()
-    _timed_ticks(app, session, warmup)
+    timed_ticks(app, session, warmup)
     if session is not None:
         session.post_event("e_next", "bench")
-    _timed_ticks(app, session, 300)
-    summary = _summary(_timed_ticks(app, session, ticks))
+    timed_ticks(app, session, 300)
+    summary = _summary(timed_ticks(app, session, ticks))
     if session is not None:
         summary["active_ccs"] = float(sum(cc.wy_global > 0 for cc in app.ccs.values()))
         session.stop()
@@ -204,11 +205,11 @@ def scale_cases(*, quick: bool = False) -> dict[str, dict[str, float]]:
     for solver in SCALE_SOLVERS:
         apps = [pandas_application(n, solver) for n in SCALE_SIZES]
         for app in apps:
-            _timed_ticks(app, None, 30 if quick else 200)
+            timed_ticks(app, None, 30 if quick else 200)
         samples: list[list[np.ndarray]] = [[] for _ in apps]
         for _ in range(rounds):
             for app, collected in zip(apps, samples, strict=True):
-                collected.append(_timed_ticks(app, None, 50))
+                collected.append(timed_ticks(app, None, 50))
         medians: list[float] = []
         for n, collected in zip(SCALE_SIZES, samples, strict=True):
             entry = _summary(np.concatenate(collected))

@@ -19,7 +19,10 @@ Cases:
 * ``panda_frame/pink``: ``pink.solve_ik`` with a ``FrameTask`` (position and orientation
   cost 1) and a ``PostureTask`` (cost 1e-2), its default configuration and velocity
   limits, and the fastest QP backend that qpsolvers has (first of daqp, proxqp,
-  quadprog, osqp), only if ``pink`` can be imported.
+  quadprog, osqp), only if ``pink`` can be imported. Given another tick to compare with
+  (``against``, as ``itasc-studio bench`` gives the whole trace_line/wdls tick), pink is
+  measured in alternating rounds of 50 steps with it and its entry gets the ratio of the
+  two medians over all rounds.
 
 Every case times one *step*: kinematics (one pinocchio pass), the task rows and the solve
 for our solvers; ``Configuration.update`` and ``solve_ik`` for pink. The target pose of the
@@ -47,13 +50,22 @@ from studio.solvers.limits import JointLimits
 from studio.solvers.wdls import WDLSPrioritySolver
 from studio.solvers.weighted_qp import WeightedQPSolver
 
-__all__ = ["PandaFrameProblem", "qp_benchmark_cases", "time_solver"]
+__all__ = [
+    "Against",
+    "PandaFrameProblem",
+    "PinkStepper",
+    "qp_benchmark_cases",
+    "time_pink",
+    "time_solver",
+]
 
 RATE_HZ = 500.0
 GAIN = 10.0
 FRAME = "panda_hand"
 #: Preferred pink/qpsolvers backends, fastest first.
 PINK_BACKENDS = ("daqp", "proxqp", "quadprog", "osqp")
+#: ticks of one round when pink is measured in turns with another tick
+ROUND_TICKS = 50
 
 
 class PandaFrameProblem:
@@ -197,43 +209,98 @@ def pink_backend() -> str | None:
     return None
 
 
-def _time_pink(backend: str, *, ticks: int, warmup: int) -> dict[str, float]:
-    pink: Any = importlib.import_module("pink")  # optional (the bench extra), untyped
-    FrameTask = pink.tasks.FrameTask
-    PostureTask = pink.tasks.PostureTask
+class PinkStepper:
+    """pink on the problem, stepped in runs of ticks (its state goes on between runs).
 
-    problem = PandaFrameProblem()
-    configuration = pink.Configuration(problem.model, problem.model.createData(), problem.q0)
-    frame_task = FrameTask(FRAME, position_cost=1.0, orientation_cost=1.0, gain=1.0)
-    posture_task = PostureTask(cost=1e-2)
-    posture_task.set_target(problem.q0)
-    tasks = [frame_task, posture_task]
-    solve_ik: Callable[..., Any] = pink.solve_ik
-    clock = time.perf_counter
-    step_s: list[float] = []
-    solve_s: list[float] = []
-    dt = problem.dt
-    q = problem.q0.copy()
-    for i in range(warmup + ticks):
-        frame_task.set_target(problem.target(problem.time))
-        t0 = clock()
-        configuration.update(q)
-        t1 = clock()
-        velocity = solve_ik(configuration, tasks, dt, solver=backend, safety_break=False)
-        t2 = clock()
-        q = configuration.integrate(velocity, dt)
-        problem.time += dt
-        if i >= warmup:
-            step_s.append(t2 - t0)
-            solve_s.append(t2 - t1)
-    return _summary(step_s, solve_s)
+    A step is ``Configuration.update`` and ``solve_ik`` (timed); the target is set before
+    it and the velocity integrated after it (not timed), as in :func:`time_solver`.
+
+    Args:
+        backend: the qpsolvers backend (:func:`pink_backend`).
+    """
+
+    def __init__(self, backend: str) -> None:
+        pink: Any = importlib.import_module("pink")  # optional (the bench extra), untyped
+        self.problem = PandaFrameProblem()
+        model = self.problem.model
+        self.configuration = pink.Configuration(model, model.createData(), self.problem.q0)
+        self.frame_task = pink.tasks.FrameTask(
+            FRAME, position_cost=1.0, orientation_cost=1.0, gain=1.0
+        )
+        posture_task = pink.tasks.PostureTask(cost=1e-2)
+        posture_task.set_target(self.problem.q0)
+        self.tasks = [self.frame_task, posture_task]
+        self.solve_ik: Callable[..., Any] = pink.solve_ik
+        self.backend = backend
+        self.q = self.problem.q0.copy()
+        #: the solve alone of every step of :meth:`run` so far [s]
+        self.solve_s: list[float] = []
+
+    def run(self, ticks: int) -> np.ndarray:
+        """``ticks`` steps; their times [µs] (the solves also go to :attr:`solve_s`)."""
+        problem, configuration, tasks = self.problem, self.configuration, self.tasks
+        clock = time.perf_counter
+        samples = np.empty(ticks)
+        dt = problem.dt
+        for i in range(ticks):
+            self.frame_task.set_target(problem.target(problem.time))
+            t0 = clock()
+            configuration.update(self.q)
+            t1 = clock()
+            velocity = self.solve_ik(
+                configuration, tasks, dt, solver=self.backend, safety_break=False
+            )
+            t2 = clock()
+            self.q = configuration.integrate(velocity, dt)
+            problem.time += dt
+            samples[i] = 1e6 * (t2 - t0)
+            self.solve_s.append(t2 - t1)
+        return samples
 
 
-def qp_benchmark_cases(*, quick: bool = False) -> dict[str, dict[str, float]]:
+#: a named tick pink is measured against (``(label, run)``, ``run(ticks)`` -> times [µs])
+Against = tuple[str, Callable[[int], np.ndarray]]
+
+
+def time_pink(
+    backend: str, *, ticks: int, warmup: int, against: Against | None = None
+) -> dict[str, float]:
+    """pink's figures; with ``against``, in alternating rounds of 50 steps of pink and
+    50 ticks of the other (see :func:`qp_benchmark_cases`)."""
+    stepper = PinkStepper(backend)
+    stepper.run(warmup)
+    stepper.solve_s.clear()
+    if against is None:
+        step_us = stepper.run(ticks)
+        return _summary(list(1e-6 * step_us), stepper.solve_s)
+    label, other = against
+    other(warmup)
+    pink_rounds: list[np.ndarray] = []
+    other_rounds: list[np.ndarray] = []
+    for _ in range(max(1, ticks // ROUND_TICKS)):
+        pink_rounds.append(stepper.run(ROUND_TICKS))
+        other_rounds.append(other(ROUND_TICKS))
+    entry = _summary(list(1e-6 * np.concatenate(pink_rounds)), stepper.solve_s)
+    other_median = float(np.median(np.concatenate(other_rounds)))
+    entry[f"{label}_us_median"] = other_median
+    entry[f"ratio_pink_over_{label}"] = entry["tick_us_median"] / other_median
+    return entry
+
+
+def qp_benchmark_cases(
+    *, quick: bool = False, against: Against | None = None
+) -> dict[str, dict[str, float]]:
     """Time the QP solvers (and pink, if installed) on the Panda frame-tracking problem.
 
     Args:
         quick: Fewer ticks (300 instead of 3000), for smoke tests.
+        against: ``(label, run)``: measure pink in turns with ``run`` (``run(ticks)``
+            times that many ticks of another application and returns them [µs]): after
+            both warmed up, rounds of 50 steps of pink then 50 ticks of ``run``, so that a
+            burst of load on the machine falls on both alike; pink's figures are those of
+            all its rounds, and its entry also gets ``"<label>_us_median"`` (the median of
+            all of ``run``'s rounds) and ``"ratio_pink_over_<label>"`` (pink's median over
+            it).
 
     Returns:
         ``{case: {"tick_us_median", "tick_us_p99", "solve_us_median", "samples"}}`` with the
@@ -262,7 +329,7 @@ def qp_benchmark_cases(*, quick: bool = False) -> dict[str, dict[str, float]]:
     cascade["ratio_cascade_over_weighted_qp"] = cascade["tick_us_median"] / weighted
     backend = pink_backend()
     if backend is not None:
-        entry = _time_pink(backend, ticks=ticks, warmup=warmup)
+        entry = time_pink(backend, ticks=ticks, warmup=warmup, against=against)
         entry[f"pink_backend_is_{backend}"] = 1.0
         entry["ratio_pink_over_weighted_qp"] = entry["tick_us_median"] / weighted
         cases["panda_frame/pink"] = entry

@@ -64,3 +64,32 @@ def test_growth_exponent_is_the_slope_in_log_log() -> None:
     assert growth_exponent(sizes, [5.0 * n for n in sizes]) == pytest.approx(1.0)
     assert growth_exponent(sizes, [3.0 * n**2 for n in sizes]) == pytest.approx(2.0)
     assert growth_exponent(sizes, [7.0 for _ in sizes]) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_pink_is_measured_in_turns_with_the_other_tick() -> None:
+    """With ``against``, pink's rounds of 50 steps alternate with the other tick's rounds,
+    and the ratio is that of the two medians over all rounds."""
+    benchmarking = pytest.importorskip("studio.solvers.benchmarking")
+    backend = benchmarking.pink_backend()
+    if backend is None:
+        pytest.skip("pink (the bench extra) is not installed")
+    order: list[tuple[str, int]] = []
+    run_pink = benchmarking.PinkStepper.run
+
+    def pink_run(self: object, ticks: int) -> np.ndarray:
+        order.append(("pink", ticks))
+        samples: np.ndarray = run_pink(self, ticks)
+        return samples
+
+    def other(ticks: int) -> np.ndarray:
+        order.append(("other", ticks))
+        return np.full(ticks, 2.0)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(benchmarking.PinkStepper, "run", pink_run)
+        entry = benchmarking.time_pink(backend, ticks=150, warmup=20, against=("other", other))
+    rounds = benchmarking.ROUND_TICKS
+    assert order == [("pink", 20), ("other", 20)] + [("pink", rounds), ("other", rounds)] * 3
+    assert entry["samples"] == 150
+    assert entry["other_us_median"] == 2.0
+    assert entry["ratio_pink_over_other"] == entry["tick_us_median"] / 2.0
