@@ -22,7 +22,7 @@ import enum
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -42,9 +42,9 @@ class DriverStatus(enum.Enum):
     FAULT = "fault"
 
 
-@dataclass(frozen=True, slots=True)
-class JointReading:
-    """One reading of a robot's joints.
+class JointReading(NamedTuple):
+    """One reading of a robot's joints (immutable; a named tuple: made every tick, and a
+    tuple is made in a fraction of a frozen dataclass's time).
 
     Attributes:
         q: joint positions (n,) [rad or m] (as measured: with the sensor noise, if any).

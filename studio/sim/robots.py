@@ -26,29 +26,30 @@ from studio.spatial import FloatArray
 
 @numba.njit(cache=True)
 def saturate_and_integrate(
-    q: Any, qdot_command: Any, dt: float, lower: Any, upper: Any, velocity_limit: Any,
-    velocity_saturations: Any, position_saturations: Any, q_next: Any, qdot: Any,
+    q: Any, qdot_command: Any, dt: float, limits: Any, saturations: Any, out: Any,
 ) -> None:  # pragma: no cover - compiled (tested through SimulatedRobots.step)
-    """One tick of the module docstring's rule: ``q_next`` and ``qdot`` (n,) written,
-    the saturation counters (int64, n) incremented in place."""
+    """One tick of the module docstring's rule. ``limits`` (3 × n): the rows ``lower``,
+    ``upper``, ``velocity_limit``; ``saturations`` (2 × n, int64): the velocity and the
+    position counters, incremented in place; ``out`` (2 × n): ``q_next`` and ``qdot``
+    written. (Few arguments: numba's dispatch checks each one, every tick.)"""
     n = q.shape[0]
     for i in range(n):
         value = qdot_command[i]
-        limit = velocity_limit[i]
+        limit = limits[2, i]
         if abs(value) > limit:
-            velocity_saturations[i] += 1
+            saturations[0, i] += 1
             value = min(max(value, -limit), limit)
-        qdot[i] = value
-        q_next[i] = q[i] + dt * value
+        out[1, i] = value
+        out[0, i] = q[i] + dt * value
     outside = False
     for i in range(n):
-        if q_next[i] < lower[i] or q_next[i] > upper[i]:
-            position_saturations[i] += 1
+        if out[0, i] < limits[0, i] or out[0, i] > limits[1, i]:
+            saturations[1, i] += 1
             outside = True
     if outside:
         for i in range(n):
-            q_next[i] = min(max(q_next[i], lower[i]), upper[i])
-            qdot[i] = (q_next[i] - q[i]) / dt
+            out[0, i] = min(max(out[0, i], limits[0, i]), limits[1, i])
+            out[1, i] = (out[0, i] - q[i]) / dt
 
 
 class SimulatedRobots:
@@ -63,33 +64,32 @@ class SimulatedRobots:
     def __init__(
         self, q0: FloatArray, lower: FloatArray, upper: FloatArray, velocity_limit: FloatArray
     ) -> None:
-        self.lower = np.ascontiguousarray(lower, dtype=float)
-        self.upper = np.ascontiguousarray(upper, dtype=float)
-        self.velocity_limit = np.ascontiguousarray(velocity_limit, dtype=float)
+        #: the rows lower, upper, velocity_limit, as the kernel takes them
+        self._limits = np.array([lower, upper, velocity_limit], dtype=float)
+        self.lower, self.upper, self.velocity_limit = self._limits
         self.q = np.clip(np.asarray(q0, dtype=float), self.lower, self.upper)
         self.qdot = np.zeros_like(self.q)
-        self.velocity_saturations: NDArray[np.int64] = np.zeros(self.q.shape, dtype=np.int64)
-        self.position_saturations: NDArray[np.int64] = np.zeros(self.q.shape, dtype=np.int64)
+        #: the rows velocity_saturations, position_saturations, as the kernel takes them
+        self._shape = (2, self.q.shape[0])
+        self._saturations = np.zeros(self._shape, dtype=np.int64)
+        self.velocity_saturations: NDArray[np.int64] = self._saturations[0]
+        self.position_saturations: NDArray[np.int64] = self._saturations[1]
         # compile (or load) the kernel now, on a scratch copy: never in a control tick
-        scratch = np.zeros_like(self.velocity_saturations)
-        saturate_and_integrate(self.q, self.qdot, 1.0, self.lower, self.upper,
-                               self.velocity_limit, scratch, scratch.copy(),
-                               np.empty_like(self.q), np.empty_like(self.q))
+        saturate_and_integrate(self.q, self.qdot, 1.0, self._limits,
+                               np.zeros_like(self._saturations), np.empty(self._shape))
 
     def step(self, qdot_command: FloatArray, dt: float) -> FloatArray:
         """Apply ``q̇d`` for ``dt`` [s]; returns the joint velocity actually applied.
 
-        ``q`` and ``q̇`` are new arrays each tick (a caller may keep the previous ones)."""
-        q: FloatArray = self.q
-        q_next: FloatArray = np.empty_like(q)
-        applied: FloatArray = np.empty_like(q)
+        ``q`` and ``q̇`` are new arrays each tick (the two rows of one new array; a caller
+        may keep the previous ones)."""
         command = qdot_command
         if command.dtype != np.float64 or not command.flags.c_contiguous:
             command = np.ascontiguousarray(command, dtype=float)
-        saturate_and_integrate(q, command, float(dt), self.lower, self.upper,
-                               self.velocity_limit, self.velocity_saturations,
-                               self.position_saturations, q_next, applied)
-        self.q = q_next
+        out: FloatArray = np.empty(self._shape)
+        saturate_and_integrate(self.q, command, float(dt), self._limits, self._saturations, out)
+        applied: FloatArray = out[1]
+        self.q = out[0]
         self.qdot = applied
         return applied
 

@@ -223,6 +223,7 @@ class VirtualKinematicChain:
         # the tick's LAPACK buffers: a Newton step, and Jf⁻¹ in dgesv's (Fortran) layout
         self._step = np.zeros(self.n_features)
         self._Jf_inv_buffer = lapack_kernels.fortran_buffer(self.n_features, 6)
+        self._Jf_inv_columns = self._Jf_inv_buffer.T  # the view the kernel writes into
         lapack_kernels.warm_up()
         self.feature_velocities: FloatArray = np.zeros(self.n_features)
         self.Jf: FloatArray = np.zeros((6, self.n_features))
@@ -350,7 +351,7 @@ class VirtualKinematicChain:
             pin.computeJointJacobians(model, data, chi)
             T_chain = pin.updateFramePlacement(model, data, tip)
             error = pin.log6(T_chain.actInv(T_target)).vector
-            norm = math.sqrt(error @ error)
+            norm = math.sqrt(error.dot(error))  # (= error @ error: the same ddot, cheaper)
             if norm < self.tolerance or iterations >= self.max_iterations:
                 break
             J = pin.getFrameJacobian(model, data, tip, pin.LOCAL)
@@ -367,9 +368,7 @@ class VirtualKinematicChain:
         self.feature_coordinates = chi
         self.iterations = iterations
         self.residual = norm
-        self._refresh_jacobians(
-            np.asarray(pin.getFrameJacobian(model, data, tip, pin.LOCAL))
-        )
+        self._refresh_jacobians(pin.getFrameJacobian(model, data, tip, pin.LOCAL))
 
     def set_uncertainty(self, Ju_o1: FloatArray | None, Ju_o2: FloatArray | None) -> None:
         """Declare that o1 and/or o2 move with the uncertainty coordinates ``χu``: their
@@ -424,7 +423,7 @@ class VirtualKinematicChain:
         if self.n_features == 6:
             # = dgesv(Jf, I) and the pivot ratio of its LU, in one compiled call
             Jf_inv = self._Jf_inv_buffer
-            self.rcond = lapack_kernels.invert(Jf, Jf_inv.T)
+            self.rcond = lapack_kernels.invert(Jf, self._Jf_inv_columns)
         else:  # redundant chain: minimum-norm right inverse Jfᵀ (Jf Jfᵀ)⁻¹
             lu, _piv, inner_inv, info = dgesv(Jf @ Jf.T, self._eye6)
             Jf_inv = Jf.T @ inner_inv
