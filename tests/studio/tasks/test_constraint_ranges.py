@@ -103,3 +103,26 @@ def test_invalid_ranges_are_rejected(
     with pytest.raises(ValueError, match="CC 'CC'") as raised:
         joint_cc(ranges, kp=kp)
     assert message in str(raised.value)
+
+
+def test_both_sides_in_one_array_give_the_bits_of_one_side_at_a_time() -> None:
+    """The bounds of both sides are computed in one (2 × m) array each tick; elementwise,
+    they are the bits of the per-side rule ``K (ymin − y)``, ``K (ymax − y)`` (clipped by
+    ``max_error``, ±inf on open sides)."""
+    rng = np.random.default_rng(3)
+    ranges = {"j1": (0.2, 0.3), "j2": (None, 0.5), "j3": (-0.4, None)}
+    for max_error in (None, 0.05):
+        cc = joint_cc(ranges, kp=[4.0, 1.5, 2.5], max_error=max_error)
+        ymin = np.array([0.2, 0.0, -0.4])
+        ymax = np.array([0.3, 0.5, 0.0])
+        kp = np.array([4.0, 1.5, 2.5])
+        for _ in range(200):
+            q = rng.uniform(-1.0, 1.0, 3)
+            cc.update(0.0, q)
+            low, high = ymin - q, ymax - q
+            if max_error is not None:
+                low, high = np.minimum(low, max_error), np.maximum(high, -max_error)
+            expected_min = np.where([False, True, False], -np.inf, kp * low)
+            expected_max = np.where([False, False, True], np.inf, kp * high)
+            assert np.array_equal(cc.ydot_min, expected_min)
+            assert np.array_equal(cc.ydot_max, expected_max)
