@@ -277,11 +277,11 @@ class Application(ConfigurationCalls):
         for slot in self._layout.slots:
             cc = slot.cc
             cc.write_jacobian(slot.A)
-            slot.ydot[:] = cc.ydot_desired
+            slot.ydot[...] = cc.ydot_desired  # ([...] =: the fast path of a copy)
             multiply(cc.wy_local, cc.wy_global, out=slot.wy)
             if slot.ydot_min is not None and slot.ydot_max is not None:
-                slot.ydot_min[:] = cc.ydot_min
-                slot.ydot_max[:] = cc.ydot_max
+                slot.ydot_min[...] = cc.ydot_min
+                slot.ydot_max[...] = cc.ydot_max
             if feed_forward and slot.uncertain:
                 # ẏ = A q̇ + B χ̇u with B = Cf Hu: ask A q̇ = ẏ°d − B χ̂̇u (and shift the
                 # range bounds alike)
@@ -298,17 +298,17 @@ class Application(ConfigurationCalls):
         assert solver is not None
         limits = self.joint_limits
         weights = self.joint_weight_settings
-        if limits is not None or (weights.any_locked and solver.supports_bounds):
+        bounded = solver.supports_bounds
+        wq = weights.for_solver(bounded)  # = self.joint_weights
+        if limits is not None or (weights.any_locked and bounded):
             lower, upper = (
                 limits.velocity_bounds(q) if limits is not None else self._free_bounds()
             )
             weights.lock_bounds(lower, upper)
-            qdot_desired = solver.solve(
-                self.levels, wq=self.joint_weights, lower=lower, upper=upper
-            )
+            qdot_desired = solver.solve(self.levels, wq=wq, lower=lower, upper=upper)
             self.last_tick_bounds = (lower, upper)
         else:
-            qdot_desired = solver.solve(self.levels, wq=self.joint_weights)
+            qdot_desired = solver.solve(self.levels, wq=wq)
             self.last_tick_bounds = None
         self.qdot_desired = qdot_desired
         self.last_tick_step = self.steps

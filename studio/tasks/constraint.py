@@ -386,7 +386,7 @@ class ConstraintController:
             if self._uses_joints:
                 out += self.Cq
         else:
-            out[:] = self.Cq
+            out[...] = self.Cq
 
     @property
     def output_units(self) -> list[str]:
