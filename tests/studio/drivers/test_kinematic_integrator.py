@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
+import pytest
 
+from studio.drivers.base import DriverSetup, DriverStatus
+from studio.drivers.kinematic import KinematicDriver
 from studio.sim.robots import SimulatedRobots, saturate_and_integrate
 
 
@@ -52,3 +56,22 @@ def test_a_strided_command_is_taken_without_a_new_compilation() -> None:
     sim.step(command, 0.1)
     np.testing.assert_array_equal(sim.q, 0.1 * command)
     assert len(saturate_and_integrate.signatures) == signatures
+
+
+def test_a_reading_is_immutable_and_q_is_a_new_array_each_tick() -> None:
+    """The kinematic driver's readings (named tuples) cannot be changed, and the ``q`` of
+    a reading kept by a caller is not written by the next tick."""
+    driver = KinematicDriver()
+    driver.configure(DriverSetup(
+        robot="Robot", model="", project_dir=None, joint_names=["a", "b"],
+        q0=np.zeros(2), lower=-np.ones(2), upper=np.ones(2), velocity_limit=np.ones(2),
+        T_world_base=pin.SE3.Identity(), period_s=0.1))
+    driver.start()
+    first = driver.step(np.array([0.5, -0.5]), 0.1)
+    kept = first.q.copy()
+    with pytest.raises(AttributeError):
+        first.q = np.zeros(2)  # type: ignore[misc]
+    second = driver.step(np.array([0.5, -0.5]), 0.1)
+    np.testing.assert_array_equal(first.q, kept)
+    np.testing.assert_array_equal(second.q, [0.1, -0.1])
+    assert second.status is DriverStatus.RUNNING and second.stamp == pytest.approx(0.2)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -49,3 +51,18 @@ def test_h_is_jf_inverse_times_the_relative_jacobian(o1: str, o2: str) -> None:
     np.testing.assert_allclose(vkc.feature_velocities, vkc.H @ qdot, rtol=0, atol=1e-15)
     # H maps q̇ to χ̇f: the chain's twist J_f χ̇f equals the relative twist J_rel q̇
     np.testing.assert_allclose(vkc.Jf @ vkc.H, J_rel, atol=1e-9)
+
+
+def test_the_residual_is_the_norm_of_the_closure_error_bit_for_bit() -> None:
+    """The tick's pose-error norm (``ndarray.dot``) is ``sqrt(e @ e)`` of the error at the
+    corrected feature coordinates, to the bit."""
+    app = two_panda_app("tool_1", "tool_2")
+    for _ in range(20):
+        app.tick()
+        for vkc in app.vkcs.values():
+            error = vkc.closure_error(vkc.feature_coordinates, vkc.T_o1_o2)
+            assert vkc.residual == math.sqrt(error @ error)
+    rng = np.random.default_rng(5)
+    for _ in range(1000):
+        e = rng.standard_normal(6) * 10.0 ** rng.integers(-12, 2, size=6)
+        assert e.dot(e) == e @ e
