@@ -214,16 +214,13 @@ class ConstraintController:
         #: equality outputs and open sides).
         self.ydot_min: FloatArray = np.full(m, -np.inf)
         self.ydot_max: FloatArray = np.full(m, np.inf)
-        # finite stand-ins of the open sides (so that any kp ≥ 0 gives no inf·0), and masks;
-        # the rows (min, max) side by side: one NumPy call does both sides each tick
+        # finite stand-ins of the open sides (so that any kp ≥ 0 gives no inf·0), and masks
         self._ymin_finite = np.where(np.isfinite(self.ymin), self.ymin, 0.0)
         self._ymax_finite = np.where(np.isfinite(self.ymax), self.ymax, 0.0)
-        self._bounds_finite = np.array([self._ymin_finite, self._ymax_finite])
         self._no_min = ~np.isfinite(self.ymin)
         self._no_max = ~np.isfinite(self.ymax)
-        self._open_sides = np.array([self._no_min, self._no_max])
-        self._open_values = np.array([[-np.inf], [np.inf]])
-        self._any_open = bool(self._open_sides.any())
+        self._any_no_min = bool(self._no_min.any())
+        self._any_no_max = bool(self._no_max.any())
         self._all_ranges = bool(is_range.all())
         self._zero_rates = np.zeros(m)
         self._equality_mask = np.where(is_range, 0.0, 1.0)
@@ -365,16 +362,19 @@ class ConstraintController:
         else:
             self.yd = np.where(self.is_range, nearest, self.yd)
             self.yd_dot = self.yd_dot * self._equality_mask
-        bounds = np.subtract(self._bounds_finite, y)  # rows K (ymin − y), K (ymax − y)
-        low, high = bounds
+        low = self._ymin_finite - y
+        high = self._ymax_finite - y
         if self.max_error is not None:
             np.minimum(low, self.max_error, out=low)
             np.maximum(high, -self.max_error, out=high)
-        np.multiply(self.kp, bounds, out=bounds)
-        if self._any_open:
-            np.copyto(bounds, self._open_values, where=self._open_sides)
-        self.ydot_min = low
-        self.ydot_max = high
+        ydot_min = np.multiply(self.kp, low, out=low)
+        ydot_max = np.multiply(self.kp, high, out=high)
+        if self._any_no_min:
+            np.copyto(ydot_min, -np.inf, where=self._no_min)
+        if self._any_no_max:
+            np.copyto(ydot_max, np.inf, where=self._no_max)
+        self.ydot_min = ydot_min
+        self.ydot_max = ydot_max
 
     def write_jacobian(self, out: FloatArray) -> None:
         """Write the CC's rows ``A = Cq + Cf H`` into ``out`` (m × n)."""
@@ -397,6 +397,7 @@ class ConstraintController:
     def weights(self) -> FloatArray:
         """Effective output weights ``Wy = Wy_global · Wy_local`` (m,)."""
         return self.wy_global * self.wy_local
+
 
 
 def per_output(

@@ -105,10 +105,10 @@ def test_invalid_ranges_are_rejected(
     assert message in str(raised.value)
 
 
-def test_both_sides_in_one_array_give_the_bits_of_one_side_at_a_time() -> None:
-    """The bounds of both sides are computed in one (2 × m) array each tick; elementwise,
-    they are the bits of the per-side rule ``K (ymin − y)``, ``K (ymax − y)`` (clipped by
-    ``max_error``, ±inf on open sides)."""
+def test_the_bounds_are_the_bits_of_the_per_side_rule() -> None:
+    """The velocity bounds are, to the bit, ``K (ymin − y)`` and ``K (ymax − y)`` (the
+    distance clipped by ``max_error``; ±inf on open sides), whatever the tick's code does
+    to compute them in fewer calls."""
     rng = np.random.default_rng(3)
     ranges = {"j1": (0.2, 0.3), "j2": (None, 0.5), "j3": (-0.4, None)}
     for max_error in (None, 0.05):
