@@ -41,7 +41,12 @@ from numpy.typing import NDArray
 from studio.solvers.compiled_svd import jacobi_svd, orthogonal_complement, row_dot
 from studio.solvers.levels import FloatArray
 
-__all__ = ["DECLINED", "MAX_ROTATED", "SOLVED", "WDLS_LEVEL_SIGNATURE", "wdls_level_kernel"]
+__all__ = [
+    "CTX_D_LAMBDA", "CTX_FIXED", "CTX_HALF_D_LAMBDA", "CTX_R", "CTX_TOL", "DECLINED",
+    "MAX_ROTATED", "SOLVED", "WDLS_LEVEL_SIGNATURE", "active_rows", "all_finite",
+    "as_equalities", "level_damping", "tall_direction", "unit_rows", "wdls_level_kernel",
+    "wide_direction",
+]
 
 #: Return value of :func:`wdls_level`: the level is done (``q``, ``M``, ``ctx`` updated).
 SOLVED = 0
@@ -106,7 +111,7 @@ def _scaled_level(
 
 
 @numba.njit(cache=True)
-def _damping(sigma_min: float, ctx: FloatArray) -> float:
+def level_damping(sigma_min: float, ctx: FloatArray) -> float:
     """λ: the fixed damping, or Maciejewski–Klein's (as ``wdls.variable_damping``)."""
     fixed = float(ctx[CTX_FIXED])
     if fixed >= 0.0:
@@ -121,7 +126,7 @@ def _damping(sigma_min: float, ctx: FloatArray) -> float:
 
 
 @numba.njit(cache=True)
-def _finite(values: FloatArray) -> bool:
+def all_finite(values: FloatArray) -> bool:
     for value in values.ravel():  # noqa: SIM110 (numba compiles no all(generator))
         if not np.isfinite(value):
             return False
@@ -129,7 +134,7 @@ def _finite(values: FloatArray) -> bool:
 
 
 @numba.njit(cache=True)
-def _as_equalities(
+def as_equalities(
     ydot: FloatArray, wy: FloatArray, flags: NDArray[np.bool_], ydot_min: FloatArray,
     ydot_max: FloatArray,
 ) -> tuple[FloatArray, FloatArray, bool]:
@@ -154,7 +159,7 @@ def _as_equalities(
 
 
 @numba.njit(cache=True)
-def _active_rows(wy: FloatArray) -> int:
+def active_rows(wy: FloatArray) -> int:
     """The number of rows with ``wy > 0``; −1 if some ``wy`` is negative or NaN."""
     count = 0
     for w in wy:
@@ -182,10 +187,10 @@ def wdls_level(
     m = A.shape[0]
     if A.shape[1] != n or ydot_in.size != m or wy_in.size != m or i >= diagnostics.shape[0]:
         return DECLINED
-    ydot, wy, ok = _as_equalities(ydot_in, wy_in, flags, ydot_min, ydot_max)
+    ydot, wy, ok = as_equalities(ydot_in, wy_in, flags, ydot_min, ydot_max)
     if not ok:
         return DECLINED
-    count = _active_rows(wy)
+    count = active_rows(wy)
     if count < 0:
         return DECLINED
     r = int(ctx[CTX_R])
@@ -197,7 +202,7 @@ def wdls_level(
     if min(count, r) > MAX_ROTATED:
         return DECLINED  # LAPACK's SVD is faster there
     Bt, rhs = _scaled_level(A, ydot, wy, q, M, r, count)
-    if not (_finite(Bt) and _finite(rhs)):
+    if not (all_finite(Bt) and all_finite(rhs)):
         return DECLINED
     largest = np.abs(Bt).max()
     scale = 1.0
@@ -212,11 +217,11 @@ def wdls_level(
         sigma_hat, order, rank, lam = _spectrum(X, scale, count, ctx, diagnostics, i)
         if rank == 0:
             return SOLVED
-        dz = _wide_direction(X, G, rhs, sigma_hat, scale, order, rank, lam, r)
+        dz = wide_direction(X, G, rhs, sigma_hat, scale, order, rank, lam, r)
         if last:
             basis = np.empty((0, r))
         else:
-            basis = orthogonal_complement(_unit_rows(X, sigma_hat, order, rank))
+            basis = orthogonal_complement(unit_rows(X, sigma_hat, order, rank))
     else:  # tall or square: rotate the columns of B, accumulating V (r × r)
         V = np.eye(r)
         if not jacobi_svd(Bt, V):
@@ -224,7 +229,7 @@ def wdls_level(
         sigma_hat, order, rank, lam = _spectrum(Bt, scale, r, ctx, diagnostics, i)
         if rank == 0:
             return SOLVED
-        dz = _tall_direction(Bt, V, rhs, sigma_hat, scale, order, rank, lam, r)
+        dz = tall_direction(Bt, V, rhs, sigma_hat, scale, order, rank, lam, r)
         basis = V[order[rank:]]
     return _advance(q, M, dz, basis, r, r - rank, last, ctx)
 
@@ -243,7 +248,7 @@ def _spectrum(
     order = np.argsort(-sigma_hat)
     sigma_max = scale * sigma_hat[order[0]]
     sigma_min = scale * sigma_hat[order[k - 1]]
-    lam = _damping(sigma_min, ctx)
+    lam = level_damping(sigma_min, ctx)
     threshold = ctx[CTX_TOL] * (sigma_max if sigma_max > 1.0 else 1.0)
     rank = 0
     while rank < k and scale * sigma_hat[order[rank]] > threshold:
@@ -261,7 +266,7 @@ def _gain(sigma: float, lam: float) -> float:
 
 
 @numba.njit(cache=True)
-def _tall_direction(
+def tall_direction(
     Bt: FloatArray, V: FloatArray, rhs: FloatArray, sigma_hat: FloatArray, scale: float,
     order: np.ndarray, rank: int, lam: float, r: int,
 ) -> FloatArray:
@@ -276,7 +281,7 @@ def _tall_direction(
 
 
 @numba.njit(cache=True)
-def _wide_direction(
+def wide_direction(
     X: FloatArray, G: FloatArray, rhs: FloatArray, sigma_hat: FloatArray, scale: float,
     order: np.ndarray, rank: int, lam: float, r: int,
 ) -> FloatArray:
@@ -291,7 +296,7 @@ def _wide_direction(
 
 
 @numba.njit(cache=True)
-def _unit_rows(X: FloatArray, sigma_hat: FloatArray, order: np.ndarray, rank: int) -> FloatArray:
+def unit_rows(X: FloatArray, sigma_hat: FloatArray, order: np.ndarray, rank: int) -> FloatArray:
     """The right singular vectors ``v_t = X[c]/σ̂_c`` of the first ``rank`` σ, as rows."""
     P = np.empty((rank, X.shape[1]))
     for t in range(rank):
@@ -314,7 +319,7 @@ def _advance(
         for a in range(r):
             total += M[j, a] * dz[a]
         step[j] = total
-    if not _finite(step):
+    if not all_finite(step):
         return DECLINED
     q += step
     if remaining and not last:
