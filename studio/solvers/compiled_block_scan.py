@@ -93,9 +93,11 @@ def _join_row(
     first = -1
     for j in range(n):
         a = A[k, j]
+        if a == 0.0:  # (zeros are finite: only the nonzeros need the check)
+            continue
         if not np.isfinite(a):
             return False
-        if a == 0.0 or inv_lq[j] == 0.0:
+        if inv_lq[j] == 0.0:
             continue
         columns[nnz] = j
         values[nnz] = a
