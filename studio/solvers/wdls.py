@@ -40,10 +40,10 @@ caches ``Lq⁻¹`` by the values of ``wq`` and solves a level with one null-spac
 form: there ``Ã_i N`` is a column ``b`` with the SVD ``σ = ‖b‖``.
 
 By default a solve runs the compiled kernel of :mod:`studio.solvers.compiled_wdls` (the same
-recursion, one numba call per level, with a one-sided Jacobi SVD instead of ``dgesvd``);
-the code below is the NumPy path, taken where the kernel declines (invalid input, which
-it then rejects with its messages; non-finite values; other dtypes) or with
-``compiled=False``.
+recursion, one numba call per level, a one-sided Jacobi SVD instead of ``dgesvd``; by blocks
+of joints that no row couples: :mod:`studio.solvers.block_wdls_solve`); the code below is
+the NumPy path, taken where the kernel declines (invalid input, which it then rejects with
+its messages; non-finite values; other dtypes) or with ``compiled=False``.
 
 Inequality rows (``ẏmin ≤ a q̇ ≤ ẏmax``) cannot be expressed by WDLS; they are approximated
 per tick: a row whose range excludes 0 (its output is out of range and must come back)
