@@ -161,6 +161,29 @@ def test_zero_rows_give_structural_zero_singular_values() -> None:
     assert lam[0] == HALF_D_LAMBDA
 
 
+def test_a_level_of_zero_rows_only() -> None:
+    rng = np.random.default_rng(27)
+    matrices, _ = _permuted_blocks(rng, [3, 4], [[1, 2], [1, 1]])
+    matrices.insert(1, np.zeros((2, 7)))
+    _, lam, sigma_min = _assert_matches(_levels(rng, matrices), None, blocks=2)
+    assert sigma_min[1] == 0.0 and lam[1] == HALF_D_LAMBDA
+
+
+def test_inequality_rows_inside_the_blocks() -> None:
+    """Rows out of their range become equalities toward the bound, rows in range are off."""
+    rng = np.random.default_rng(28)
+    matrices, _ = _permuted_blocks(rng, [4, 5, 3], [[2, 3, 2], [2, 2, 1]])
+    levels = _levels(rng, matrices)
+    level = levels[0]
+    m = level.A.shape[0]
+    inequality = np.zeros(m, dtype=bool)
+    inequality[[0, 2, 4, 5]] = True
+    low = np.array([0.3, -1.0, -1.0, -1.0, -2.0, -0.5, -1.0])
+    high = np.array([1.0, 1.0, 1.0, 1.0, -0.4, 0.5, 1.0])  # rows 0, 4 out of range
+    levels[0] = PriorityLevel(level.A, level.ydot, level.wy, inequality, low, high)
+    _assert_matches(levels, None, blocks=3)
+
+
 def test_the_damping_comes_from_the_whole_level_not_per_block() -> None:
     """Block 0 well conditioned (σ ≥ 1), block 1 nearly singular: the level's σmin is block
     1's, and its λ damps block 0 too. Solving the blocks separately (per-block damping)
