@@ -29,17 +29,17 @@ def _block(damping: Damping = "variable", min_columns: int = 0) -> BlockWDLS:
 
 
 def _reference(levels: list[PriorityLevel], wq: FloatArray | None,
-               damping: Damping = "variable") -> WDLSPrioritySolver:
+               damping: Damping = "variable") -> tuple[WDLSPrioritySolver, FloatArray]:
+    """The NumPy path on the whole matrix: the solver (its diagnostics) and ``q̇``."""
     solver = WDLSPrioritySolver(damping=damping, compiled=False)  # type: ignore[arg-type]
-    solver.reference = solver.solve(levels, wq=wq)  # type: ignore[attr-defined]
-    return solver
+    return solver, solver.solve(levels, wq=wq)
 
 
 def _assert_matches(levels: list[PriorityLevel], wq: FloatArray | None, *,
                     damping: Damping = "variable", blocks: int | None = None,
                     tol: float = 1e-13) -> tuple[FloatArray, list[float], list[float]]:
     """The block solve equals the whole-matrix NumPy solve; it took the block path."""
-    reference = _reference(levels, wq, damping)
+    reference, expected = _reference(levels, wq, damping)
     solver = _block(damping)
     result = solver.solve(levels, wq)
     assert result is not None
@@ -47,7 +47,6 @@ def _assert_matches(levels: list[PriorityLevel], wq: FloatArray | None, *,
     assert solver.block_solves == 1
     if blocks is not None:
         assert solver.last_blocks == blocks
-    expected: FloatArray = reference.reference  # type: ignore[attr-defined]
     scale = max(1.0, float(np.abs(expected).max()))
     np.testing.assert_allclose(qdot, expected, rtol=0.0, atol=tol * scale)
     assert rank == reference.last_rank
@@ -147,9 +146,7 @@ def test_switched_off_and_inequality_rows_do_not_couple() -> None:
     solver = _block()
     result = solver.solve(levels, None)
     assert result is not None and solver.last_blocks == 1
-    reference = _reference(levels, None)
-    np.testing.assert_allclose(result[0], reference.reference,  # type: ignore[attr-defined]
-                               rtol=0.0, atol=1e-13)
+    np.testing.assert_allclose(result[0], _reference(levels, None)[1], rtol=0.0, atol=1e-13)
 
 
 def test_zero_rows_give_structural_zero_singular_values() -> None:
