@@ -93,8 +93,8 @@ class BlockWDLS:
                 self._level_rows, count, self._forest, self._inv_lq, self._q,
                 self._diagnostics, self._ctx,
             )
-        except TypeError:  # pragma: no cover - the scan accepted the same buffers
-            return None
+        except np.linalg.LinAlgError:  # LAPACK's SVD of a large block did not converge
+            return self._whole.solve(levels, wq)
         if status != SOLVED:
             return self._whole.solve(levels, wq)
         self.block_solves += 1

@@ -19,7 +19,7 @@ solve touches O(nnz) entries. Cost: one pass over each level's ``m × n`` entrie
 path-halving ``find`` per nonzero.
 
 :func:`blocks_of_columns` numbers the components (in the order of their smallest column)
-and lists the columns of each, ascending.
+and lists the columns of each, ascending; :func:`rows_by_block` groups a level's rows.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from studio.solvers.levels import FloatArray
 
 __all__ = [
     "SCAN_DECLINED", "SCAN_LEVEL_SIGNATURE", "STATE_BLOCKS", "STATE_NNZ", "STATE_ROWS",
-    "IntArray", "blocks_of_columns", "find_root", "scan_level_kernel",
+    "IntArray", "blocks_of_columns", "find_root", "rows_by_block", "scan_level_kernel",
 ]
 
 IntArray = NDArray[np.int64]
@@ -189,6 +189,31 @@ def blocks_of_columns(parent: IntArray) -> tuple[IntArray, IntArray, IntArray, I
         block_columns[fill[b]] = j
         fill[b] += 1
     return block_of, block_start, block_columns, position
+
+
+@numba.njit(cache=True)
+def rows_by_block(
+    lo: int, hi: int, row_start: IntArray, columns: IntArray, block_of: IntArray, blocks: int
+) -> tuple[IntArray, IntArray]:
+    """The rows ``lo … hi−1`` grouped by block (in order): block b's are
+    ``rows[begin[b]:begin[b + 1]]``; a row without a nonzero is in none."""
+    block_of_row = np.full(hi - lo, -1, dtype=np.int64)
+    begin = np.zeros(blocks + 1, dtype=np.int64)
+    for row in range(lo, hi):
+        if row_start[row + 1] > row_start[row]:
+            b = block_of[columns[row_start[row]]]
+            block_of_row[row - lo] = b
+            begin[b + 1] += 1
+    for b in range(blocks):
+        begin[b + 1] += begin[b]
+    fill = begin[:blocks].copy()
+    rows = np.empty(begin[blocks], dtype=np.int64)
+    for row in range(lo, hi):
+        b = block_of_row[row - lo]
+        if b >= 0:
+            rows[fill[b]] = row
+            fill[b] += 1
+    return rows, begin
 
 
 _ANY = numba.float64[:]

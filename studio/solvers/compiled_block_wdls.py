@@ -29,9 +29,11 @@ one-sided Jacobi SVD on the rows of a wide block, on the columns of a tall one),
 cost of a level is linear in the number of blocks, and a block of a few rows on a robot's
 joints is as cheap as the one-robot problem.
 
+A block with more than ``MAX_ROTATED`` rows and directions (robots coupled into one large
+block) is decomposed by LAPACK (``np.linalg.svd`` in numba) instead, which is faster there.
 :func:`block_solve` declines (the caller runs a whole-matrix path) where the whole-matrix
-kernel would for a level: a block with more than ``MAX_ROTATED`` rows and directions, a
-Jacobi iteration that does not converge, non-finite intermediate values.
+kernel would for a level: a Jacobi iteration that does not converge, non-finite
+intermediate values.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ from collections.abc import Callable
 import numba
 import numpy as np
 
-from studio.solvers.compiled_block_scan import IntArray, blocks_of_columns
+from studio.solvers.compiled_block_scan import IntArray, blocks_of_columns, rows_by_block
 from studio.solvers.compiled_svd import jacobi_svd, orthogonal_complement, row_dot
 from studio.solvers.compiled_wdls import (
     CTX_TOL,
@@ -59,31 +61,6 @@ from studio.solvers.compiled_wdls import (
 from studio.solvers.levels import FloatArray
 
 __all__ = ["BLOCK_SOLVE_SIGNATURE", "block_solve", "block_solve_kernel"]
-
-
-@numba.njit(cache=True)
-def _rows_by_block(
-    lo: int, hi: int, row_start: IntArray, columns: IntArray, block_of: IntArray, blocks: int
-) -> tuple[IntArray, IntArray]:
-    """The rows ``lo … hi−1`` grouped by block (in order): block b's are
-    ``rows[begin[b]:begin[b + 1]]``; a row without a nonzero is in none."""
-    block_of_row = np.full(hi - lo, -1, dtype=np.int64)
-    begin = np.zeros(blocks + 1, dtype=np.int64)
-    for row in range(lo, hi):
-        if row_start[row + 1] > row_start[row]:
-            b = block_of[columns[row_start[row]]]
-            block_of_row[row - lo] = b
-            begin[b + 1] += 1
-    for b in range(blocks):
-        begin[b + 1] += begin[b]
-    fill = begin[:blocks].copy()
-    rows = np.empty(begin[blocks], dtype=np.int64)
-    for row in range(lo, hi):
-        b = block_of_row[row - lo]
-        if b >= 0:
-            rows[fill[b]] = row
-            fill[b] += 1
-    return rows, begin
 
 
 @numba.njit(cache=True)
@@ -119,13 +96,7 @@ def _factor(F: FloatArray, R: FloatArray, sigma_hat: FloatArray, order: IntArray
     """``(scale, ok)``: ``F`` scaled by a power of 2 to a largest entry in [1, 2), then its
     rows made orthogonal by the Jacobi SVD (rotations into ``R``, the identity on entry),
     ``σ̂`` their norms and ``order`` them by decreasing ``σ̂``."""
-    largest = 0.0
-    for value in F.ravel():
-        largest = max(largest, abs(value))
-    scale = 1.0
-    if largest > 0.0:
-        scale = 2.0 ** math.floor(math.log2(largest))
-        F /= scale
+    scale = _power_of_2_scale(F)
     ok = jacobi_svd(F, R)
     for c in range(F.shape[0]):
         sigma_hat[c] = math.sqrt(row_dot(F[c], F[c]))
@@ -136,6 +107,41 @@ def _factor(F: FloatArray, R: FloatArray, sigma_hat: FloatArray, order: IntArray
             t -= 1
         order[t] = c
     return scale, ok
+
+
+@numba.njit(cache=True)
+def _power_of_2_scale(F: FloatArray) -> float:
+    """Divide ``F`` by the power of 2 (exact) that brings its largest entry into [1, 2)."""
+    largest = 0.0
+    for value in F.ravel():
+        largest = max(largest, abs(value))
+    scale = 1.0
+    if largest > 0.0:
+        scale = 2.0 ** math.floor(math.log2(largest))
+        F /= scale
+    return scale
+
+
+@numba.njit(cache=True)
+def _factor_lapack(F: FloatArray, R: FloatArray, sigma_hat: FloatArray, order: IntArray,
+                   wide: bool) -> tuple[float, bool]:
+    """As :func:`_factor`, for a block beyond ``MAX_ROTATED`` rows and directions: the thin
+    SVD ``B = U S Vᵀ`` of LAPACK (``gesdd``, numba's ``np.linalg.svd``) written in the same
+    form: wide ``F[c] = σ̂_c v_c``, ``R[c] = u_c``; tall ``F[c] = σ̂_c u_c``, ``R[c] = v_c``
+    (all r_b of them); ``σ̂`` already in decreasing order."""
+    scale = _power_of_2_scale(F)
+    B = F.copy() if wide else np.ascontiguousarray(F.T)
+    U, s, Vt = np.linalg.svd(B, full_matrices=False)
+    for c in range(s.size):
+        sigma_hat[c] = s[c]
+        order[c] = c
+        if wide:
+            F[c] = s[c] * Vt[c]
+            R[c] = U[:, c]
+        else:
+            F[c] = s[c] * U[:, c]
+            R[c] = Vt[c]
+    return scale, True
 
 
 @numba.njit(cache=True)
@@ -189,18 +195,14 @@ _F, _R, _K, _ROWS = range(4)
 @numba.njit(cache=True)
 def _layout(begin: IntArray, r: IntArray) -> tuple[IntArray, IntArray]:
     """``(k_of, layout)``: each block's ``k_b = min(m_b, r_b)`` (0: not decomposed) and the
-    offsets of its buffers (see ``_F`` …); ``k_b = −1`` for a block too large."""
+    offsets of its buffers (see ``_F`` …)."""
     blocks = r.size
     k_of = np.zeros(blocks, dtype=np.int64)
     layout = np.zeros((blocks + 1, 4), dtype=np.int64)
     for b in range(blocks):
         count = begin[b + 1] - begin[b]
         k_b = min(count, r[b])
-        if k_b > MAX_ROTATED:
-            k_of[b] = -1
-            k_b = 0
-        else:
-            k_of[b] = k_b
+        k_of[b] = k_b
         size = 1 if k_b > 0 else 0
         layout[b + 1, _F] = layout[b, _F] + size * count * r[b]
         layout[b + 1, _R] = layout[b, _R] + size * k_b * k_b
@@ -232,8 +234,6 @@ def _decompose(
     sigma_min = np.inf
     for b in range(r.size):
         k_b = k_of[b]
-        if k_b < 0:
-            return False, sigma_max, sigma_min
         if k_b == 0:
             continue
         count = begin[b + 1] - begin[b]
@@ -250,7 +250,10 @@ def _decompose(
             return False, sigma_max, sigma_min
         sigma_hat = sigma_buffer[layout[b, _K]:layout[b + 1, _K]]
         order = order_buffer[layout[b, _K]:layout[b + 1, _K]]
-        scale, ok = _factor(F, R, sigma_hat, order)
+        if k_b > MAX_ROTATED:  # LAPACK is faster there
+            scale, ok = _factor_lapack(F, R, sigma_hat, order, wide)
+        else:
+            scale, ok = _factor(F, R, sigma_hat, order)
         if not ok:
             return False, sigma_max, sigma_min
         scale_of[b] = scale
@@ -277,7 +280,7 @@ def _block_level(
     if r_total == 0 or hi == lo:  # no rows, all switched off, or no null space left
         return SOLVED
     blocks = r.size
-    rows, begin = _rows_by_block(lo, hi, row_start, columns, block_of, blocks)
+    rows, begin = rows_by_block(lo, hi, row_start, columns, block_of, blocks)
     k_of, layout = _layout(begin, r)
     buffers = (np.empty(layout[blocks, _F]), np.zeros(layout[blocks, _R]),
                np.empty(layout[blocks, _K]), np.empty(layout[blocks, _K], dtype=np.int64),

@@ -271,16 +271,16 @@ def test_a_single_block_takes_the_whole_matrix_kernel_bit_for_bit() -> None:
     assert small.last_blocks == 0 and small.block_solves == 0
 
 
-def test_a_block_too_large_for_jacobi_takes_the_whole_matrix_paths() -> None:
+@pytest.mark.parametrize("damping", ["variable", 0.0])
+def test_blocks_too_large_for_jacobi_take_lapack(damping: Damping) -> None:
+    """Beyond 16 rows and directions a block takes LAPACK's SVD: a wide block (18 rows on
+    20 joints, then 1 row on the 2 directions left) and a tall one (19 rows on 17 joints)
+    next to a small one, over two levels."""
     rng = np.random.default_rng(25)
-    matrices, _ = _permuted_blocks(rng, [20, 3], [[18, 1], [1, 1]])
+    matrices, _ = _permuted_blocks(rng, [20, 17, 3], [[18, 19, 1], [1, 2, 1]])
     levels = _levels(rng, matrices)
-    solver = WDLSPrioritySolver()
-    qdot = solver.solve(levels)
-    assert np.array_equal(qdot, WDLSPrioritySolver(compiled=False).solve(levels))
-    block = _block()
-    block.solve(levels, None)
-    assert block.last_blocks == 2 and block.block_solves == 0
+    qdot, _, _ = _assert_matches(levels, None, damping=damping, blocks=3)
+    assert np.array_equal(qdot, WDLSPrioritySolver(damping=damping).solve(levels))
 
 
 def test_invalid_input_still_gets_the_numpy_path_messages() -> None:
