@@ -1,20 +1,19 @@
 """The compiled WDLS solve, block by block where the problem decouples.
 
-:class:`BlockWDLS` is what :class:`~studio.solvers.wdls.WDLSPrioritySolver` runs by default.
-For a problem of more than :data:`BLOCK_MIN_COLUMNS` joints it first scans the levels
+:class:`BlockWDLS` is the first step of the compiled WDLS solve
+(:class:`~studio.solvers.compiled_wdls_solve.CompiledWDLS`) for a problem of more than
+:data:`BLOCK_MIN_COLUMNS` joints. It scans the levels
 (:func:`~studio.solvers.compiled_block_scan.scan_level`, one numba call per level: the
-blocks of joints that no active row couples, and the active rows in sparse form), then
+blocks of joints that no active row couples, and the active rows in sparse form); with two
+or more blocks it solves them with
+:func:`~studio.solvers.compiled_block_wdls.block_solve` (one call; the same math as the
+whole-matrix solve, one damping and one rank threshold per level, see that module). With at
+most one block (one robot, or robots coupled by a constraint), or where the scan or the
+block solve declines, it returns None and the whole-matrix kernel runs, unchanged (itself
+declining to the NumPy path where it does).
 
-* with two or more blocks: the exact block-by-block solve of
-  :func:`~studio.solvers.compiled_block_wdls.block_solve` (one call; the same math as the
-  whole-matrix solve, one damping and one rank threshold per level, see that module);
-* with at most one block (one robot, or robots coupled by a constraint), or where the scan
-  or the block solve declines: the whole-matrix kernel of
-  :class:`~studio.solvers.compiled_wdls_solve.CompiledWDLS`, unchanged (itself declining to
-  the NumPy path where it does).
-
-A problem of at most :data:`BLOCK_MIN_COLUMNS` joints takes the whole-matrix kernel without
-a scan: there every level fits its Jacobi SVD (at most ``MAX_ROTATED`` rows and directions),
+Problems of at most :data:`BLOCK_MIN_COLUMNS` joints are not scanned: there every level
+fits the whole-matrix kernel's Jacobi SVD (at most ``MAX_ROTATED`` rows and directions),
 and the scan's numba call per level (~1 µs each) would cost about what the blocks save.
 """
 
@@ -27,36 +26,32 @@ import numpy as np
 from studio.solvers.compiled_block_scan import scan_level_kernel
 from studio.solvers.compiled_block_wdls import block_solve_kernel
 from studio.solvers.compiled_wdls import MAX_ROTATED, SOLVED
-from studio.solvers.compiled_wdls_solve import CompiledWDLS, WDLSResult
-from studio.solvers.levels import PriorityLevel
+from studio.solvers.levels import FloatArray, PriorityLevel
 
 __all__ = ["BLOCK_MIN_COLUMNS", "BlockWDLS"]
 
 #: Problems of at most this many joints take the whole-matrix kernel without a scan.
 BLOCK_MIN_COLUMNS = MAX_ROTATED
+#: ``(q̇, λ per level, σmin per level, rank per level)`` of a block solve.
+BlockResult = tuple[FloatArray, list[float], list[float], list[int]]
 
 
 class BlockWDLS:
-    """The compiled WDLS solve of one solver: the block scan, the block solve and the
-    whole-matrix kernel, with their buffers reused from tick to tick."""
+    """The block scan and block solve of one WDLS solver, with their buffers reused from
+    tick to tick."""
 
-    def __init__(
-        self, rank_tolerance: float, fixed_damping: float | None, bound_max: float, *,
-        block_min_columns: int = BLOCK_MIN_COLUMNS,
-    ) -> None:
-        """Compile (or load) the kernels; ``fixed_damping`` None: the variable damping;
-        problems of at most ``block_min_columns`` joints are solved whole without a scan."""
-        self._whole = CompiledWDLS(rank_tolerance, fixed_damping, bound_max)
+    def __init__(self, rank_tolerance: float, fixed_damping: float | None,
+                 bound_max: float) -> None:
+        """Compile (or load) the kernels; ``fixed_damping`` None: the variable damping."""
         self._scan = scan_level_kernel()
         self._block_solve = block_solve_kernel()
         fixed = -1.0 if fixed_damping is None else fixed_damping
         self._ctx = np.array([0.0, rank_tolerance, fixed, 0.5 / bound_max, 1.0 / bound_max])
-        self.block_min_columns = int(block_min_columns)
         self._no_wq = np.empty(0)
         self._no_flags = np.zeros(0, dtype=bool)
         self._allocate(0, 0, 0)
         #: Solves done block by block so far, and the number of blocks the last scan found
-        #: (0: no scan, the problem was small; also 0 where the scan declined).
+        #: (0 also where the scan declined).
         self.block_solves = 0
         self.last_blocks = 0
 
@@ -74,19 +69,15 @@ class BlockWDLS:
         self._diagnostics = np.zeros((levels, 3))
 
     def solve(
-        self, levels: Sequence[PriorityLevel], wq: np.ndarray | None
-    ) -> WDLSResult | None:
-        """The WDLS solution of ``levels`` with joint weights ``wq`` and its diagnostics, or
-        None where the compiled paths decline (then the NumPy path must run)."""
+        self, levels: Sequence[PriorityLevel], wq: FloatArray | None, n: int
+    ) -> BlockResult | None:
+        """The WDLS solution of ``levels`` (n columns, at least one level) with joint
+        weights ``wq`` and its diagnostics, solved block by block; None where the problem
+        has at most one block or a kernel declines (then the whole-matrix paths must run)."""
         count = len(levels)
-        if count == 0:
-            return None
-        shape = levels[0].A.shape
-        if len(shape) != 2 or shape[1] <= self.block_min_columns:
-            return self._whole.solve(levels, wq)
-        self.last_blocks = blocks = self._scan_levels(levels, wq, shape[1])
+        self.last_blocks = blocks = self._scan_levels(levels, wq, n)
         if blocks < 2:
-            return self._whole.solve(levels, wq)
+            return None
         try:
             status = self._block_solve(
                 self._row_start, self._columns, self._values, self._row_data,
@@ -94,14 +85,14 @@ class BlockWDLS:
                 self._diagnostics, self._ctx,
             )
         except np.linalg.LinAlgError:  # LAPACK's SVD of a large block did not converge
-            return self._whole.solve(levels, wq)
+            return None
         if status != SOLVED:
-            return self._whole.solve(levels, wq)
+            return None
         self.block_solves += 1
         damping, sigma_min, ranks = self._diagnostics[:count].T.tolist()
         return self._q.copy(), damping, sigma_min, list(map(int, ranks))
 
-    def _scan_levels(self, levels: Sequence[PriorityLevel], wq: np.ndarray | None,
+    def _scan_levels(self, levels: Sequence[PriorityLevel], wq: FloatArray | None,
                      n: int) -> int:
         """Scan every level into the buffers; the number of blocks, 0 where it declines."""
         rows = 0

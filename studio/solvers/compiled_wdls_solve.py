@@ -2,7 +2,10 @@
 
 :class:`CompiledWDLS` runs :func:`~studio.solvers.compiled_wdls.wdls_level` for the levels
 of one solve and returns the result with the diagnostics, or None where the kernel declines
-(then :class:`~studio.solvers.wdls.WDLSPrioritySolver` runs its NumPy path).
+(then :class:`~studio.solvers.wdls.WDLSPrioritySolver` runs its NumPy path). A problem of
+more than ``block_min_columns`` joints first goes to its
+:class:`~studio.solvers.block_wdls_solve.BlockWDLS`, which solves it block by block where
+its joints fall into two or more decoupled blocks; otherwise the levels run here.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from studio.solvers.block_wdls_solve import BLOCK_MIN_COLUMNS, BlockWDLS
 from studio.solvers.compiled_wdls import wdls_level_kernel
 from studio.solvers.levels import FloatArray, PriorityLevel
 
@@ -24,9 +28,16 @@ class CompiledWDLS:
     """The compiled level kernel of one WDLS solver and its buffers (``q̇``, ``M``, the
     parameters and the diagnostics), reused from tick to tick."""
 
-    def __init__(self, rank_tolerance: float, fixed_damping: float | None, bound_max: float):
-        """Compile (or load) the kernel; ``fixed_damping`` None: the variable damping."""
+    def __init__(
+        self, rank_tolerance: float, fixed_damping: float | None, bound_max: float, *,
+        block_min_columns: int = BLOCK_MIN_COLUMNS,
+    ) -> None:
+        """Compile (or load) the kernels; ``fixed_damping`` None: the variable damping;
+        problems of at most ``block_min_columns`` joints are not scanned for blocks."""
         self._kernel = wdls_level_kernel()
+        #: The block scan and block solve (its counters: ``blocks.block_solves``, …).
+        self.blocks = BlockWDLS(rank_tolerance, fixed_damping, bound_max)
+        self.block_min_columns = int(block_min_columns)
         fixed = -1.0 if fixed_damping is None else fixed_damping
         self._ctx = np.array([0.0, rank_tolerance, fixed, 0.5 / bound_max, 1.0 / bound_max])
         self._no_wq = np.empty(0)
@@ -48,6 +59,10 @@ class CompiledWDLS:
         if len(shape) != 2:
             return None
         n = shape[1]
+        if n > self.block_min_columns:
+            blocks = self.blocks.solve(levels, wq, n)
+            if blocks is not None:
+                return blocks
         q = self._q
         if q.size != n:
             q = self._q = np.zeros(n)

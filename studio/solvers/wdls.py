@@ -80,7 +80,7 @@ from studio.solvers.levels import FloatArray, PriorityLevel
 from studio.solvers.reports import SolveReport
 
 if TYPE_CHECKING:
-    from studio.solvers.block_wdls_solve import BlockWDLS
+    from studio.solvers.compiled_wdls_solve import CompiledWDLS
 
 __all__ = ["DEFAULT_BOUND_MAX", "WDLSPrioritySolver", "variable_damping"]
 
@@ -99,14 +99,14 @@ _BB_MAX = 1e280
 
 def compiled_wdls(
     rank_tolerance: float, fixed_damping: float | None, bound_max: float
-) -> BlockWDLS:
-    """The compiled WDLS kernels (:mod:`studio.solvers.block_wdls_solve`, by blocks where the
-    problem decouples), compiled or loaded from numba's cache when a solver is built, so
-    that neither numba's import nor the compilation falls into a control tick."""
+) -> CompiledWDLS:
+    """A compiled WDLS level kernel with its buffers (:mod:`studio.solvers.compiled_wdls`),
+    compiled or loaded from numba's cache; solvers build it in their constructor, so that
+    neither numba's import nor the compilation falls into a control tick."""
     # deferred: numba is imported only where a compiled solver is built
-    from studio.solvers.block_wdls_solve import BlockWDLS
+    from studio.solvers.compiled_wdls_solve import CompiledWDLS
 
-    return BlockWDLS(rank_tolerance, fixed_damping, bound_max)
+    return CompiledWDLS(rank_tolerance, fixed_damping, bound_max)
 
 
 def variable_damping(sigma_min: float, bound_max: float = DEFAULT_BOUND_MAX) -> float:
@@ -229,7 +229,7 @@ class WDLSPrioritySolver(PrioritySolver):
         self.compiled_solves = 0
         self._compiled = self._build_compiled()
 
-    def _build_compiled(self) -> BlockWDLS | None:
+    def _build_compiled(self) -> CompiledWDLS | None:
         if not self.compiled:
             return None
         return compiled_wdls(self.rank_tolerance, self._fixed_damping, self.bound_max)

@@ -1,5 +1,6 @@
-"""The block-by-block WDLS solve (studio/solvers/block_wdls_solve.py, compiled_block_*.py)
-against the NumPy path on the whole matrix (``WDLSPrioritySolver(compiled=False)``).
+"""The block-by-block WDLS solve (studio/solvers/block_wdls_solve.py, compiled_block_*.py,
+run by the compiled WDLS solve of compiled_wdls_solve.py) against the NumPy path on the
+whole matrix (``WDLSPrioritySolver(compiled=False)``).
 
 The problems are block diagonal after a permutation of rows and columns; the block solve
 must give the whole-matrix solve's joint velocities and diagnostics (one damping and one
@@ -13,7 +14,7 @@ import pytest
 from numpy.typing import NDArray
 
 from studio.bench_applications import pandas_application
-from studio.solvers.block_wdls_solve import BLOCK_MIN_COLUMNS, BlockWDLS
+from studio.solvers.block_wdls_solve import BLOCK_MIN_COLUMNS
 from studio.solvers.compiled_wdls_solve import CompiledWDLS
 from studio.solvers.levels import PriorityLevel
 from studio.solvers.wdls import DEFAULT_BOUND_MAX, WDLSPrioritySolver
@@ -23,9 +24,11 @@ HALF_D_LAMBDA = 0.5 / DEFAULT_BOUND_MAX
 Damping = str | float
 
 
-def _block(damping: Damping = "variable", min_columns: int = 0) -> BlockWDLS:
+def _block(damping: Damping = "variable", min_columns: int = 0) -> CompiledWDLS:
+    """The compiled solve, scanning for blocks from ``min_columns`` + 1 joints on (the
+    default 0: every problem, so that small ones exercise the block solve too)."""
     fixed = None if damping == "variable" else float(damping)
-    return BlockWDLS(1e-10, fixed, DEFAULT_BOUND_MAX, block_min_columns=min_columns)
+    return CompiledWDLS(1e-10, fixed, DEFAULT_BOUND_MAX, block_min_columns=min_columns)
 
 
 def _reference(levels: list[PriorityLevel], wq: FloatArray | None,
@@ -44,9 +47,9 @@ def _assert_matches(levels: list[PriorityLevel], wq: FloatArray | None, *,
     result = solver.solve(levels, wq)
     assert result is not None
     qdot, lam, sigma_min, rank = result
-    assert solver.block_solves == 1
+    assert solver.blocks.block_solves == 1
     if blocks is not None:
-        assert solver.last_blocks == blocks
+        assert solver.blocks.last_blocks == blocks
     scale = max(1.0, float(np.abs(expected).max()))
     np.testing.assert_allclose(qdot, expected, rtol=0.0, atol=tol * scale)
     assert rank == reference.last_rank
@@ -145,7 +148,7 @@ def test_switched_off_and_inequality_rows_do_not_couple() -> None:
     levels[1].ydot_min[-1] = 0.3  # type: ignore[index]
     solver = _block()
     result = solver.solve(levels, None)
-    assert result is not None and solver.last_blocks == 1
+    assert result is not None and solver.blocks.last_blocks == 1
     np.testing.assert_allclose(result[0], _reference(levels, None)[1], rtol=0.0, atol=1e-13)
 
 
@@ -240,7 +243,7 @@ def test_pandas_8_real_levels_match_the_numpy_path() -> None:
         app.tick()
     solver = _block(min_columns=BLOCK_MIN_COLUMNS)
     result = solver.solve(app.levels, app.joint_weights)
-    assert result is not None and solver.block_solves == 1 and solver.last_blocks == 8
+    assert result is not None and solver.blocks.block_solves == 1 and solver.blocks.last_blocks == 8
     reference = WDLSPrioritySolver(compiled=False)
     expected = reference.solve(app.levels, wq=app.joint_weights)
     np.testing.assert_allclose(result[0], expected, rtol=0.0, atol=1e-13)
@@ -265,10 +268,10 @@ def test_a_single_block_takes_the_whole_matrix_kernel_bit_for_bit() -> None:
         assert np.array_equal(result[0], expected[0])
         assert result[1:] == expected[1:]
         app.tick()
-    assert solver.last_blocks == 1 and solver.block_solves == 0
+    assert solver.blocks.last_blocks == 1 and solver.blocks.block_solves == 0
     small = _block(min_columns=BLOCK_MIN_COLUMNS)  # 7 ≤ BLOCK_MIN_COLUMNS: no scan
     assert small.solve(app.levels, app.joint_weights) is not None
-    assert small.last_blocks == 0 and small.block_solves == 0
+    assert small.blocks.last_blocks == 0 and small.blocks.block_solves == 0
 
 
 @pytest.mark.parametrize("damping", ["variable", 0.0])
@@ -296,4 +299,4 @@ def test_invalid_input_still_gets_the_numpy_path_messages() -> None:
     levels[0].A[0, 0] = np.nan  # a non-finite entry of an active row: the NumPy path runs
     block = _block()
     assert block.solve(levels, None) is None
-    assert block.last_blocks == 0 and block.block_solves == 0
+    assert block.blocks.last_blocks == 0 and block.blocks.block_solves == 0
