@@ -9,7 +9,9 @@ and never block the thread.
 
 Threads that do much Python work (the 3D view, the live stream's encoding) ask
 :meth:`Runner.idle_wait` before each piece of it, and so run while the control thread
-sleeps instead of making its next tick wait for the GIL.
+sleeps instead of making its next tick wait for the GIL. Work that must not compete with
+the ticks at all (the loop process's frame encoding) is :class:`IdleWork`: the control
+thread itself does it after a tick, in the time left before it must wait for the next slot.
 
 While not running the thread waits on the command queue instead. An exception inside a
 tick stops the robots (zero velocity), records the message and the tick number, and puts
@@ -25,7 +27,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Future
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
@@ -41,6 +43,7 @@ from backend.realtime import (
     pin_control_thread,
     tighten_timer_slack,
 )
+from backend.runner_hooks import IdleWork, SkillsHook
 from backend.state import ErrorInfo, EventRecord, LiveFrame, RunState, TickStatistics
 from studio.application import Application
 from studio.project.schema import ProjectSpec
@@ -49,8 +52,8 @@ from studio.spatial import FloatArray
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["IDLE_GUARD_S", "SWITCH_INTERVAL_S", "TIMER_SLACK_NS", "WAKE_MARGIN_S", "Runner",
-           "SkillsHook", "favour_control_thread", "freeze_long_lived_objects",
+__all__ = ["IDLE_GUARD_S", "SWITCH_INTERVAL_S", "TIMER_SLACK_NS", "WAKE_MARGIN_S", "IdleWork",
+           "Runner", "SkillsHook", "favour_control_thread", "freeze_long_lived_objects",
            "make_thread_realtime", "tighten_timer_slack"]
 
 #: Frames are published at about this rate [Hz] (the stream's maximum is 120 Hz).
@@ -71,23 +74,6 @@ WAKE_MARGIN_S = 0.00015
 #: Extra time [s] after a tick's slot that :meth:`Runner.idle_wait` adds to the mean tick
 #: time before it looks again (the wake-up and the publication after a tick).
 IDLE_GUARD_S = 0.0002
-
-
-class SkillsHook(Protocol):
-    """The skills engine of a session (``studio.skills.project.ProjectSkills``), called in
-    the runner thread only."""
-
-    def start(self) -> None:
-        """Configure and start the FSMs (on the session's first ``start``)."""
-
-    def tick(self) -> FloatArray:
-        """One control tick with the FSMs (the application ticks while iTaSC runs)."""
-
-    def post_event(self, name: str, source: str = "user") -> None:
-        """Deliver an event to the FSMs; transitions happen on the next tick."""
-
-    def active_states(self) -> tuple[str, ...]:
-        """Names of the FSM states active now."""
 
 
 class Runner:
@@ -151,6 +137,8 @@ class Runner:
         self.draw_chains = False
         #: called with every published frame, in the runner thread (the run recorder)
         self.publish_listeners: list[Callable[[LiveFrame], None]] = []
+        #: done by the runner thread in its idle time (:class:`IdleWork`)
+        self.idle_work: list[IdleWork] = []
         #: set once the runner thread has asked for its scheduling (``realtime_active``,
         #: ``control_cpu`` are final then)
         self.scheduling_done = threading.Event()
@@ -360,6 +348,17 @@ class Runner:
             time.sleep(delay)
             waited += delay
 
+    def time_left(self) -> float:
+        """Control thread: the time [s] until it must wait for its next slot (the slot
+        less the wake margin; infinite when not running)."""
+        if self.state is not RunState.RUNNING:
+            return math.inf
+        return self._next_start - self.wake_margin_s - self.clock()
+
+    def _do_idle_work(self) -> None:
+        for work in self.idle_work:
+            work.do_idle_work(self.time_left)
+
     # ----------------------------------------------------------------------------- loop
     def _hold_still(self) -> None:
         """Zero the applied joint velocities (the robots stand still)."""
@@ -445,6 +444,7 @@ class Runner:
         clock = self.clock
         while not self._shutdown.is_set():
             if self.state is not RunState.RUNNING:
+                self._do_idle_work()
                 command = self.commands.get(timeout=0.05)
                 if command is not None:
                     self._execute(command)
@@ -476,3 +476,4 @@ class Runner:
             if since_publish >= self._publish_every:
                 since_publish = 0
                 self.publish()
+            self._do_idle_work()

@@ -8,7 +8,7 @@ import multiprocessing
 import pickle
 from pathlib import Path
 
-from backend.loop_process import MAX_PENDING_FRAMES, ChildLink
+from backend.loop_link import MAX_PENDING_FRAMES, ChildLink
 from backend.record_period import recording_bucket
 from backend.runner import Runner
 from studio.project.build import build_application
