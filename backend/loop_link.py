@@ -182,15 +182,22 @@ class ChildLink:
             self._frames.append(_Waiting(frame, recorded, time.perf_counter()))
             self._drop_over_limits()
 
+    @property
+    def waiting_frames(self) -> int:
+        """Published frames not encoded yet."""
+        return len(self._frames)
+
     def do_idle_work(self, time_left: Callable[[], float]) -> None:
-        """Control thread, after a tick: encode waiting frames, oldest first, while
-        ``time_left()`` holds 1.5 × the encoding's mean; ask the sender thread to take
-        over a frame that waited :data:`IDLE_WAIT_LIMIT_S`. Never blocks."""
+        """Control thread, after a tick: encode the oldest waiting frame when the sender
+        has written everything before it and ``time_left()`` holds 1.5 × the encoding's
+        mean (then the next, likewise; a sender that cannot write leaves the frames in the
+        ring, where the oldest are dropped); ask the sender thread to take over a frame
+        that waited :data:`IDLE_WAIT_LIMIT_S`. Never blocks."""
         if not self._lock.acquire(blocking=False):
             return
         try:
             frames = self._frames
-            while frames and not self._sender_encoding \
+            while frames and not self._sender_encoding and self._outbox.empty() \
                     and time_left() >= 1.5 * self.encode_mean_s:
                 self._outbox.put(_Encoded(self._encode(frames.popleft().frame)))
             if frames and not self._overdue_asked \

@@ -1,13 +1,21 @@
 """The loop process's frame ring: a sender that falls behind drops live frames, never the
 frames the run's recording keeps (the first of each recording period), and never the
-newest one."""
+newest one; the control thread encodes the frames in its idle time, the sender thread
+those that found none."""
 
 from __future__ import annotations
 
 import multiprocessing
 import pickle
+import threading
+import time
 from pathlib import Path
+from typing import Any
 
+import pytest
+from backend_helpers import wait_for
+
+from backend import loop_link
 from backend.loop_link import MAX_PENDING_FRAMES, ChildLink
 from backend.record_period import recording_bucket
 from backend.runner import Runner
@@ -47,3 +55,112 @@ def test_a_sender_behind_drops_live_frames_but_keeps_every_recorded_one() -> Non
     # and the rest was dropped: no more than the ring's share of live frames got through
     assert len(received) <= len(first_of_period) + MAX_PENDING_FRAMES
     assert link.dropped_frames == len(published) - len(received) > 0
+
+
+class _Reader:
+    """The web side of the pipe, read in a thread of its own (the steps of each frame)."""
+
+    def __init__(self, conn: Any) -> None:
+        self.conn = conn
+        self.steps: list[int] = []
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        try:
+            while True:
+                message = pickle.loads(self.conn.recv_bytes())
+                if message[0] == "frame":
+                    self.steps.append(message[1].snapshot.steps)
+        except (EOFError, OSError):
+            return
+
+    def join(self) -> None:
+        self._thread.join(10.0)
+
+
+def _linked_runner(tick_s: float) -> tuple[Runner, ChildLink, _Reader, list[int],
+                                          list[int]]:
+    """A runner on a fake clock (each tick takes ``tick_s`` of it) with a child link as
+    the loop process wires it; the threads that encoded frames, the frames published."""
+    spec = load_project(TRACE_LINE)
+    now = [100.0]
+
+    def sleep(seconds: float) -> None:
+        now[0] += seconds
+        time.sleep(0)
+
+    runner = Runner(build_application(spec, TRACE_LINE), spec, clock=lambda: now[0],
+                    sleep=sleep)
+    original = runner._tick
+
+    def tick() -> bool:
+        now[0] += tick_s
+        return original()
+
+    runner._tick = tick  # type: ignore[method-assign]
+    web_end, child_end = multiprocessing.Pipe(duplex=False)
+    link = ChildLink(child_end, runner)
+    runner.publish_listeners.append(link.frame_published)
+    runner.idle_work.append(link)
+    published: list[int] = []
+    runner.publish_listeners.append(lambda frame: published.append(frame.snapshot.steps))
+    encoders: list[int] = []
+    return runner, link, _Reader(web_end), encoders, published
+
+
+def _run_linked(runner: Runner, link: ChildLink, ticks: int, encoders: list[int],
+                monkeypatch: pytest.MonkeyPatch) -> int | None:
+    """Run ``ticks`` ticks, stop, send what waits; the runner thread's kernel id."""
+    original = loop_link.encode_frame
+
+    def encode(frame: Any) -> bytes:
+        encoders.append(threading.get_native_id())
+        return original(frame)
+
+    monkeypatch.setattr(loop_link, "encode_frame", encode)
+    link.start()
+    runner.start_thread()
+    thread_id = runner.native_thread_id
+    try:
+        runner.commands.submit("start", Runner.start).result(20.0)
+        wait_for(lambda: runner.stats.ticks >= ticks)
+        runner.commands.submit("stop", Runner.stop).result(20.0)
+        wait_for(lambda: link.waiting_frames == 0)
+    finally:
+        runner.shutdown()
+        link.close()
+    return thread_id
+
+
+def _first_of_each_period(published: list[int], rate: float) -> set[int]:
+    return {steps for i, steps in enumerate(published)
+            if i == 0 or recording_bucket(steps, rate) != recording_bucket(published[i - 1], rate)}
+
+
+def test_the_control_thread_encodes_its_frames_in_its_idle_time(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Ticks that leave time: every frame is encoded by the control thread itself (no
+    other thread of the loop process holds the GIL for it), and all of them arrive."""
+    runner, link, reader, encoders, published = _linked_runner(tick_s=0.0002)
+    control_thread = _run_linked(runner, link, 200, encoders, monkeypatch)
+    reader.join()
+    assert set(encoders) == {control_thread} and link.encoded_by_sender == 0
+    assert reader.steps == sorted(reader.steps) and len(reader.steps) == len(published)
+    assert link.dropped_frames == 0
+
+
+def test_frames_that_find_no_idle_time_are_sent_by_the_sender_with_the_recording_whole(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Ticks that fill their period: the frames wait, the sender thread encodes the
+    overdue ones; the recording's frames and the newest frame all arrive, in order."""
+    spec = load_project(TRACE_LINE)
+    runner, link, reader, encoders, published = _linked_runner(tick_s=1.0 / spec.rate_hz)
+    _run_linked(runner, link, 100, encoders, monkeypatch)
+    reader.join()
+    assert link.encoded_by_sender > 0
+    assert reader.steps == sorted(reader.steps)
+    assert _first_of_each_period(published, spec.rate_hz) <= set(reader.steps)
+    assert reader.steps[-1] == published[-1]
