@@ -35,6 +35,7 @@ from typing import Any, Literal
 import cloudpickle  # type: ignore[import-untyped]
 
 from backend.commands import CommandError, Prepare
+from backend.frame_wire import decode_frame
 from backend.loop_process import LoopConfig, launch, set_draw_chains
 from backend.realtime import other_cpus, set_process_cpus, start_cpus
 from backend.runner import EVENT_LOG_SIZE, Runner, SkillsHook
@@ -288,7 +289,7 @@ class LoopProcess:
     def _dispatch(self, message: tuple[Any, ...]) -> None:
         kind = message[0]
         if kind == "frame":
-            self._take_frame(message[1])
+            self._take_frame(decode_frame(message))
         elif kind == "link":
             self.link_figures = message[1]
         elif kind == "result":

@@ -5,7 +5,6 @@ the pipe (the wire: :mod:`backend.loop_process`)."""
 from __future__ import annotations
 
 import collections
-import io
 import pickle
 import queue
 import threading
@@ -17,9 +16,9 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 import cloudpickle  # type: ignore[import-untyped]
-import numpy as np
 
 from backend.commands import CommandError, wire_safe
+from backend.frame_wire import PROTOCOL, FrameEncoding
 from backend.record_period import recording_bucket
 from backend.runner import Runner
 from backend.state import LiveFrame
@@ -40,31 +39,13 @@ IDLE_WAIT_LIMIT_S = 0.010
 OVERDUE = b""
 #: First guess [s] of a frame's encoding, before one was measured.
 ENCODE_GUESS_S = 0.0003
+#: First guess [s] of one piece of a frame's encoding (:class:`FrameEncoding`).
+PIECE_GUESS_S = 0.00005
+#: The control thread starts a piece when the time left holds this many times the
+#: running mean of such pieces.
+PIECE_FACTOR = 2.0
 #: The sender reports its figures (``("link", {...})``) every this many frames.
 LINK_REPORT_EVERY = 125
-PROTOCOL = pickle.HIGHEST_PROTOCOL
-
-# ------------------------------------------------------------------------------ frames
-def _array(data: bytes, dtype: str, shape: tuple[int, ...]) -> np.ndarray[Any, Any]:
-    return np.frombuffer(data, dtype=dtype).reshape(shape)
-
-
-class _FramePickler(pickle.Pickler):
-    """Pickles numpy arrays as raw bytes, dtype and shape (about half the time of
-    numpy's own reduction for the many small arrays of a snapshot)."""
-
-    def reducer_override(self, obj: Any) -> Any:
-        if type(obj) is np.ndarray:
-            return _array, (obj.tobytes(), obj.dtype.str, obj.shape)
-        return NotImplemented
-
-
-def encode_frame(frame: LiveFrame) -> bytes:
-    """The ``("frame", frame)`` message (arrays arrive read-only)."""
-    buffer = io.BytesIO()
-    _FramePickler(buffer, protocol=PROTOCOL).dump(("frame", frame))
-    return buffer.getvalue()
-
 
 @dataclass(frozen=True)
 class _Result:
@@ -76,7 +57,7 @@ class _Result:
     value: Any
     spec: ProjectSpec | None
     seconds: float
-    frames: tuple[LiveFrame, ...] = ()
+    frames: tuple[FrameEncoding, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -95,6 +76,8 @@ class _Waiting:
     recorded: bool
     #: when it was published [s] (``time.perf_counter``)
     queued_s: float
+    #: its message, as far as it is encoded
+    encoding: FrameEncoding
 
 
 def encode_result(result: _Result) -> bytes:
@@ -153,6 +136,8 @@ class ChildLink:
         self.dropped_frames = 0
         #: running mean [s] of a frame's encoding, frames encoded by the sender thread
         self.encode_mean_s = ENCODE_GUESS_S
+        #: running means [s] of the control thread's pieces: [a CC or a robot, envelope]
+        self.piece_mean_s = [PIECE_GUESS_S, 2.0 * PIECE_GUESS_S]
         self.encoded_by_sender = 0
         #: running mean [s] of a command's unpickling (in the main thread)
         self.load_mean_s = ENCODE_GUESS_S
@@ -179,7 +164,8 @@ class ChildLink:
         recorded = bucket != self._last_bucket
         self._last_bucket = bucket
         with self._lock:
-            self._frames.append(_Waiting(frame, recorded, time.perf_counter()))
+            self._frames.append(_Waiting(frame, recorded, time.perf_counter(),
+                                         FrameEncoding(frame)))
             self._drop_over_limits()
 
     @property
@@ -188,18 +174,28 @@ class ChildLink:
         return len(self._frames)
 
     def do_idle_work(self, time_left: Callable[[], float]) -> None:
-        """Control thread, after a tick: encode the oldest waiting frame when the sender
-        has written everything before it and ``time_left()`` holds 1.5 × the encoding's
-        mean (then the next, likewise; a sender that cannot write leaves the frames in the
-        ring, where the oldest are dropped); ask the sender thread to take over a frame
-        that waited :data:`IDLE_WAIT_LIMIT_S`. Never blocks."""
+        """Control thread, after a tick: encode the oldest waiting frame a piece at a
+        time (:class:`FrameEncoding`) while ``time_left()`` holds :data:`PIECE_FACTOR` ×
+        the running mean of such pieces, once the sender has written everything before it
+        (a sender that cannot write leaves the frames in the ring, where the oldest are
+        dropped); ask the sender thread to take over a frame that waited
+        :data:`IDLE_WAIT_LIMIT_S`. Never blocks."""
         if not self._lock.acquire(blocking=False):
             return
         try:
             frames = self._frames
-            while frames and not self._sender_encoding and self._outbox.empty() \
-                    and time_left() >= 1.5 * self.encode_mean_s:
-                self._outbox.put(_Encoded(self._encode(frames.popleft().frame)))
+            while frames and not self._sender_encoding and self._outbox.empty():
+                encoding = frames[0].encoding
+                kind = 1 if encoding.next_is_envelope else 0
+                if time_left() < PIECE_FACTOR * self.piece_mean_s[kind]:
+                    break
+                started = time.perf_counter()
+                message = encoding.step()
+                self.piece_mean_s[kind] += 0.05 * (
+                    time.perf_counter() - started - self.piece_mean_s[kind])
+                if message is not None:
+                    frames.popleft()
+                    self._outbox.put(_Encoded(message))
             if frames and not self._overdue_asked \
                     and time.perf_counter() - frames[0].queued_s >= IDLE_WAIT_LIMIT_S:
                 self._overdue_asked = True
@@ -222,24 +218,33 @@ class ChildLink:
             frames.popleft()
             self.dropped_frames += 1
 
-    def _claim_for_result(self) -> tuple[LiveFrame, ...]:
+    def _claim_for_result(self) -> tuple[FrameEncoding, ...]:
         """Every waiting recording frame and the newest one (the lock held; the others
         are dropped): they go before a command's result."""
         last = len(self._frames) - 1
-        kept = tuple(waiting.frame for index, waiting in enumerate(self._frames)
+        kept = tuple(waiting.encoding for index, waiting in enumerate(self._frames)
                      if waiting.recorded or index == last)
         self.dropped_frames += len(self._frames) - len(kept)
         self._frames.clear()
         return kept
 
-    def _encode(self, frame: LiveFrame) -> bytes:
+    def _encode(self, encoding: FrameEncoding) -> bytes:
+        """The rest of a frame's message (sender thread), each piece in the loop's idle
+        time as far as :meth:`Runner.wait_for_idle` finds it within
+        :data:`IDLE_WAIT_LIMIT_S` for the whole."""
         started = time.perf_counter()
-        data = encode_frame(frame)
+        give_up = started + IDLE_WAIT_LIMIT_S
+        while True:
+            kind = 1 if encoding.next_is_envelope else 0
+            self.runner.wait_for_idle(PIECE_FACTOR * self.piece_mean_s[kind],
+                                      limit_s=max(0.0, give_up - time.perf_counter()))
+            if (data := encoding.step()) is not None:
+                break
         self.encode_mean_s += 0.05 * (time.perf_counter() - started - self.encode_mean_s)
         return data
 
     # ------------------------------------------------------------------- sender thread
-    def _take_overdue(self, *, every: bool) -> LiveFrame | None:
+    def _take_overdue(self, *, every: bool) -> FrameEncoding | None:
         """The oldest waiting frame if it waited :data:`IDLE_WAIT_LIMIT_S` (``every``:
         any) and no encoded message waits before it; the sender encodes it."""
         with self._lock:
@@ -249,7 +254,7 @@ class ChildLink:
                     < IDLE_WAIT_LIMIT_S:
                 return None
             self._sender_encoding = True
-            return self._frames.popleft().frame
+            return self._frames.popleft().encoding
 
     def _send_overdue(self, *, every: bool = False) -> None:
         """Encode and send the overdue frames (sender thread), in the loop's idle time as
@@ -257,9 +262,6 @@ class ChildLink:
         self._overdue_asked = False
         while (frame := self._take_overdue(every=every)) is not None:
             try:
-                if not every:
-                    self.runner.wait_for_idle(1.5 * self.encode_mean_s,
-                                              limit_s=IDLE_WAIT_LIMIT_S)
                 self.encoded_by_sender += 1
                 self._send_bytes(self._encode(frame))
             finally:
@@ -282,7 +284,6 @@ class ChildLink:
 
     def _send_result(self, result: _Result) -> None:
         for frame in result.frames:
-            self.runner.wait_for_idle(1.5 * self.encode_mean_s, limit_s=IDLE_WAIT_LIMIT_S)
             self._send_bytes(self._encode(frame))
         self.runner.wait_for_idle(1.5 * self.encode_mean_s, limit_s=IDLE_WAIT_LIMIT_S)
         self.conn.send_bytes(encode_result(result))

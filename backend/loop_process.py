@@ -14,10 +14,11 @@ The wire (one duplex :func:`multiprocessing.Pipe`, each message one pickled tupl
 * web → child: ``("command", id, name, payload)`` (``payload``: ``cloudpickle`` of
   ``(action, prepare)``, executed as :meth:`Runner.submit` does), ``("shutdown",)``;
 * child → web: ``("ready", info)`` once the runner thread has its scheduling,
-  ``("failed", message)`` when the project cannot be built, ``("frame", LiveFrame)`` at
-  every publication (encoded by the control thread itself in its idle time, arrays as raw
-  bytes: :func:`backend.loop_link.encode_frame`; when no idle time comes, the oldest waiting frames are
-  dropped, so frames stay fresh), ``("link", figures)`` every ``LINK_REPORT_EVERY``
+  ``("failed", message)`` when the project cannot be built, ``("frame", envelope, pieces,
+  robots)`` for a published frame (encoded a piece at a time by the control thread itself
+  in its idle time: :mod:`backend.frame_wire`; when no idle time comes, the oldest
+  waiting frames are dropped, so frames stay fresh), ``("link", figures)`` every
+  ``LINK_REPORT_EVERY``
   frames, ``("result", id, ok, value, spec, seconds)`` per command (``spec``:
   the runner's project when the command changed it, else None; ``seconds``: the
   command's time in the control thread). A result or exception that cannot cross becomes

@@ -12,10 +12,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from backend_helpers import wait_for
 
-from backend import loop_link
+from backend.frame_wire import FrameEncoding, decode_frame
 from backend.loop_link import MAX_PENDING_FRAMES, ChildLink
 from backend.record_period import recording_bucket
 from backend.runner import Runner
@@ -44,7 +45,7 @@ def test_a_sender_behind_drops_live_frames_but_keeps_every_recorded_one() -> Non
     while web_end.poll(1.0):
         message = pickle.loads(web_end.recv_bytes())
         if message[0] == "frame":
-            received.append(message[1].snapshot.steps)
+            received.append(decode_frame(message).snapshot.steps)
     rate = spec.rate_hz
     first_of_period = [steps for i, steps in enumerate(published)
                        if i == 0 or recording_bucket(steps, rate)
@@ -71,7 +72,7 @@ class _Reader:
             while True:
                 message = pickle.loads(self.conn.recv_bytes())
                 if message[0] == "frame":
-                    self.steps.append(message[1].snapshot.steps)
+                    self.steps.append(decode_frame(message).snapshot.steps)
         except (EOFError, OSError):
             return
 
@@ -112,13 +113,13 @@ def _linked_runner(tick_s: float) -> tuple[Runner, ChildLink, _Reader, list[int]
 def _run_linked(runner: Runner, link: ChildLink, ticks: int, encoders: list[int],
                 monkeypatch: pytest.MonkeyPatch) -> int | None:
     """Run ``ticks`` ticks, stop, send what waits; the runner thread's kernel id."""
-    original = loop_link.encode_frame
+    original = FrameEncoding.step
 
-    def encode(frame: Any) -> bytes:
+    def step(encoding: FrameEncoding) -> bytes | None:
         encoders.append(threading.get_native_id())
-        return original(frame)
+        return original(encoding)
 
-    monkeypatch.setattr(loop_link, "encode_frame", encode)
+    monkeypatch.setattr(FrameEncoding, "step", step)
     link.start()
     runner.start_thread()
     thread_id = runner.native_thread_id
@@ -164,3 +165,39 @@ def test_frames_that_find_no_idle_time_are_sent_by_the_sender_with_the_recording
     assert reader.steps == sorted(reader.steps)
     assert _first_of_each_period(published, spec.rate_hz) <= set(reader.steps)
     assert reader.steps[-1] == published[-1]
+
+
+def test_a_frame_encoded_in_pieces_decodes_to_the_same_frame() -> None:
+    """Each CC and each robot's link poses are a piece, then the envelope; the decoded
+    frame equals the published one (a 3D view's link poses and the plots' CC values)."""
+    spec = load_project(TRACE_LINE)
+    runner = Runner(build_application(spec, TRACE_LINE), spec)
+    runner.draw_chains = True
+    for _ in range(5):
+        runner.app.tick()
+    runner.publish()
+    frame = runner.latest
+    assert frame is not None
+    snapshot = frame.snapshot
+    assert snapshot.tasks and snapshot.link_poses
+    encoding = FrameEncoding(frame)
+    steps = 1
+    while (message := encoding.step()) is None:
+        steps += 1
+    assert steps == len(snapshot.tasks) + len(snapshot.link_poses) + 1
+    decoded = decode_frame(pickle.loads(message))
+    assert (decoded.seq, decoded.state, decoded.stats, decoded.events) == (
+        frame.seq, frame.state, frame.stats, frame.events)
+    got = decoded.snapshot
+    assert [t.name for t in got.tasks] == [t.name for t in snapshot.tasks]
+    for mine, theirs in zip(got.tasks, snapshot.tasks, strict=True):
+        for name in ("y", "yd", "error", "weight", "kp"):
+            assert np.array_equal(getattr(mine, name), getattr(theirs, name))
+        assert (mine.active, mine.units, mine.outputs) == (
+            theirs.active, theirs.units, theirs.outputs)
+    assert list(got.link_poses) == list(snapshot.link_poses)
+    for robot, links in snapshot.link_poses.items():
+        assert list(got.link_poses[robot]) == list(links)
+        assert all(np.array_equal(got.link_poses[robot][k], v) for k, v in links.items())
+    assert np.array_equal(got.q, snapshot.q) and got.steps == snapshot.steps
+    assert got.chain_joint_poses.keys() == snapshot.chain_joint_poses.keys()
