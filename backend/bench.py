@@ -177,10 +177,28 @@ class _ClientProcess:
         return results
 
 
+def cpu_steal_ticks() -> tuple[int, int] | None:
+    """The machine's CPU time so far as (steal, total) clock ticks (Linux ``/proc/stat``:
+    steal is the time a virtual machine's CPUs waited for the host), or None."""
+    try:
+        with open("/proc/stat", encoding="ascii") as stat:
+            fields = [int(x) for x in stat.readline().split()[1:9]]
+    except (OSError, ValueError):
+        return None
+    return (fields[7], sum(fields)) if len(fields) == 8 else None
+
+
+def _steal_percent(before: tuple[int, int] | None, after: tuple[int, int] | None) -> float:
+    if before is None or after is None or after[1] <= before[1]:
+        return float("nan")
+    return 100.0 * (after[0] - before[0]) / (after[1] - before[1])
+
+
 def _timed_run(url: str, mirror: Any, duration_s: float) -> dict[str, Any]:
     """Run the served session for ``duration_s`` once the mirror has drawn its scene (the
     first update builds it, meshes: about a second of Python; setup, not the steady state
-    measured here); returns the status of the stop."""
+    measured here); returns the status of the stop, with ``steal_percent``: the share of
+    the machine's CPU time its host took during the run (``nan`` where not known)."""
     import httpx
 
     deadline = time.monotonic() + 60.0
@@ -189,8 +207,10 @@ def _timed_run(url: str, mirror: Any, duration_s: float) -> dict[str, Any]:
     with httpx.Client(base_url=url, timeout=30.0) as http:
         time.sleep(1.0)  # clients connected
         http.post("/api/run/start").raise_for_status()
+        steal = cpu_steal_ticks()
         time.sleep(duration_s)
         status: dict[str, Any] = http.post("/api/run/stop").json()
+    status["steal_percent"] = _steal_percent(steal, cpu_steal_ticks())
     return status
 
 
@@ -304,6 +324,10 @@ def _figures(session: Any, status: dict[str, Any], results: list[dict[str, Any]]
         "frame_encoding_us": 1e6 * getattr(session.runner, "link_figures", {}).get(
             "encode_mean_s", float("nan")),
         "frames_dropped": getattr(session.runner, "link_figures", {}).get("dropped_frames"),
+        # frames that found no idle time in the control thread: the sender encoded them
+        "frames_encoded_by_sender": getattr(session.runner, "link_figures", {}).get(
+            "encoded_by_sender"),
+        "steal_percent": status.get("steal_percent", float("nan")),
         "headless_tick_median_us": 1e6 * options["headless_tick_median_s"],
         "live_over_headless": stats["tick_mean_us"] / (
             1e6 * options["headless_tick_median_s"]),
@@ -360,8 +384,11 @@ def format_live_benchmark(figures: dict[str, Any]) -> str:
                if figures.get("control_cpu") is not None else "")
             + f"; publication (snapshot, listeners) mean {figures.get('publish_mean_us', 0):.0f} us"
             + (f"; frame encoding in the loop process {figures['frame_encoding_us']:.0f} us, "
-               f"{figures['frames_dropped']} frames dropped"
-               if figures.get("frames_dropped") is not None else ""),
+               f"{figures['frames_dropped']} frames dropped, "
+               f"{figures.get('frames_encoded_by_sender')} encoded by the sender (overdue)"
+               if figures.get("frames_dropped") is not None else "")
+            + f"; the host took {figures.get('steal_percent', float('nan')):.1f} % of the "
+              "machine's CPU time (steal)",
             f"stream: frames per client {figures['frames_per_client']}; latency median "
             f"{latency['median']:.2f} ms, p99 {latency['p99']:.2f} ms, "
             f"max {latency['max']:.2f} ms",

@@ -40,7 +40,8 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from pathlib import Path
 
-from backend.loop_link import PROTOCOL, ChildLink
+from backend.frame_wire import PROTOCOL
+from backend.loop_link import ChildLink
 from backend.realtime import (
     adopt_cpus,
     control_cpu,
