@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import pickle
+import time
 from typing import Any
 
 import numpy as np
@@ -59,6 +60,9 @@ class FrameEncoding:
         self._robots = tuple(snapshot.link_poses)
         self._parts: tuple[Any, ...] = (*snapshot.tasks, *snapshot.link_poses.values())
         self._pieces: list[bytes] = []
+        #: time [s] of the last piece, and of all pieces so far
+        self.last_piece_s = 0.0
+        self.seconds = 0.0
 
     @property
     def next_is_envelope(self) -> bool:
@@ -67,14 +71,19 @@ class FrameEncoding:
 
     def step(self) -> bytes | None:
         """Encode the next piece; after the envelope, the whole message (else None)."""
+        started = time.perf_counter()
         done = len(self._pieces)
+        message: bytes | None = None
         if done < len(self._parts):
             self._pieces.append(_dumps(self._parts[done]))
-            return None
-        snapshot = dataclasses.replace(self.frame.snapshot, tasks=(), link_poses={})
-        envelope = _dumps(dataclasses.replace(self.frame, snapshot=snapshot))
-        return pickle.dumps(("frame", envelope, self._pieces, self._robots),
-                            protocol=PROTOCOL)
+        else:
+            snapshot = dataclasses.replace(self.frame.snapshot, tasks=(), link_poses={})
+            envelope = _dumps(dataclasses.replace(self.frame, snapshot=snapshot))
+            message = pickle.dumps(("frame", envelope, self._pieces, self._robots),
+                                   protocol=PROTOCOL)
+        self.last_piece_s = time.perf_counter() - started
+        self.seconds += self.last_piece_s
+        return message
 
     def encode(self) -> bytes:
         """The rest of the message at once."""

@@ -129,12 +129,11 @@ class ChildLink:
         self._frames: collections.deque[_Waiting] = collections.deque()
         self._last_bucket = -1
         self._lock = threading.Lock()
-        #: the sender thread encodes an overdue frame (the control thread leaves the ring)
-        self._sender_encoding = False
         self._overdue_asked = False
         self._sent_spec: ProjectSpec = runner.spec
         self.dropped_frames = 0
-        #: running mean [s] of a frame's encoding, frames encoded by the sender thread
+        #: running mean [s] of a frame's encoding (all its pieces), frames encoded by the
+        #: sender thread
         self.encode_mean_s = ENCODE_GUESS_S
         #: running means [s] of the control thread's pieces: [a CC or a robot, envelope]
         self.piece_mean_s = [PIECE_GUESS_S, 2.0 * PIECE_GUESS_S]
@@ -184,17 +183,17 @@ class ChildLink:
             return
         try:
             frames = self._frames
-            while frames and not self._sender_encoding and self._outbox.empty():
+            while frames and self._outbox.empty():
                 encoding = frames[0].encoding
                 kind = 1 if encoding.next_is_envelope else 0
                 if time_left() < PIECE_FACTOR * self.piece_mean_s[kind]:
                     break
-                started = time.perf_counter()
                 message = encoding.step()
-                self.piece_mean_s[kind] += 0.05 * (
-                    time.perf_counter() - started - self.piece_mean_s[kind])
+                self.piece_mean_s[kind] += 0.05 * (encoding.last_piece_s
+                                                   - self.piece_mean_s[kind])
                 if message is not None:
                     frames.popleft()
+                    self._encoded(encoding)
                     self._outbox.put(_Encoded(message))
             if frames and not self._overdue_asked \
                     and time.perf_counter() - frames[0].queued_s >= IDLE_WAIT_LIMIT_S:
@@ -232,16 +231,19 @@ class ChildLink:
         """The rest of a frame's message (sender thread), each piece in the loop's idle
         time as far as :meth:`Runner.wait_for_idle` finds it within
         :data:`IDLE_WAIT_LIMIT_S` for the whole."""
-        started = time.perf_counter()
-        give_up = started + IDLE_WAIT_LIMIT_S
+        give_up = time.perf_counter() + IDLE_WAIT_LIMIT_S
         while True:
             kind = 1 if encoding.next_is_envelope else 0
             self.runner.wait_for_idle(PIECE_FACTOR * self.piece_mean_s[kind],
                                       limit_s=max(0.0, give_up - time.perf_counter()))
             if (data := encoding.step()) is not None:
                 break
-        self.encode_mean_s += 0.05 * (time.perf_counter() - started - self.encode_mean_s)
+        self._encoded(encoding)
         return data
+
+    def _encoded(self, encoding: FrameEncoding) -> None:
+        """Count a frame's encoding time in the running mean."""
+        self.encode_mean_s += 0.05 * (encoding.seconds - self.encode_mean_s)
 
     # ------------------------------------------------------------------- sender thread
     def _take_overdue(self, *, every: bool) -> FrameEncoding | None:
@@ -253,7 +255,6 @@ class ChildLink:
             if not every and time.perf_counter() - self._frames[0].queued_s \
                     < IDLE_WAIT_LIMIT_S:
                 return None
-            self._sender_encoding = True
             return self._frames.popleft().encoding
 
     def _send_overdue(self, *, every: bool = False) -> None:
@@ -261,11 +262,8 @@ class ChildLink:
         far as :meth:`Runner.wait_for_idle` finds it within :data:`IDLE_WAIT_LIMIT_S`."""
         self._overdue_asked = False
         while (frame := self._take_overdue(every=every)) is not None:
-            try:
-                self.encoded_by_sender += 1
-                self._send_bytes(self._encode(frame))
-            finally:
-                self._sender_encoding = False
+            self.encoded_by_sender += 1
+            self._send_bytes(self._encode(frame))
 
     def _send_bytes(self, data: bytes) -> None:
         """Write one frame's message (and the link's figures every

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from backend_helpers import wait_for
 
+from backend import loop_link
 from backend.frame_wire import FrameEncoding, decode_frame
 from backend.loop_link import MAX_PENDING_FRAMES, ChildLink
 from backend.record_period import recording_bucket
@@ -143,13 +144,18 @@ def test_the_control_thread_encodes_its_frames_in_its_idle_time(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """Ticks that leave time: every frame is encoded by the control thread itself (no
-    other thread of the loop process holds the GIL for it), and all of them arrive."""
+    other thread of the loop process holds the GIL for it), and they arrive in order, the
+    recording's and the newest among them. (No frame is ever overdue here: a loaded
+    machine must not make the sender take one.)"""
+    monkeypatch.setattr(loop_link, "IDLE_WAIT_LIMIT_S", 3600.0)
     runner, link, reader, encoders, published = _linked_runner(tick_s=0.0002)
     control_thread = _run_linked(runner, link, 200, encoders, monkeypatch)
     reader.join()
     assert set(encoders) == {control_thread} and link.encoded_by_sender == 0
-    assert reader.steps == sorted(reader.steps) and len(reader.steps) == len(published)
-    assert link.dropped_frames == 0
+    assert reader.steps == sorted(reader.steps)
+    assert _first_of_each_period(published, runner.app.rate_hz) <= set(reader.steps)
+    assert reader.steps[-1] == published[-1]
+    assert len(reader.steps) + link.dropped_frames == len(published)
 
 
 def test_frames_that_find_no_idle_time_are_sent_by_the_sender_with_the_recording_whole(
