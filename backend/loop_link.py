@@ -44,6 +44,9 @@ PIECE_GUESS_S = 0.00005
 #: The control thread starts a piece when the time left holds this many times the
 #: running mean of such pieces.
 PIECE_FACTOR = 2.0
+#: Encoded frames that may wait for the sender to write them; beyond, the control thread
+#: leaves the frames in the ring (where the oldest are dropped: a slow web side).
+MAX_QUEUED_FRAMES = 2
 #: The sender reports its figures (``("link", {...})``) every this many frames.
 LINK_REPORT_EVERY = 125
 
@@ -130,6 +133,8 @@ class ChildLink:
         self._last_bucket = -1
         self._lock = threading.Lock()
         self._overdue_asked = False
+        #: frames encoded by the control thread and not written yet
+        self._queued_frames = 0
         self._sent_spec: ProjectSpec = runner.spec
         self.dropped_frames = 0
         #: running mean [s] of a frame's encoding (all its pieces), frames encoded by the
@@ -175,15 +180,15 @@ class ChildLink:
     def do_idle_work(self, time_left: Callable[[], float]) -> None:
         """Control thread, after a tick: encode the oldest waiting frame a piece at a
         time (:class:`FrameEncoding`) while ``time_left()`` holds :data:`PIECE_FACTOR` ×
-        the running mean of such pieces, once the sender has written everything before it
-        (a sender that cannot write leaves the frames in the ring, where the oldest are
-        dropped); ask the sender thread to take over a frame that waited
-        :data:`IDLE_WAIT_LIMIT_S`. Never blocks."""
+        the running mean of such pieces and fewer than :data:`MAX_QUEUED_FRAMES` encoded
+        frames wait for the sender (a sender that cannot write leaves the frames in the
+        ring, where the oldest are dropped); ask the sender thread to take over a frame
+        that waited :data:`IDLE_WAIT_LIMIT_S`. Never blocks."""
         if not self._lock.acquire(blocking=False):
             return
         try:
             frames = self._frames
-            while frames and self._outbox.empty():
+            while frames and self._queued_frames < MAX_QUEUED_FRAMES:
                 encoding = frames[0].encoding
                 kind = 1 if encoding.next_is_envelope else 0
                 if time_left() < PIECE_FACTOR * self.piece_mean_s[kind]:
@@ -194,6 +199,7 @@ class ChildLink:
                 if message is not None:
                     frames.popleft()
                     self._encoded(encoding)
+                    self._queued_frames += 1
                     self._outbox.put(_Encoded(message))
             if frames and not self._overdue_asked \
                     and time.perf_counter() - frames[0].queued_s >= IDLE_WAIT_LIMIT_S:
@@ -291,6 +297,8 @@ class ChildLink:
             while (item := self._outbox.get()) is not None:
                 if isinstance(item, _Encoded):
                     self._send_bytes(item.data)
+                    with self._lock:
+                        self._queued_frames -= 1
                 elif isinstance(item, _Result):
                     self._send_result(item)
                 elif item is OVERDUE:

@@ -43,6 +43,7 @@ from backend.realtime import (
     pin_control_thread,
     tighten_timer_slack,
 )
+from backend.record_period import recording_bucket
 from backend.runner_hooks import IdleWork, SkillsHook
 from backend.state import ErrorInfo, EventRecord, LiveFrame, RunState, TickStatistics
 from studio.application import Application
@@ -355,6 +356,27 @@ class Runner:
             return math.inf
         return self._next_start - self.wake_margin_s - self.clock()
 
+    def _publish_now(self, due: bool) -> bool:
+        """After a tick while running: publish if a publication is due and there is time
+        for it before the next slot's wake-up; returns whether one is still due.
+
+        Publications fall due every ``_publish_every`` ticks (on multiples of it, so that
+        they stay on a grid) and on the first tick of each recording period
+        (:func:`~backend.record_period.recording_bucket`). A due publication that would
+        push the next tick past its slot (the time left is shorter than the mean
+        publication: the tick ran long) waits for a tick that leaves the time, except on
+        a recording period's first tick, which is always published (the run's recording
+        keeps that frame)."""
+        steps, rate = self.app.steps, self.app.rate_hz
+        first_of_period = recording_bucket(steps, rate) != recording_bucket(steps - 1, rate)
+        due = due or steps % self._publish_every == 0 or first_of_period
+        if not due:
+            return False
+        if first_of_period or self.time_left() >= self.stats.publish_time_mean_s:
+            self.publish()
+            return False
+        return True
+
     def _do_idle_work(self) -> None:
         for work in self.idle_work:
             work.do_idle_work(self.time_left)
@@ -440,7 +462,7 @@ class Runner:
             self._take_realtime()
         self.scheduling_done.set()
         tighten_timer_slack()
-        since_publish = 0
+        publish_due = False
         clock = self.clock
         while not self._shutdown.is_set():
             if self.state is not RunState.RUNNING:
@@ -472,8 +494,5 @@ class Runner:
                 self._next_start = started + period
             else:
                 self._next_start = deadline
-            since_publish += 1
-            if since_publish >= self._publish_every:
-                since_publish = 0
-                self.publish()
+            publish_due = self._publish_now(publish_due)
             self._do_idle_work()

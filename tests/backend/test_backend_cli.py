@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from backend.bench import format_live_benchmark, run_live_benchmark
+from backend.bench import cpu_steal_ticks, format_live_benchmark, run_live_benchmark
 from studio.cli import build_parser, main
 
 
@@ -35,7 +35,8 @@ def test_a_short_live_benchmark(project_dir: Path, tmp_path: Path) -> None:
     assert figures["ticks"] > 0 and figures["clients"] == 2
     assert all(count > 0 for count in figures["frames_per_client"])
     assert figures["stream_latency_ms"]["median"] >= 0.0
-    assert "missed deadlines" in format_live_benchmark(figures)
+    text = format_live_benchmark(figures)
+    assert "missed deadlines" in text and "steal" in text
     out = tmp_path / "figures.json"
     out.write_text(json.dumps(figures))
     assert json.loads(out.read_text())["project"] == "trace_line"
@@ -51,3 +52,12 @@ def test_bench_live_flag_runs_the_live_benchmark(project_dir: Path, tmp_path: Pa
     assert figures["project"] == "trace_line" and figures["clients"] == 3
     assert figures["ticks"] > 0 and figures["rate_hz"] == 250.0
     assert figures["headless_tick_median_us"] > 0.0 and figures["tick_cpu_mean_us"] > 0.0
+
+
+@pytest.mark.skipif(cpu_steal_ticks() is None, reason="no /proc/stat")
+def test_the_machine_s_cpu_steal_is_read_from_proc_stat() -> None:
+    """The benchmark quotes the share of CPU time the host took (a virtual machine's
+    steal): two readings of /proc/stat's first line, steal within the total."""
+    first, second = cpu_steal_ticks(), cpu_steal_ticks()
+    assert first is not None and second is not None
+    assert 0 <= first[0] <= first[1] and second[0] >= first[0] and second[1] >= first[1]

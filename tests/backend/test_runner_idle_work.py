@@ -141,3 +141,36 @@ def test_at_1_khz_frames_are_published_at_a_bounded_rate_and_every_recording_per
     assert buckets >= set(range(1, recording_bucket(running[-2], 1000.0)))
     assert all(recording_bucket(s, 1000.0) * 40 in running
                for s in running[:-2] if recording_bucket(s, 1000.0) > 0)
+
+
+def test_a_publication_waits_for_a_tick_that_leaves_time_but_a_recording_period_s_first_never(
+) -> None:
+    """At 1 kHz publications fall due every 8 ticks; when the tick that makes one due runs
+    so long that the publication would push the next tick past its slot, the frame is
+    published after the next tick instead, except on a recording period's first tick
+    (every 40 ticks), which the run's recording keeps and is always published."""
+    fake = FakeTime()
+    spec = load_project(TRACE_LINE).model_copy(update={"rate_hz": 1000.0})
+    runner = Runner(build_application(spec, TRACE_LINE), spec, clock=fake.clock,
+                    sleep=fake.sleep)
+    every = round(1000.0 / PUBLISH_HZ)
+    period_ticks = round(1000.0 * 0.04)
+    original = runner._tick
+
+    def tick() -> bool:
+        if runner.app.steps % every == every - 1:  # the tick that makes one due: long
+            fake.now += 0.99 * runner.app.dt
+        return original()
+
+    runner._tick = tick  # type: ignore[method-assign]
+    published: list[int] = []
+    runner.publish_listeners.append(lambda frame: published.append(frame.snapshot.steps))
+    _run(runner, 6 * period_ticks)
+    running = [steps for steps in published[:-1] if steps > 0]  # the stop's frame last
+    last = running[-1]
+    firsts = [k * period_ticks for k in range(1, last // period_ticks + 1)]
+    assert set(firsts) <= set(running)  # a recording period's first: on time
+    postponed = [k * every for k in range(1, last // every) if k * every not in firsts]
+    assert postponed and not set(postponed) & set(running)
+    assert all(steps + 1 in running for steps in postponed)  # right after the next tick
+    assert runner.stats.late_ticks == 0
