@@ -18,7 +18,7 @@ from backend_helpers import wait_for
 
 from backend import loop_link
 from backend.frame_wire import FrameEncoding, decode_frame
-from backend.loop_link import MAX_PENDING_FRAMES, ChildLink
+from backend.loop_link import MAX_PENDING_FRAMES, MAX_QUEUED_FRAMES, ChildLink
 from backend.record_period import recording_bucket
 from backend.runner import Runner
 from studio.project.build import build_application
@@ -207,3 +207,31 @@ def test_a_frame_encoded_in_pieces_decodes_to_the_same_frame() -> None:
         assert all(np.array_equal(got.link_poses[robot][k], v) for k, v in links.items())
     assert np.array_equal(got.q, snapshot.q) and got.steps == snapshot.steps
     assert got.chain_joint_poses.keys() == snapshot.chain_joint_poses.keys()
+
+
+def test_the_control_thread_encodes_ahead_of_a_busy_sender_but_only_so_far(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Up to ``MAX_QUEUED_FRAMES`` encoded frames may wait for the sender (one it is busy
+    with, an overdue frame it encodes, does not stop the control thread); beyond, frames
+    stay in the ring, whose rules drop the oldest live ones. (No frame falls overdue
+    here, however loaded the machine.)"""
+    monkeypatch.setattr(loop_link, "IDLE_WAIT_LIMIT_S", 3600.0)
+    spec = load_project(TRACE_LINE)
+    runner = Runner(build_application(spec, TRACE_LINE), spec)
+    web_end, child_end = multiprocessing.Pipe(duplex=False)
+    link = ChildLink(child_end, runner)
+    runner.publish_listeners.append(link.frame_published)
+    for _ in range(MAX_QUEUED_FRAMES + 1):
+        runner.app.tick()
+        runner.publish()
+    link.do_idle_work(lambda: float("inf"))  # the sender is not running: nothing written
+    assert link.waiting_frames == 1
+    reader = _Reader(web_end)
+    link.start()
+    wait_for(lambda: len(reader.steps) == MAX_QUEUED_FRAMES)
+    link.do_idle_work(lambda: float("inf"))
+    wait_for(lambda: len(reader.steps) == MAX_QUEUED_FRAMES + 1)
+    assert link.waiting_frames == 0 and link.encoded_by_sender == 0
+    link.close()
+    assert reader.steps == sorted(reader.steps)
