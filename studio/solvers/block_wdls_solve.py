@@ -26,7 +26,7 @@ import numpy as np
 from studio.solvers.compiled_block_scan import scan_level_kernel
 from studio.solvers.compiled_block_wdls import block_solve_kernel
 from studio.solvers.compiled_wdls import MAX_ROTATED, SOLVED
-from studio.solvers.levels import FloatArray, PriorityLevel
+from studio.solvers.levels import FloatArray, PriorityLevel, kernel_range_arrays
 
 __all__ = ["BLOCK_MIN_COLUMNS", "BlockWDLS"]
 
@@ -115,11 +115,7 @@ class BlockWDLS:
         blocks = 0
         try:
             for i, level in enumerate(levels):
-                flags = level.inequality
-                low = level.ydot_min
-                high = level.ydot_max
-                if flags is None or low is None or high is None:
-                    flags, low, high = no_flags, none, none  # no inequality rows
+                flags, low, high = kernel_range_arrays(level, no_flags, none)
                 blocks = scan(level.A, level.ydot, level.wy, flags, low, high, weights, i,
                               *buffers)
                 if blocks < 0:

@@ -46,7 +46,13 @@ import numba
 import numpy as np
 
 from studio.solvers.compiled_block_scan import IntArray, blocks_of_columns, rows_by_block
-from studio.solvers.compiled_svd import jacobi_svd, orthogonal_complement, row_dot
+from studio.solvers.compiled_svd import (
+    first_columns_times,
+    jacobi_svd,
+    keep_null_space,
+    orthogonal_complement,
+    row_dot,
+)
 from studio.solvers.compiled_wdls import (
     CTX_TOL,
     DECLINED,
@@ -159,12 +165,7 @@ def _block_step(
     else:
         dz = tall_direction(F, R, rhs, sigma_hat, scale, order, rank, lam, r_b)
     n_b = cols.size
-    step = np.empty(n_b)
-    for p in range(n_b):
-        total = 0.0
-        for a in range(r_b):
-            total += Mb[p, a] * dz[a]
-        step[p] = total
+    step = first_columns_times(Mb, dz, r_b)
     if not all_finite(step):
         return -1
     for p in range(n_b):
@@ -175,14 +176,7 @@ def _block_step(
             basis = orthogonal_complement(unit_rows(F, sigma_hat, order, rank))
         else:
             basis = R[order[rank:]]
-        new_M = np.empty((n_b, remaining))
-        for t in range(remaining):
-            for p in range(n_b):
-                total = 0.0
-                for a in range(r_b):
-                    total += Mb[p, a] * basis[t, a]
-                new_M[p, t] = total
-        Mb[:, :remaining] = new_M
+        keep_null_space(Mb, basis, r_b)
     return remaining
 
 

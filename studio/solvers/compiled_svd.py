@@ -25,7 +25,14 @@ import numpy as np
 
 from studio.solvers.levels import FloatArray
 
-__all__ = ["MAX_SWEEPS", "jacobi_svd", "orthogonal_complement", "row_dot"]
+__all__ = [
+    "MAX_SWEEPS",
+    "first_columns_times",
+    "jacobi_svd",
+    "keep_null_space",
+    "orthogonal_complement",
+    "row_dot",
+]
 
 #: Jacobi sweeps before :func:`jacobi_svd` gives up (5–6 are typical for a 6 × 7 matrix).
 MAX_SWEEPS = 40
@@ -40,6 +47,34 @@ def row_dot(x: FloatArray, y: FloatArray) -> float:
     for a in range(x.size):
         total += x[a] * y[a]
     return total
+
+
+@numba.njit(cache=True)
+def first_columns_times(M: FloatArray, x: FloatArray, r: int) -> FloatArray:
+    """``M[:, :r] x[:r]`` as a new vector, each entry summed in column order."""
+    rows = M.shape[0]
+    out = np.empty(rows)
+    for j in range(rows):
+        total = 0.0
+        for a in range(r):
+            total += M[j, a] * x[a]
+        out[j] = total
+    return out
+
+
+@numba.njit(cache=True)
+def keep_null_space(M: FloatArray, basis: FloatArray, r: int) -> None:
+    """``M[:, :k] ← M[:, :r] basisᵀ`` in place, ``basis`` (k × r): the columns of the
+    null-space basis that remain after a level (each entry summed in column order)."""
+    rows, remaining = M.shape[0], basis.shape[0]
+    new_M = np.empty((rows, remaining))
+    for t in range(remaining):
+        for j in range(rows):
+            total = 0.0
+            for a in range(r):
+                total += M[j, a] * basis[t, a]
+            new_M[j, t] = total
+    M[:, :remaining] = new_M
 
 
 @numba.njit(cache=True)

@@ -38,7 +38,13 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from studio.solvers.compiled_svd import jacobi_svd, orthogonal_complement, row_dot
+from studio.solvers.compiled_svd import (
+    first_columns_times,
+    jacobi_svd,
+    keep_null_space,
+    orthogonal_complement,
+    row_dot,
+)
 from studio.solvers.levels import FloatArray
 
 __all__ = [
@@ -312,25 +318,12 @@ def _advance(
 ) -> int:
     """``q̇ += M[:, :r] dz`` and, unless ``last``, ``M ← M[:, :r] basisᵀ`` (the remaining
     null space, ``basis`` rows (remaining × r)); :data:`DECLINED` on a non-finite step."""
-    n = q.size
-    step = np.zeros(n)
-    for j in range(n):
-        total = 0.0
-        for a in range(r):
-            total += M[j, a] * dz[a]
-        step[j] = total
+    step = first_columns_times(M, dz, r)
     if not all_finite(step):
         return DECLINED
     q += step
     if remaining and not last:
-        new_M = np.empty((n, remaining))
-        for t in range(remaining):
-            for j in range(n):
-                total = 0.0
-                for a in range(r):
-                    total += M[j, a] * basis[t, a]
-                new_M[j, t] = total
-        M[:, :remaining] = new_M
+        keep_null_space(M, basis, r)
     ctx[CTX_R] = remaining
     return SOLVED
 

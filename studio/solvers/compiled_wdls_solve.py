@@ -16,7 +16,7 @@ import numpy as np
 
 from studio.solvers.block_wdls_solve import BLOCK_MIN_COLUMNS, BlockWDLS
 from studio.solvers.compiled_wdls import wdls_level_kernel
-from studio.solvers.levels import FloatArray, PriorityLevel
+from studio.solvers.levels import FloatArray, PriorityLevel, kernel_range_arrays
 
 __all__ = ["CompiledWDLS", "WDLSResult"]
 
@@ -79,11 +79,7 @@ class CompiledWDLS:
         no_flags = self._no_flags
         try:
             for i, level in enumerate(levels):
-                flags = level.inequality
-                low = level.ydot_min
-                high = level.ydot_max
-                if flags is None or low is None or high is None:
-                    flags, low, high = no_flags, none, none  # no inequality rows
+                flags, low, high = kernel_range_arrays(level, no_flags, none)
                 if kernel(
                     level.A, level.ydot, level.wy, flags, low, high, weights, q, M, ctx,
                     diagnostics, i, i == last,

@@ -78,3 +78,15 @@ class PriorityLevel:
     def dimension(self) -> int:
         """Number of stacked outputs m of this level."""
         return int(self.A.shape[0])
+
+
+def kernel_range_arrays(
+    level: PriorityLevel, no_flags: NDArray[np.bool_], no_bounds: FloatArray
+) -> tuple[NDArray[np.bool_], FloatArray, FloatArray]:
+    """The level's inequality flags and range bounds as a compiled kernel takes them:
+    ``(inequality, ydot_min, ydot_max)``, or ``(no_flags, no_bounds, no_bounds)`` (empty
+    arrays: every row an equality) where the level has no inequality rows."""
+    flags, low, high = level.inequality, level.ydot_min, level.ydot_max
+    if flags is None or low is None or high is None:
+        return no_flags, no_bounds, no_bounds
+    return flags, low, high
