@@ -90,6 +90,18 @@ def on_event(page: Any, event: str) -> None:
     field.press("Enter")
 
 
+#: Installs ``window.flashedEdges``: the ids of the skill graph's edges that had the class
+#: ``flash`` at any moment since (a MutationObserver sees each change of the DOM).
+FLASH_RECORDER = """() => {
+  window.flashedEdges = new Set();
+  const note = () => document.querySelectorAll(".react-flow__edge.flash")
+    .forEach((edge) => window.flashedEdges.add(edge.getAttribute("data-id")));
+  new MutationObserver(note).observe(document.body, {
+    subtree: true, childList: true, attributes: true, attributeFilter: ["class"],
+  });
+}"""
+
+
 def wait_active(page: Any, state: str) -> None:
     page.locator(f'[data-testid="skill-node-{state}"][data-active="true"]').wait_for()
 
@@ -155,11 +167,19 @@ def test_build_the_composite_task_save_and_run(
     page.get_by_test_id("start").click()
     wait_active(page, "TraceFigureOnTable")
     page.screenshot(path=str(artifacts / "skills-03-running.png"))
+    # every edge that flashes is noted as it happens: the flash lasts 1.5 s, which a browser
+    # starved by a loaded machine may paint and clear between two polls of a locator
+    page.evaluate(FLASH_RECORDER)
     page.get_by_test_id("skill-event-button-e_next").click()
     wait_active(page, "TraceFigureOnTableAndBarrel")
-    # the transition taken flashes: the one on e_next, not the timed one beside it
-    page.locator('.react-flow__edge[data-id="t:TraceFigureOnTable:1"].flash').wait_for()
-    assert page.locator('.react-flow__edge[data-id="t:TraceFigureOnTable:0"].flash').count() == 0
+    # the transition taken is the one on e_next, not the timed one beside it: it flashed,
+    # and it stays marked as the one taken last
+    by_event, by_timer = (f'.react-flow__edge[data-id="t:TraceFigureOnTable:{i}"]' for i in (1, 0))
+    page.locator(f"{by_event}.last-taken").wait_for()
+    assert page.locator(f"{by_timer}.last-taken").count() == 0
+    flashed = page.evaluate("() => [...window.flashedEdges]")
+    assert "t:TraceFigureOnTable:1" in flashed
+    assert "t:TraceFigureOnTable:0" not in flashed
     assert page.locator('[data-testid="skill-node-TraceFigureOnTable"]').get_attribute(
         "data-active"
     ) == "false"

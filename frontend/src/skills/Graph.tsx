@@ -1,7 +1,8 @@
 // The FSM graph of one machine (or of one composite state's sub-states): states as nodes,
 // transitions as edges labelled with event / after / guard, laid out by dagre. Dragging
 // from a state's right handle to another state creates a transition. Live: the active
-// states are highlighted and a taken transition flashes.
+// states are highlighted, a taken transition flashes and then stays tinted as the one
+// taken last until its machine takes another.
 import { useCallback, useEffect, useMemo, useState } from "react";
 import dagre from "@dagrejs/dagre";
 import { Background, Controls, Handle, MarkerType, Position, ReactFlow, type Connection, type Node, type NodeChange, type NodeProps, type ReactFlowInstance } from "@xyflow/react";
@@ -69,10 +70,12 @@ export interface GraphProps {
   connect?: (source: string | null, target: string) => void;
   active: Set<string>;
   flashing: Set<string>;
+  /** The transitions taken last (marked until their machine takes another one). */
+  lastTaken?: Set<string>;
   readOnly?: boolean;
 }
 
-export function SkillGraph({ machine, scope, selection, select, openScope, connect, active, flashing, readOnly }: GraphProps) {
+export function SkillGraph({ machine, scope, selection, select, openScope, connect, active, flashing, lastTaken, readOnly }: GraphProps) {
   const states = statesIn(machine, scope);
   const scopeInitial = initialOf(states, scope === null ? machine.initial : findState(machine, scope)?.initial ?? null);
   const names = new Set(states.map((s) => s.name));
@@ -125,13 +128,14 @@ export function SkillGraph({ machine, scope, selection, select, openScope, conne
       const offset = (k - ((pairTotal[pair] ?? 1) - 1) / 2) * PARALLEL_PX;
       const isSelected = selection?.kind === "transition" && selection.state === stateName && selection.index === i;
       const flash = flashing.has(id);
+      const taken = lastTaken?.has(id) ?? false;
       edges.push({
         id, source, target: t.target, label: transitionLabel(t), selected: isSelected,
         type: "transition",
         animated: flash,
-        className: `skill-edge${flash ? " flash" : ""}${isSelected ? " selected" : ""}`,
+        className: `skill-edge${flash ? " flash" : ""}${taken ? " last-taken" : ""}${isSelected ? " selected" : ""}`,
         markerEnd: { type: MarkerType.ArrowClosed, width: 18, height: 18, color: flash ? "#e8710a" : "#5f6b7c" },
-        style: { stroke: flash ? "#e8710a" : isSelected ? "#2f6fde" : "#5f6b7c", strokeWidth: flash || isSelected ? 3 : 1.5 },
+        style: { stroke: flash ? "#e8710a" : isSelected ? "#2f6fde" : taken ? "#c9874a" : "#5f6b7c", strokeWidth: flash || isSelected ? 3 : taken ? 2 : 1.5 },
         labelStyle: { fontSize: 11, fill: flash ? "#b35300" : "#1d2330", fontWeight: flash ? 700 : 400 },
         labelBgStyle: { fill: flash ? "#fff0db" : "#ffffff", fillOpacity: 0.95 },
         labelBgPadding: [4, 2],

@@ -43,6 +43,8 @@ export function SkillEditor({ ctx }: WorkspaceProps) {
   const [saving, setSaving] = useState(false);
   const [message, setMessage] = useState<string | null>(null);
   const [flashing, setFlashing] = useState<Set<string>>(new Set());
+  // the transitions taken last in each machine ("file|id"): marked until that machine moves on
+  const [lastTaken, setLastTaken] = useState<Record<string, string[]>>({});
   const [newTask, setNewTask] = useState<{ name: string; task: string } | null>(null);
   useLive(live);
 
@@ -89,7 +91,11 @@ export function SkillEditor({ ctx }: WorkspaceProps) {
       const key = m.file.startsWith("@") ? m.name : frameKey(m);
       const now = activeIn(fsm, key);
       const before = previous.current[m.file];
-      if (before && before.join() !== now.join()) for (const id of takenTransitions(m, before, now, recent)) ids.push(`${m.file}|${id}`);
+      if (before && before.join() !== now.join()) {
+        const taken = takenTransitions(m, before, now, recent);
+        if (taken.length) setLastTaken((last) => ({ ...last, [m.file]: taken }));
+        for (const id of taken) ids.push(`${m.file}|${id}`);
+      }
       previous.current[m.file] = now;
     }
     if (!ids.length) return;
@@ -129,6 +135,7 @@ export function SkillEditor({ ctx }: WorkspaceProps) {
   const knownEvents = [...new Set([...(events?.known ?? []), ...(events?.listened ?? []).map((e) => e.event)])].filter((e) => e !== "e_done").sort();
   const activeKey = machine ? (readOnly ? machine.name : frameKey(machine)) : "";
   const active = new Set(machine ? activeIn(fsm, activeKey) : []);
+  const lastTakenHere = new Set(lastTaken[current] ?? []);
   const flashHere = new Set([...flashing].filter((f) => f.startsWith(`${current}|`)).map((f) => f.slice(current.length + 1)));
   const running = runUnderWay(live.frame);
   const buttons = machine && !readOnly ? listenedEvents(machine, [...active]) : [];
@@ -241,7 +248,7 @@ export function SkillEditor({ ctx }: WorkspaceProps) {
           <span className="muted" data-testid="skill-message">{checking ? "checking…" : message ?? ""}</span>
         </div>
         {machine ? (
-          <SkillGraph machine={machine} scope={scope} selection={selection} select={select} openScope={(s) => { setScope(s); setSelection({ kind: "machine" }); }} connect={readOnly ? undefined : connect} active={active} flashing={flashHere} readOnly={readOnly} />
+          <SkillGraph machine={machine} scope={scope} selection={selection} select={select} openScope={(s) => { setScope(s); setSelection({ kind: "machine" }); }} connect={readOnly ? undefined : connect} active={active} flashing={flashHere} lastTaken={lastTakenHere} readOnly={readOnly} />
         ) : <div className="empty">Choose a level on the left.</div>}
         <div className="skill-bottom">
           <div className="skill-issues" data-testid="skill-issues">
