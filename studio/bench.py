@@ -9,11 +9,13 @@ solver alone on the levels of one tick, with the joint-limit bounds for the QP s
 ``avoid_obstacle/<solver>`` (and ``:no_pairs``, ``collisions:exact_query``) are the cases of
 :mod:`studio.collision.bench`. Where the ``bench`` extra (pin-pink) is installed, the cases of
 :func:`studio.solvers.benchmarking.qp_benchmark_cases` (our QP solvers against pink on the
-same problem) are added; pink's entry gives ``ratio_pink_over_trace_line_wdls``, pink's
-step over our whole trace_line/wdls tick, both measured in alternating rounds of 50 ticks
-(:func:`_solver_comparison_cases`). ``laser_tracing/...``, ``laser_tracing_uncertain/...``
-(with their skills) and the scale family ``pandas_<N>/<solver>`` with its growth exponent
-are the cases of :mod:`studio.bench_applications`.
+same problem) are added; pink's entry gives ``ratio_pink_over_weighted_qp`` (pink's step over
+our weighted QP's on the same problem) and ``ratio_pink_over_trace_line_wdls`` (over our
+whole trace_line/wdls tick), all three measured in round-robin rounds of 50 ticks
+(:func:`_solver_comparison_cases`; the table notes which figures are interleaved).
+``laser_tracing/...``, ``laser_tracing_uncertain/...`` (with their skills) and the scale
+family ``pandas_<N>/<solver>`` with its growth exponent are the cases of
+:mod:`studio.bench_applications`.
 """
 
 from __future__ import annotations
@@ -92,10 +94,12 @@ def bench_solver_alone(
 def _solver_comparison_cases(quick: bool) -> dict[str, dict[str, float]]:
     """The QP-against-pink cases, or none when the benchmark extra is not installed.
 
-    pink is measured in turns with the whole ``trace_line/wdls`` tick (rounds of 50 steps
-    of pink, then 50 ticks of a trace_line application of its own), which gives its entry
-    ``trace_line_wdls_us_median`` and ``ratio_pink_over_trace_line_wdls`` from those
-    interleaved rounds: a burst of load falls on both sides alike."""
+    pink is measured in turns with the weighted QP on its problem and the whole
+    ``trace_line/wdls`` tick (rounds of 50 steps of pink, 50 of a weighted QP of its own,
+    then 50 ticks of a trace_line application of its own), which gives its entry
+    ``weighted_qp_us_median``, ``trace_line_wdls_us_median`` and the ratios
+    ``ratio_pink_over_weighted_qp`` and ``ratio_pink_over_trace_line_wdls`` from those
+    interleaved rounds: a burst of load falls on all sides alike."""
     try:
         module = importlib.import_module("studio.solvers.benchmarking")
     except ImportError:
@@ -103,7 +107,7 @@ def _solver_comparison_cases(quick: bool) -> dict[str, dict[str, float]]:
     from studio.bench_applications import timed_ticks
 
     app = open_project(PROJECTS / "trace_line", solver="wdls")
-    against = ("trace_line_wdls", lambda ticks: timed_ticks(app, None, ticks))
+    against = [("trace_line_wdls", lambda ticks: timed_ticks(app, None, ticks))]
     try:
         cases: dict[str, dict[str, float]] = module.qp_benchmark_cases(
             quick=quick, against=against
@@ -135,8 +139,10 @@ def run_benchmarks(*, quick: bool = False) -> dict[str, Any]:
 
 
 def format_benchmarks(results: dict[str, Any]) -> str:
-    """The benchmark figures as a table."""
+    """The benchmark figures as a table, with a note under it for every entry measured in
+    turns with others (one with ``interleaved_rounds``)."""
     lines = [f"{'case':40s} {'median [us]':>12s} {'p99 [us]':>10s} {'samples':>8s}"]
+    notes: list[str] = []
     for name, case in results["cases"].items():
         extra = "".join(
             f"  {key} {value:.3g}"
@@ -148,4 +154,20 @@ def format_benchmarks(results: dict[str, Any]) -> str:
             f"{name:40s} {case['tick_us_median']:12.1f} {case['tick_us_p99']:10.1f} "
             f"{int(case.get('samples', 0)):8d}{extra}"
         )
-    return "\n".join(lines)
+        if "interleaved_rounds" in case:
+            notes.append(_interleaved_note(name, case))
+    return "\n".join(lines + notes)
+
+
+def _interleaved_note(name: str, case: dict[str, float]) -> str:
+    """Which figures of ``case`` come from rounds in turns with other ticks."""
+    from studio.solvers.benchmarking import ROUND_TICKS
+
+    others = [key.removeprefix("ratio_pink_over_") for key in case
+              if key.startswith("ratio_pink_over_")]
+    figures = ", ".join(f"{label}_us_median and ratio_pink_over_{label}" for label in others)
+    return (
+        f"interleaved: {name}'s median and p99, {figures} come from "
+        f"{int(case['interleaved_rounds'])} round-robin rounds of {ROUND_TICKS} ticks of "
+        "each (the rows of those ticks' own cases are separate runs)"
+    )

@@ -19,10 +19,12 @@ Cases:
 * ``panda_frame/pink``: ``pink.solve_ik`` with a ``FrameTask`` (position and orientation
   cost 1) and a ``PostureTask`` (cost 1e-2), its default configuration and velocity
   limits, and the fastest QP backend that qpsolvers has (first of daqp, proxqp,
-  quadprog, osqp), only if ``pink`` can be imported. Given another tick to compare with
-  (``against``, as ``itasc-studio bench`` gives the whole trace_line/wdls tick), pink is
-  measured in alternating rounds of 50 steps with it and its entry gets the ratio of the
-  two medians over all rounds.
+  quadprog, osqp), only if ``pink`` can be imported. pink is measured in round-robin
+  rounds of 50 steps with a weighted QP of its own on the same problem and with the ticks
+  of ``against`` (``itasc-studio bench`` gives the whole trace_line/wdls tick): its entry
+  gets the ratios of the medians over all those interleaved rounds
+  (``ratio_pink_over_weighted_qp``, ``ratio_pink_over_<label>``). The three entries above
+  are measured one after the other, each in one run.
 
 Every case times one *step*: kinematics (one pinocchio pass), the task rows and the solve
 for our solvers; ``Configuration.update`` and ``solve_ik`` for pink. The target pose of the
@@ -36,7 +38,7 @@ import importlib
 import math
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -54,6 +56,8 @@ __all__ = [
     "Against",
     "PandaFrameProblem",
     "PinkStepper",
+    "SolverStepper",
+    "in_turns",
     "qp_benchmark_cases",
     "time_pink",
     "time_solver",
@@ -64,7 +68,7 @@ GAIN = 10.0
 FRAME = "panda_hand"
 #: Preferred pink/qpsolvers backends, fastest first.
 PINK_BACKENDS = ("daqp", "proxqp", "quadprog", "osqp")
-#: ticks of one round when pink is measured in turns with another tick
+#: ticks of one round when pink is measured in turns with other ticks
 ROUND_TICKS = 50
 
 
@@ -160,38 +164,76 @@ def _summary(step_s: list[float], solve_s: list[float]) -> dict[str, float]:
     }
 
 
+class SolverStepper:
+    """One of our solvers on the problem, stepped in runs of ticks.
+
+    Everything goes on between two runs: the problem's ``q`` and time, and the solver's own
+    state (warm starts, caches), so ``run(a)`` then ``run(b)`` is the same trajectory as
+    ``run(a + b)``; only the sample lists are cleared by :meth:`clear`. A step is
+    :meth:`PandaFrameProblem.update_levels` (kinematics and task rows), the bounds with
+    ``bounds`` and ``solver.solve`` (timed); the target is computed before it and ``q̇``
+    integrated after it (not timed), as for pink (:class:`PinkStepper`).
+
+    Args:
+        solver: the solver to step.
+        split: Three levels (position, orientation, posture) instead of two.
+        bounds: Pass the joint limits as velocity bounds (the QP solvers).
+    """
+
+    def __init__(self, solver: PrioritySolver, *, split: bool = False, bounds: bool = True) -> None:
+        self.solver = solver
+        self.problem = PandaFrameProblem(split=split)
+        self.bounds = bounds
+        #: the solve alone of every step since the last :meth:`clear` [s]
+        self.solve_s: list[float] = []
+        #: steps since the last :meth:`clear` that the certified shortcut solved at every
+        #: level (the QP solvers' ``last_report.certified``)
+        self.certified = 0
+
+    def clear(self) -> None:
+        """Forget the samples so far (the trajectory and the solver's state go on)."""
+        self.solve_s.clear()
+        self.certified = 0
+
+    def run(self, ticks: int) -> np.ndarray:
+        """``ticks`` steps; their times [µs] (the solves also go to :attr:`solve_s`)."""
+        problem, solver, bounds = self.problem, self.solver, self.bounds
+        clock = time.perf_counter
+        samples = np.empty(ticks)
+        for i in range(ticks):
+            goal = problem.target(problem.time)  # outside the step, as for pink
+            t0 = clock()
+            problem.update_levels(goal)
+            if bounds:
+                lo, hi = problem.bounds()
+                t1 = clock()
+                qdot = solver.solve(problem.levels, lower=lo, upper=hi)
+            else:
+                t1 = clock()
+                qdot = solver.solve(problem.levels)
+            t2 = clock()
+            problem.advance(qdot)
+            samples[i] = 1e6 * (t2 - t0)
+            self.solve_s.append(t2 - t1)
+            report = getattr(solver, "last_report", None)
+            flags: list[bool] = list(getattr(report, "certified", None) or [])
+            self.certified += bool(flags) and all(flags)
+        return samples
+
+
 def time_solver(
     solver: PrioritySolver, *, split: bool, ticks: int, warmup: int, bounds: bool = True
 ) -> dict[str, float]:
     """Time ``solver`` on the problem (three levels with ``split``; joint limits as bounds
-    with ``bounds``): the figures of one case of :func:`qp_benchmark_cases`."""
-    problem = PandaFrameProblem(split=split)
-    clock = time.perf_counter
-    step_s: list[float] = []
-    solve_s: list[float] = []
-    certified = 0
-    for i in range(warmup + ticks):
-        goal = problem.target(problem.time)  # outside the step, as for pink
-        t0 = clock()
-        problem.update_levels(goal)
-        if bounds:
-            lo, hi = problem.bounds()
-            t1 = clock()
-            qdot = solver.solve(problem.levels, lower=lo, upper=hi)
-        else:
-            t1 = clock()
-            qdot = solver.solve(problem.levels)
-        t2 = clock()
-        problem.advance(qdot)
-        if i >= warmup:
-            step_s.append(t2 - t0)
-            solve_s.append(t2 - t1)
-            report = getattr(solver, "last_report", None)
-            flags: list[bool] = list(getattr(report, "certified", None) or [])
-            certified += bool(flags) and all(flags)
-    summary = _summary(step_s, solve_s)
+    with ``bounds``): the figures of one case of :func:`qp_benchmark_cases`, ``ticks``
+    steps of a :class:`SolverStepper` in one run after ``warmup`` steps."""
+    stepper = SolverStepper(solver, split=split, bounds=bounds)
+    stepper.run(warmup)
+    stepper.clear()
+    step_us = stepper.run(ticks)
+    summary = _summary(list(1e-6 * step_us), stepper.solve_s)
     if isinstance(solver, WeightedQPSolver | CascadeQPSolver):
-        summary["certified_share"] = certified / ticks
+        summary["certified_share"] = stepper.certified / ticks
     return summary
 
 
@@ -258,58 +300,85 @@ class PinkStepper:
         return samples
 
 
-#: a named tick pink is measured against (``(label, run)``, ``run(ticks)`` -> times [µs])
+#: a named tick measured in turns with pink (``(label, run)``, ``run(ticks)`` -> times [µs])
 Against = tuple[str, Callable[[int], np.ndarray]]
 
 
+def in_turns(
+    runs: Sequence[Against], *, rounds: int, round_ticks: int = ROUND_TICKS
+) -> dict[str, np.ndarray]:
+    """Round-robin timing: ``rounds`` rounds, each ``round_ticks`` ticks of every run in
+    the order given, so that a burst of load on the machine falls on all of them alike.
+
+    Returns:
+        ``{label: the times [µs] of all its rounds, in order}``.
+
+    Raises:
+        ValueError: If two runs have the same label.
+    """
+    labels = [label for label, _ in runs]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"in_turns: the labels must differ, got {labels}")
+    collected: dict[str, list[np.ndarray]] = {label: [] for label in labels}
+    for _ in range(rounds):
+        for label, run in runs:
+            collected[label].append(run(round_ticks))
+    return {label: np.concatenate(parts) for label, parts in collected.items()}
+
+
 def time_pink(
-    backend: str, *, ticks: int, warmup: int, against: Against | None = None
+    backend: str, *, ticks: int, warmup: int, against: Sequence[Against] = ()
 ) -> dict[str, float]:
-    """pink's figures; with ``against``, in alternating rounds of 50 steps of pink and
-    50 ticks of the other (see :func:`qp_benchmark_cases`)."""
+    """pink's figures; with ``against``, in round-robin rounds of 50 steps of pink and 50
+    ticks of each other run (:func:`in_turns`, after every run warmed up; see
+    :func:`qp_benchmark_cases`)."""
     stepper = PinkStepper(backend)
     stepper.run(warmup)
     stepper.solve_s.clear()
-    if against is None:
+    if not against:
         step_us = stepper.run(ticks)
         return _summary(list(1e-6 * step_us), stepper.solve_s)
-    label, other = against
-    other(warmup)
-    pink_rounds: list[np.ndarray] = []
-    other_rounds: list[np.ndarray] = []
-    for _ in range(max(1, ticks // ROUND_TICKS)):
-        pink_rounds.append(stepper.run(ROUND_TICKS))
-        other_rounds.append(other(ROUND_TICKS))
-    entry = _summary(list(1e-6 * np.concatenate(pink_rounds)), stepper.solve_s)
-    other_median = float(np.median(np.concatenate(other_rounds)))
-    entry[f"{label}_us_median"] = other_median
-    entry[f"ratio_pink_over_{label}"] = entry["tick_us_median"] / other_median
+    for _, other in against:
+        other(warmup)
+    rounds = max(1, ticks // ROUND_TICKS)
+    samples = in_turns([("pink", stepper.run), *against], rounds=rounds)
+    entry = _summary(list(1e-6 * samples["pink"]), stepper.solve_s)
+    entry["interleaved_rounds"] = float(rounds)
+    for label, _ in against:
+        other_median = float(np.median(samples[label]))
+        entry[f"{label}_us_median"] = other_median
+        entry[f"ratio_pink_over_{label}"] = entry["tick_us_median"] / other_median
     return entry
 
 
 def qp_benchmark_cases(
-    *, quick: bool = False, against: Against | None = None
+    *, quick: bool = False, against: Sequence[Against] = ()
 ) -> dict[str, dict[str, float]]:
     """Time the QP solvers (and pink, if installed) on the Panda frame-tracking problem.
 
+    The entries of our solvers are measured one after the other, each in one run
+    (:func:`time_solver`). pink is measured in turns (:func:`in_turns`): after every run
+    warmed up, rounds of 50 steps of pink, then 50 steps of a weighted QP of its own on the
+    same problem (a :class:`SolverStepper`, label ``weighted_qp``), then 50 ticks of each
+    run of ``against``, so that a burst of load on the shared machine falls on all of them
+    alike. pink's figures are those of all its rounds, and its entry also gets, per label,
+    ``"<label>_us_median"`` (the median of all that run's rounds), ``"ratio_pink_over_<label>"``
+    (pink's median over it) and ``"interleaved_rounds"`` (how many rounds).
+
     Args:
         quick: Fewer ticks (300 instead of 3000), for smoke tests.
-        against: ``(label, run)``: measure pink in turns with ``run`` (``run(ticks)``
-            times that many ticks of another application and returns them [µs]): after
-            both warmed up, rounds of 50 steps of pink then 50 ticks of ``run``, so that a
-            burst of load on the machine falls on both alike; pink's figures are those of
-            all its rounds, and its entry also gets ``"<label>_us_median"`` (the median of
-            all of ``run``'s rounds) and ``"ratio_pink_over_<label>"`` (pink's median over
-            it).
+        against: ``(label, run)`` pairs of other ticks to measure in the same rounds
+            (``run(ticks)`` times that many ticks of another application and returns them
+            [µs]; ``itasc-studio bench`` gives the whole trace_line/wdls tick).
 
     Returns:
         ``{case: {"tick_us_median", "tick_us_p99", "solve_us_median", "samples"}}`` with the
         cases of the module docstring (``panda_frame/pink`` only where pink is importable,
-        then also ``"pink_backend_is_" + name: 1.0`` in its entry, and the ratios
-        ``"ratio_pink_over_weighted_qp"`` and ``"ratio_cascade_over_weighted_qp"`` of the
-        median ticks in the entries of pink and of the cascade); the entries of our QP
-        solvers also give ``"certified_share"``, the share of ticks solved by the certified
-        shortcut (no ADMM run, see :mod:`studio.solvers.osqp_problem`).
+        then also ``"pink_backend_is_" + name: 1.0`` in its entry and the interleaved
+        figures above, among them ``"ratio_pink_over_weighted_qp"``); the cascade's entry
+        gives ``"ratio_cascade_over_weighted_qp"`` of the separate medians; the entries of
+        our QP solvers also give ``"certified_share"``, the share of ticks solved by the
+        certified shortcut (no ADMM run, see :mod:`studio.solvers.osqp_problem`).
     """
     ticks = 300 if quick else 3000
     warmup = 50 if quick else 200
@@ -329,8 +398,9 @@ def qp_benchmark_cases(
     cascade["ratio_cascade_over_weighted_qp"] = cascade["tick_us_median"] / weighted
     backend = pink_backend()
     if backend is not None:
-        entry = time_pink(backend, ticks=ticks, warmup=warmup, against=against)
+        weighted_qp = SolverStepper(WeightedQPSolver())
+        turns: list[Against] = [("weighted_qp", weighted_qp.run), *against]
+        entry = time_pink(backend, ticks=ticks, warmup=warmup, against=turns)
         entry[f"pink_backend_is_{backend}"] = 1.0
-        entry["ratio_pink_over_weighted_qp"] = entry["tick_us_median"] / weighted
         cases["panda_frame/pink"] = entry
     return cases
