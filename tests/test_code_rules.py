@@ -36,7 +36,7 @@ PRIVATE_IMPORTS_ALLOWED = {"argparse._SubParsersAction",
 
 #: Functions allowed over LONG_FUNCTION lines: documented hot paths, one reason each.
 LONG_FUNCTIONS_ALLOWED = {
-    "studio/solvers/wdls.py::WDLSPrioritySolver.solve":
+    "studio/solvers/wdls_numpy.py::numpy_wdls_solve":
         "the WDLS recursion of every tick, one LAPACK call per level, kept in one frame",
     "studio/solvers/weighted_qp.py::WeightedQPSolver.solve":
         "the weighted QP of every tick on preallocated buffers",

@@ -1,7 +1,7 @@
 """One level of the WDLS priority solver as a compiled (numba) kernel.
 
 :func:`wdls_level` does for one priority level what the loop body of
-:meth:`~studio.solvers.wdls.WDLSPrioritySolver.solve` does (the math is in the module
+:func:`~studio.solvers.wdls_numpy.numpy_wdls_solve` does (the math is in the module
 docstring of :mod:`studio.solvers.wdls`): with ``M = Lq⁻¹ N`` (n × r, the remaining null
 space in q-space) and the joint velocities ``q̇`` so far, it forms the scaled level matrix
 ``B = Ly A M`` of the active rows (``wy > 0``) and ``rhs = Ly (ẏ°d − A q̇)``, decomposes

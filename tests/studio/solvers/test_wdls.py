@@ -11,7 +11,7 @@ import pytest
 from numpy.typing import NDArray
 from scipy.linalg import null_space
 
-import studio.solvers.wdls as wdls_module
+import studio.solvers.wdls_numpy as wdls_numpy
 from studio.solvers.levels import PriorityLevel
 from studio.solvers.wdls import DEFAULT_BOUND_MAX, WDLSPrioritySolver, variable_damping
 
@@ -544,7 +544,7 @@ def test_lapack_non_convergence_falls_back_to_numpy(monkeypatch: pytest.MonkeyPa
         calls.append(1)
         return np.zeros((1, 1)), np.zeros(1), np.zeros((1, 1)), 1
 
-    monkeypatch.setattr(wdls_module, "_dgesvd", failing)
+    monkeypatch.setattr(wdls_numpy, "_dgesvd", failing)
     qdot = WDLSPrioritySolver(compiled=False).solve(levels, wq=wq)  # the NumPy path
     assert len(calls) == 2
     np.testing.assert_allclose(qdot, reference, atol=1e-10)
@@ -611,7 +611,7 @@ def test_one_direction_left_closed_form_matches_lapack(
     solver = WDLSPrioritySolver(damping=damping, compiled=False)  # type: ignore[arg-type]
     fast = solver.solve(levels, wq=wq)
     diagnostics = (solver.last_damping, solver.last_sigma_min, solver.last_rank)
-    monkeypatch.setattr(wdls_module, "_BB_MAX", 0.0)  # disables the closed form
+    monkeypatch.setattr(wdls_numpy, "_BB_MAX", 0.0)  # disables the closed form
     lapack_solver = WDLSPrioritySolver(damping=damping, compiled=False)  # type: ignore[arg-type]
     reference = lapack_solver.solve(levels, wq=wq)
     np.testing.assert_allclose(fast, reference, rtol=1e-12, atol=1e-12)
@@ -739,7 +739,7 @@ def test_lapack_fallback_rebuilds_an_overwritten_input(
             a[...] = np.nan  # LAPACK may leave garbage in an input it may overwrite
         return np.zeros((1, 1)), np.zeros(1), np.zeros((1, 1)), 1
 
-    monkeypatch.setattr(wdls_module, "_dgesvd", failing)
+    monkeypatch.setattr(wdls_numpy, "_dgesvd", failing)
     qdot = WDLSPrioritySolver(compiled=False).solve(levels, wq=wq)  # the NumPy path
     assert len(calls) == 2
     np.testing.assert_allclose(qdot, reference, atol=1e-10)
