@@ -5,10 +5,12 @@ the problem are those of :func:`studio.solvers.benchmarking.qp_benchmark_cases` 
 ``itasc-studio bench`` shows); pink is timed only when it is installed (``pip install
 -e .[bench]``), with the fastest QP backend qpsolvers has. Each repeat is a fresh run; the
 table shows the best median of the repeats (the machine's noise only ever adds time), and
-the ratios both of those best medians and within each run (the cases of one run are timed
-one after the other, under about the same load). Last, the weighted QP with its compiled
-certified tick against the same solver on its NumPy path (``compiled=False``), alternately
-in this process (the A/B of studio/solvers/compiled_kkt.py; the answers are the same bits).
+the ratios both of those best medians and within each run (pink / weighted QP from pink's
+entry, measured in round-robin rounds with a weighted QP of its own; the cascade and the
+weighted QP are timed one after the other, under about the same load). Last, the weighted
+QP with its compiled certified tick against the same solver on its NumPy path
+(``compiled=False``), alternately in this process (the A/B of studio/solvers/compiled_kkt.py;
+the answers are the same bits).
 """
 
 from __future__ import annotations
