@@ -29,9 +29,7 @@ Conventions (all exact, all tested against finite differences):
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from typing import Literal
+from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -39,124 +37,18 @@ from scipy.linalg.lapack import dgesv
 
 from studio.scene.frames import ObjectFrame
 from studio.spatial import FloatArray
-from studio.tasks import lapack_kernels
+from studio.tasks import compiled_chain, lapack_kernels
+from studio.tasks.chain_definition import (
+    AXES,
+    ChainDefinition,
+    InitialGuess,
+    JointKind,
+    VirtualJoint,
+)
+from studio.tasks.compiled_chain import CompiledChain
 
-JointKind = Literal["translation", "rotation"]
-AXES: dict[str, tuple[float, float, float]] = {
-    "x": (1.0, 0.0, 0.0),
-    "y": (0.0, 1.0, 0.0),
-    "z": (0.0, 0.0, 1.0),
-    "-x": (-1.0, 0.0, 0.0),
-    "-y": (0.0, -1.0, 0.0),
-    "-z": (0.0, 0.0, -1.0),
-}
-
-
-@dataclass(frozen=True)
-class VirtualJoint:
-    """One 1-DOF virtual joint of a chain.
-
-    Attributes:
-        name: the feature coordinate's name (``x``, ``theta``, ``d``).
-        kind: ``translation`` (value in m) or ``rotation`` (value in rad).
-        axis: ``x``, ``y``, ``z``, ``-x``, ``-y`` or ``-z`` of the joint's frame.
-        T_before: fixed offset from the previous joint's frame (or o1) to this joint.
-    """
-
-    name: str
-    kind: JointKind
-    axis: str = "z"
-    T_before: pin.SE3 = field(default_factory=pin.SE3.Identity)
-
-    def __post_init__(self) -> None:
-        if self.kind not in ("translation", "rotation"):
-            raise ValueError(
-                f"virtual joint {self.name!r}: kind must be 'translation' or 'rotation', "
-                f"got {self.kind!r}"
-            )
-        if self.axis not in AXES:
-            raise ValueError(
-                f"virtual joint {self.name!r}: axis must be one of {', '.join(AXES)}, "
-                f"got {self.axis!r}"
-            )
-
-    @property
-    def angular(self) -> bool:
-        """Whether the coordinate is an angle (its errors are wrapped)."""
-        return self.kind == "rotation"
-
-    def pinocchio_joint(self) -> pin.JointModel:
-        """The pinocchio joint model of this virtual joint."""
-        aligned = {
-            ("translation", "x"): pin.JointModelPX,
-            ("translation", "y"): pin.JointModelPY,
-            ("translation", "z"): pin.JointModelPZ,
-            ("rotation", "x"): pin.JointModelRX,
-            ("rotation", "y"): pin.JointModelRY,
-            ("rotation", "z"): pin.JointModelRZ,
-        }
-        if (self.kind, self.axis) in aligned:
-            return aligned[(self.kind, self.axis)]()
-        axis = np.array(AXES[self.axis])
-        if self.kind == "translation":
-            return pin.JointModelPrismaticUnaligned(axis)
-        return pin.JointModelRevoluteUnaligned(axis)
-
-
-InitialGuess = Callable[[pin.SE3], FloatArray]
-
-
-@dataclass(frozen=True)
-class ChainDefinition:
-    """The structure of a VKC: its virtual joints from o1 to o2.
-
-    Attributes:
-        name: the chain's type name (``cartesian``, ``laser_on_plane``, or a user's).
-        joints: the virtual joints in order from o1 to o2 (at least 6).
-        T_tip: fixed offset from the last joint's frame to o2.
-        description: what the feature coordinates mean, for menus and docs.
-        initial_guess: optional closed-form ``χf`` for a relative pose ``T_o1_o2`` used to
-            close the loop the first time (otherwise Levenberg–Marquardt from zeros).
-    """
-
-    name: str
-    joints: tuple[VirtualJoint, ...]
-    T_tip: pin.SE3 = field(default_factory=pin.SE3.Identity)
-    description: str = ""
-    initial_guess: InitialGuess | None = None
-
-    def __post_init__(self) -> None:
-        if len(self.joints) < 6:
-            raise ValueError(
-                f"chain {self.name!r} has {len(self.joints)} virtual joints; a VKC needs at least "
-                "6 so that it can reach every relative pose"
-            )
-        names = [joint.name for joint in self.joints]
-        duplicates = sorted({n for n in names if names.count(n) > 1})
-        if duplicates:
-            raise ValueError(f"chain {self.name!r}: duplicate feature coordinate {duplicates}")
-
-    @property
-    def feature_names(self) -> list[str]:
-        """Names of the feature coordinates, in chain order."""
-        return [joint.name for joint in self.joints]
-
-    @property
-    def angular(self) -> FloatArray:
-        """Boolean mask (as 0/1 floats) of the angular feature coordinates."""
-        return np.array([1.0 if joint.angular else 0.0 for joint in self.joints])
-
-    def build_model(self) -> tuple[pin.Model, int]:
-        """A pinocchio model of the chain (universe = o1) and the id of its tip frame (o2)."""
-        model = pin.Model()
-        model.name = self.name
-        parent = 0
-        for joint in self.joints:
-            parent = model.addJoint(parent, joint.pinocchio_joint(), joint.T_before, joint.name)
-        tip = model.addFrame(pin.Frame("o2", parent, 0, self.T_tip, pin.OP_FRAME), False)
-        model.lowerPositionLimit[:] = -np.inf
-        model.upperPositionLimit[:] = np.inf
-        return model, int(tip)
+__all__ = ["AXES", "ChainDefinition", "InitialGuess", "JointKind", "LoopClosureError",
+           "VirtualJoint", "VirtualKinematicChain"]
 
 
 class LoopClosureError(RuntimeError):
@@ -195,6 +87,7 @@ class VirtualKinematicChain:
         max_iterations: int = 10,
         singular_rcond: float = 1e-6,
         initial: Sequence[float] | None = None,
+        compiled: bool = True,
     ) -> None:
         self.name = name
         self.o1 = o1
@@ -225,6 +118,11 @@ class VirtualKinematicChain:
         self._Jf_inv_buffer = lapack_kernels.fortran_buffer(self.n_features, 6)
         self._Jf_inv_columns = self._Jf_inv_buffer.T  # the view the kernel writes into
         lapack_kernels.warm_up()
+        #: the tick in one numba call, the pinocchio path's bits (None: that path)
+        self._compiled = (CompiledChain(chain)
+                          if compiled and CompiledChain.covers(chain) else None)
+        if self._compiled is not None:
+            compiled_chain.warm_up()
         self.feature_velocities: FloatArray = np.zeros(self.n_features)
         self.Jf: FloatArray = np.zeros((6, self.n_features))
         self.Jf_inv: FloatArray = np.zeros((self.n_features, 6))
@@ -238,7 +136,7 @@ class VirtualKinematicChain:
         #: ``J_rel_u`` (6 × nu) and ``Hu = Jf⁻¹ J_rel_u`` (nf × nu), if uncertain
         self.J_rel_u: FloatArray | None = None
         self.Hu: FloatArray | None = None
-        self.T_o1_o2 = pin.SE3.Identity()
+        self._T_o1_o2: pin.SE3 | None = pin.SE3.Identity()
         self.residual = 0.0
         self.iterations = 0
         self.rcond = 1.0
@@ -277,6 +175,20 @@ class VirtualKinematicChain:
         return [*joints, pin.updateFramePlacement(self._model, data, self._tip).copy()]
 
     # ------------------------------------------------------------------------ control tick
+    @property
+    def T_o1_o2(self) -> pin.SE3:
+        """``T_world_o1⁻¹ T_world_o2`` the last update closed the loop onto (a new pose from
+        the compiled tick's array after that tick)."""
+        if self._T_o1_o2 is None and self._compiled is not None:
+            self._T_o1_o2 = self._compiled.relative_pose()
+        assert self._T_o1_o2 is not None
+        return self._T_o1_o2
+
+    @property
+    def compiled(self) -> CompiledChain | None:
+        """The compiled chain the tick takes (:mod:`studio.tasks.compiled_chain`), if any."""
+        return self._compiled
+
     def relative_pose(self) -> pin.SE3:
         """``T_o1_o2 = T_world_o1⁻¹ T_world_o2`` from the object frames' current poses."""
         return self.o1.T_world_frame.actInv(self.o2.T_world_frame)
@@ -323,7 +235,7 @@ class VirtualKinematicChain:
             )
         self.feature_coordinates = chi
         self.feature_velocities[:] = 0.0
-        self.T_o1_o2 = T_target
+        self._T_o1_o2 = T_target
         self._refresh_jacobians()
         self.residual = norm
         self.iterations = 0
@@ -337,13 +249,26 @@ class VirtualKinematicChain:
         ``χf ← χf + Jf(χf)⁻¹ log6(T(χf)⁻¹ T_o1_o2)`` from that prediction (already within
         O(dt²) of the solution, so one iteration is the rule). Each iteration evaluates the
         chain and its Jacobian in one pinocchio pass; the last one's Jacobian is reused.
+        A square chain away from singularities does all of it, with ``Jf⁻¹`` and
+        ``Ad(T_world_o2⁻¹)``, in one compiled call of the same bits
+        (:mod:`studio.tasks.compiled_chain`; ``χf`` is then updated in place).
         """
         if not self.initialized:
             self.initialize()
             return
+        compiled = self._compiled
+        if compiled is not None and not self.near_singular and compiled.correct(
+                self.o1.T_world_frame, self.o2.T_world_frame, self.feature_coordinates,
+                self.feature_velocities, dt, self.tolerance, self.max_iterations,
+                self._Jf_inv_columns):
+            self._T_o1_o2 = None  # made from compiled.T_o1_o2 when asked for
+            self.iterations = compiled.iterations
+            self.residual = compiled.residual
+            self._refresh_jacobians(compiled.Jf, compiled.rcond, compiled.Ad_o2_world)
+            return
         model, data, tip = self._model, self._data, self._tip
         T_target = self.o1.T_world_frame.actInv(self.o2.T_world_frame)
-        self.T_o1_o2 = T_target
+        self._T_o1_o2 = T_target
         chi = self.feature_coordinates + dt * self.feature_velocities
         iterations = 0
         square = self.n_features == 6
@@ -415,15 +340,18 @@ class VirtualKinematicChain:
             self._twist = np.zeros(shape)
         return self._twist
 
-    def _refresh_jacobians(self, Jf: FloatArray | None = None) -> None:
-        """``Jf`` (given, or computed at ``χf``), ``Jf⁻¹``, ``J_rel`` and ``H = Jf⁻¹ J_rel``."""
+    def _refresh_jacobians(self, Jf: FloatArray | None = None, rcond: float | None = None,
+                           Ad_o2_world: FloatArray | None = None) -> None:
+        """``Jf`` (given, or computed at ``χf``), ``Jf⁻¹``, ``J_rel`` and ``H = Jf⁻¹ J_rel``
+        (given ``rcond``: ``Jf⁻¹`` is in its buffer already, as is ``Ad(T_world_o2⁻¹)``)."""
         if Jf is None:
             Jf = self.jacobian(self.feature_coordinates)
         self.Jf = Jf
         if self.n_features == 6:
             # = dgesv(Jf, I) and the pivot ratio of its LU, in one compiled call
             Jf_inv = self._Jf_inv_buffer
-            self.rcond = lapack_kernels.invert(Jf, self._Jf_inv_columns)
+            self.rcond = (lapack_kernels.invert(Jf, self._Jf_inv_columns) if rcond is None
+                          else rcond)
         else:  # redundant chain: minimum-norm right inverse Jfᵀ (Jf Jfᵀ)⁻¹
             lu, _piv, inner_inv, info = dgesv(Jf @ Jf.T, self._eye6)
             Jf_inv = Jf.T @ inner_inv
@@ -453,7 +381,8 @@ class VirtualKinematicChain:
         if self.J_rel.shape != J_twist.shape:  # the joints changed since the buffers were made
             self.J_rel = np.zeros(J_twist.shape)
             self.H = np.zeros((self.n_features, J_twist.shape[1]))
-        Ad_o2_world = o2.T_world_frame.toActionMatrixInverse()
+        if Ad_o2_world is None:
+            Ad_o2_world = o2.T_world_frame.toActionMatrixInverse()
         # J_rel and H are written in place (ndarray.dot with out=: no allocation per tick)
         Ad_o2_world.dot(J_twist, out=self.J_rel)
         Jf_inv.dot(self.J_rel, out=self.H)

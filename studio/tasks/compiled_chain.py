@@ -1,0 +1,126 @@
+"""A square VKC's tick as one numba call (:func:`studio.tasks.chain_kernel.correct_and_invert`)
+that gives the bits of its pinocchio path.
+
+:class:`CompiledChain` holds a chain as the kernel's arrays and the tick's outputs:
+``kinds`` (n,) and ``geometry`` (n + 1, 4, 4): joint i's ``T_before`` as ``[R | p]`` in
+``geometry[i, :3]``, its unit axis in ``geometry[i, 3, :3]``, ``T_tip`` in the last slice.
+It covers the chains of 6 virtual joints (square ``Jf``), each a revolute or prismatic joint
+about an axis of its frame (``x`` … ``-z``); a VKC keeps its pinocchio path for any other.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from studio.spatial import FloatArray
+from studio.tasks import chain_kernel, numpy_blas
+from studio.tasks.chain_definition import AXES, ChainDefinition, VirtualJoint
+
+__all__ = ["CompiledChain", "joint_code"]
+
+#: (kind, axis) -> the kernel's code of an aligned joint; other axes take the unaligned ones
+_ALIGNED = {
+    ("rotation", "x"): chain_kernel.REVOLUTE_X,
+    ("rotation", "y"): chain_kernel.REVOLUTE_Y,
+    ("rotation", "z"): chain_kernel.REVOLUTE_Z,
+    ("translation", "x"): chain_kernel.PRISMATIC_X,
+    ("translation", "y"): chain_kernel.PRISMATIC_Y,
+    ("translation", "z"): chain_kernel.PRISMATIC_Z,
+}
+
+
+def joint_code(joint: VirtualJoint) -> int:
+    """The kernel's code for a virtual joint: the aligned joints where the pinocchio model
+    has them (RX … PZ), else the unaligned ones, as :meth:`VirtualJoint.pinocchio_joint`
+    builds them."""
+    aligned = _ALIGNED.get((joint.kind, joint.axis))
+    if aligned is not None:
+        return aligned
+    if joint.kind == "rotation":
+        return chain_kernel.REVOLUTE_UNALIGNED
+    return chain_kernel.PRISMATIC_UNALIGNED
+
+
+def pose_array(T: pin.SE3) -> FloatArray:
+    """``[R | p]`` (3 × 4) of a pose."""
+    return np.asarray(T.homogeneous[:3, :], dtype=float).copy()
+
+
+class CompiledChain:
+    """A chain's array for the kernel and the results of its last :meth:`correct`.
+
+    Args:
+        chain: the chain's structure (any number of joints; :meth:`covers` says whether a
+            VKC's tick may take the kernel).
+
+    After :meth:`correct` returned True: ``Jf`` (6 × n), ``Ad_o2_world`` (6 × 6,
+    ``Ad(T_world_o2⁻¹)``), ``T_o1_o2`` (3 × 4, ``[R | p]``), ``iterations``, ``residual``
+    and ``rcond``; the arrays are views of one buffer, written in place by each call.
+    """
+
+    def __init__(self, chain: ChainDefinition) -> None:
+        n = len(chain.joints)
+        self.geometry = np.zeros((n + 1, 4, 4))
+        for i, joint in enumerate(chain.joints):
+            self.geometry[i, :3, :] = pose_array(joint.T_before)
+            self.geometry[i, 3, :3] = AXES[joint.axis]
+            self.geometry[i, 3, 3] = joint_code(joint)
+        self.geometry[n, :3, :] = pose_array(chain.T_tip)
+        self.n = n
+        self.outputs = np.zeros(6 * n + 36 + 12)
+        self.Jf: FloatArray = self.outputs[:6 * n].reshape(6, n)
+        self.Ad_o2_world: FloatArray = self.outputs[6 * n:6 * n + 36].reshape(6, 6)
+        self.T_o1_o2: FloatArray = self.outputs[6 * n + 36:].reshape(3, 4)
+        self.iterations = 0
+        self.residual = 0.0
+        self.rcond = 1.0
+        #: calls of :meth:`correct` that completed (the tick took the kernel)
+        self.ticks = 0
+
+    @staticmethod
+    def covers(chain: ChainDefinition) -> bool:
+        """Whether a VKC of ``chain`` takes the kernel: 6 virtual joints (square ``Jf``) and
+        NumPy's ``ddot`` found (:data:`studio.tasks.numpy_blas.AVAILABLE`)."""
+        return len(chain.joints) == 6 and numpy_blas.AVAILABLE
+
+    def correct(self, T_world_o1: pin.SE3, T_world_o2: pin.SE3, chi: FloatArray,
+                chi_velocity: FloatArray, dt: float, tolerance: float, max_iterations: int,
+                Jf_inv_columns: FloatArray) -> bool:
+        """Prediction and Newton correction of ``chi`` (in place), ``Jf``, ``Jf⁻¹`` (into
+        ``Jf_inv_columns``, the ``.T`` of a Fortran-ordered n × 6 buffer) and
+        ``Ad(T_world_o2⁻¹)`` in one call (:func:`studio.tasks.chain_kernel.correct_and_invert`);
+        False if a Newton step met an exactly singular ``Jf`` (``chi`` is then unchanged:
+        the caller takes its damped path from the same prediction)."""
+        status, iterations, residual, rcond = chain_kernel.correct_and_invert(
+            self.geometry, T_world_o1.homogeneous, T_world_o2.homogeneous, chi, chi_velocity,
+            dt, tolerance, max_iterations, self.outputs, Jf_inv_columns)
+        if status != chain_kernel.DONE:
+            return False
+        self.iterations = iterations
+        self.residual = residual
+        self.rcond = rcond
+        self.ticks += 1
+        return True
+
+    def relative_pose(self) -> pin.SE3:
+        """``T_o1_o2`` of the last :meth:`correct` as a pinocchio pose (a copy)."""
+        return pin.SE3(self.T_o1_o2[:, :3].copy(), self.T_o1_o2[:, 3].copy())
+
+
+_warm = False
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernel for the tick's argument types, once
+    per process, when a VKC is made (never in a tick): a cartesian chain ticked once."""
+    global _warm
+    if _warm or not numpy_blas.AVAILABLE:
+        return
+    identity = pin.SE3.Identity()
+    joints = tuple(VirtualJoint(f"{kind}{axis}", kind, axis)
+                   for kind in ("translation", "rotation") for axis in "xyz")
+    chain = CompiledChain(ChainDefinition("warm_up", joints))
+    buffer = np.zeros((6, 6), order="F")
+    chain.correct(identity, identity, np.zeros(6), np.zeros(6), 1e-3, 1e-10, 10, buffer.T)
+    _warm = True
