@@ -94,7 +94,7 @@ class CompiledChain:
         the caller takes its damped path from the same prediction)."""
         status, iterations, residual, rcond = chain_kernel.correct_and_invert(
             self.geometry, T_world_o1.homogeneous, T_world_o2.homogeneous, chi, chi_velocity,
-            dt, tolerance, max_iterations, self.outputs, Jf_inv_columns)
+            float(dt), float(tolerance), int(max_iterations), self.outputs, Jf_inv_columns)
         if status != chain_kernel.DONE:
             return False
         self.iterations = iterations

@@ -12,6 +12,7 @@ unaligned axes) with and without the kernel.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
@@ -80,7 +81,7 @@ def branch(R: FloatArray) -> str:
 
 #: angle samplers of each branch: generic, small (trace ≥ 3 − ε^⅓: log6's series), tiny
 #: (θ < ε^⅓: log3's series too), near π (the axis from the largest diagonal entry)
-ANGLES = {
+ANGLES: dict[str, Callable[[np.random.Generator], float]] = {
     "generic": lambda rng: rng.uniform(0.01, math.pi - 0.01),
     "small": lambda rng: 10 ** rng.uniform(-5.0, -2.7),
     "tiny": lambda rng: 0.0 if rng.random() < 0.2 else 10 ** rng.uniform(-14.0, -6.0),
@@ -137,7 +138,7 @@ def random_chain(rng: np.random.Generator, n: int) -> tuple[pin.Model, int, Floa
 def test_joint_codes_are_the_pinocchio_joints_of_the_chain_model() -> None:
     for kind in ("rotation", "translation"):
         for axis in AXES:
-            joint = VirtualJoint("j", kind, axis)  # type: ignore[arg-type]
+            joint = VirtualJoint("j", kind, axis)
             assert isinstance(joint.pinocchio_joint(), JOINT_MODELS[joint_code(joint)])
 
 
@@ -304,3 +305,17 @@ def test_redundant_chains_keep_the_pinocchio_path() -> None:
     o1 = ObjectFrame("o1", "A", "base", pin.SE3.Identity())
     o2 = ObjectFrame("o2", "B", "base", pin.SE3.Identity())
     assert VirtualKinematicChain("VKC", o1, o2, chain, 0).compiled is None
+
+
+def test_one_compilation_serves_every_chain() -> None:
+    """The tick's argument types do not depend on the chain (nor on how the frames' poses
+    were made), so the kernel compiled when the first VKC is made serves every later one:
+    no compilation inside a tick."""
+    rng = np.random.default_rng(13)
+    for make in CHAIN_CASES.values():
+        vkc = twin_vkcs(make(), rng)[0]
+        vkc.initialize()
+        vkc.o2.T_world_frame = vkc.o2.T_world_frame * pin.exp6(pin.Motion(np.full(6, 1e-3)))
+        vkc.update(DT)
+        vkc.update(np.float64(DT))
+    assert len(chain_kernel.correct_and_invert.signatures) == 1
