@@ -1,11 +1,11 @@
 """Compile the control tick's numba kernels ahead of time (``python -m studio.kernels``).
 
 The tick's hot spots are numba kernels with ``cache=True`` (the solvers' certified ticks,
-the VKC's LAPACK calls, the kinematic driver's integrator; docs/solvers.md). Each compiles
-when the object that uses it is built, never inside a tick; the first compilation on a
-checkout takes from seconds to a minute or two on a loaded machine, and numba keeps the
-result in the modules' ``__pycache__`` folders, from which a later process loads it in
-about a second.
+the VKC update and its LAPACK calls, the kinematic driver's integrator; docs/solvers.md).
+Each compiles when the object that uses it is built, never inside a tick; the first
+compilation on a checkout takes from seconds to a minute or two on a loaded machine, and
+numba keeps the result in the modules' ``__pycache__`` folders, from which a later process
+loads it in about a second.
 
 ``scripts/bootstrap.sh`` runs this module once per checkout (a stamp in ``.venv`` records
 the sources it compiled), so that neither the first ``itasc-studio serve`` nor the first
