@@ -1,10 +1,11 @@
 """A square VKC's tick as one numba call (:func:`studio.tasks.chain_kernel.correct_and_invert`)
 that gives the bits of its pinocchio path.
 
-:class:`CompiledChain` holds a chain as the kernel's arrays and the tick's outputs:
-``kinds`` (n,) and ``geometry`` (n + 1, 4, 4): joint i's ``T_before`` as ``[R | p]`` in
-``geometry[i, :3]``, its unit axis in ``geometry[i, 3, :3]``, ``T_tip`` in the last slice.
-It covers the chains of 6 virtual joints (square ``Jf``), each a revolute or prismatic joint
+:class:`CompiledChain` holds a chain as the kernel's array and the tick's outputs:
+``geometry`` (n + 1, 4, 4), joint i's ``T_before`` as ``[R | p]`` in ``geometry[i, :3]``,
+its unit axis in ``geometry[i, 3, :3]`` and its kind in ``geometry[i, 3, 3]`` (the kernel's
+code of the pinocchio joint the chain model has there), ``T_tip`` in the last slice. It
+covers the chains of 6 virtual joints (square ``Jf``), each a revolute or prismatic joint
 about an axis of its frame (``x`` … ``-z``); a VKC keeps its pinocchio path for any other.
 """
 
@@ -17,29 +18,26 @@ from studio.spatial import FloatArray
 from studio.tasks import chain_kernel, numpy_blas
 from studio.tasks.chain_definition import AXES, ChainDefinition, VirtualJoint
 
-__all__ = ["CompiledChain", "joint_code"]
+__all__ = ["CompiledChain", "joint_code", "warm_up"]
 
-#: (kind, axis) -> the kernel's code of an aligned joint; other axes take the unaligned ones
-_ALIGNED = {
-    ("rotation", "x"): chain_kernel.REVOLUTE_X,
-    ("rotation", "y"): chain_kernel.REVOLUTE_Y,
-    ("rotation", "z"): chain_kernel.REVOLUTE_Z,
-    ("translation", "x"): chain_kernel.PRISMATIC_X,
-    ("translation", "y"): chain_kernel.PRISMATIC_Y,
-    ("translation", "z"): chain_kernel.PRISMATIC_Z,
+#: the kernel's code of each pinocchio joint model a chain model may have
+#: (:meth:`VirtualJoint.pinocchio_joint` decides which one a virtual joint is)
+_CODES = {
+    "JointModelRX": chain_kernel.REVOLUTE_X,
+    "JointModelRY": chain_kernel.REVOLUTE_Y,
+    "JointModelRZ": chain_kernel.REVOLUTE_Z,
+    "JointModelPX": chain_kernel.PRISMATIC_X,
+    "JointModelPY": chain_kernel.PRISMATIC_Y,
+    "JointModelPZ": chain_kernel.PRISMATIC_Z,
+    "JointModelRevoluteUnaligned": chain_kernel.REVOLUTE_UNALIGNED,
+    "JointModelPrismaticUnaligned": chain_kernel.PRISMATIC_UNALIGNED,
 }
 
 
-def joint_code(joint: VirtualJoint) -> int:
-    """The kernel's code for a virtual joint: the aligned joints where the pinocchio model
-    has them (RX … PZ), else the unaligned ones, as :meth:`VirtualJoint.pinocchio_joint`
-    builds them."""
-    aligned = _ALIGNED.get((joint.kind, joint.axis))
-    if aligned is not None:
-        return aligned
-    if joint.kind == "rotation":
-        return chain_kernel.REVOLUTE_UNALIGNED
-    return chain_kernel.PRISMATIC_UNALIGNED
+def joint_code(joint: VirtualJoint) -> int | None:
+    """The kernel's code for a virtual joint: that of the pinocchio joint model the chain
+    model has for it (None: a joint the kernel does not know)."""
+    return _CODES.get(str(joint.pinocchio_joint().shortname()))
 
 
 def pose_array(T: pin.SE3) -> FloatArray:
@@ -65,7 +63,11 @@ class CompiledChain:
         for i, joint in enumerate(chain.joints):
             self.geometry[i, :3, :] = pose_array(joint.T_before)
             self.geometry[i, 3, :3] = AXES[joint.axis]
-            self.geometry[i, 3, 3] = joint_code(joint)
+            code = joint_code(joint)
+            if code is None:
+                raise ValueError(f"chain {chain.name!r}: the kernel has no joint like "
+                                 f"{joint.name!r} ({joint.kind} along {joint.axis})")
+            self.geometry[i, 3, 3] = code
         self.geometry[n, :3, :] = pose_array(chain.T_tip)
         self.n = n
         self.outputs = np.zeros(6 * n + 36 + 12)
@@ -80,9 +82,11 @@ class CompiledChain:
 
     @staticmethod
     def covers(chain: ChainDefinition) -> bool:
-        """Whether a VKC of ``chain`` takes the kernel: 6 virtual joints (square ``Jf``) and
-        NumPy's ``ddot`` found (:data:`studio.tasks.numpy_blas.AVAILABLE`)."""
-        return len(chain.joints) == 6 and numpy_blas.AVAILABLE
+        """Whether a VKC of ``chain`` takes the kernel: 6 virtual joints (square ``Jf``), each
+        of a kind the kernel knows, and NumPy's ``ddot`` found
+        (:data:`studio.tasks.numpy_blas.AVAILABLE`)."""
+        return (len(chain.joints) == 6 and numpy_blas.AVAILABLE
+                and all(joint_code(joint) is not None for joint in chain.joints))
 
     def correct(self, T_world_o1: pin.SE3, T_world_o2: pin.SE3, chi: FloatArray,
                 chi_velocity: FloatArray, dt: float, tolerance: float, max_iterations: int,

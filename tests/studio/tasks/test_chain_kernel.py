@@ -125,7 +125,9 @@ def random_chain(rng: np.random.Generator, n: int) -> tuple[pin.Model, int, Floa
         kind = "rotation" if rng.random() < 0.5 else "translation"
         axis = list(AXES)[rng.integers(len(AXES))]
         joint = VirtualJoint(f"j{i}", kind, axis, T_before=random_pose(rng))  # type: ignore[arg-type]
-        kinds[i] = joint_code(joint)
+        code = joint_code(joint)
+        assert code is not None
+        kinds[i] = code
         geometry[i, :3, :] = pose_array(joint.T_before)
         geometry[i, 3, :3] = AXES[axis]
         parent = model.addJoint(parent, joint.pinocchio_joint(), joint.T_before, joint.name)
@@ -139,7 +141,11 @@ def test_joint_codes_are_the_pinocchio_joints_of_the_chain_model() -> None:
     for kind in ("rotation", "translation"):
         for axis in AXES:
             joint = VirtualJoint("j", kind, axis)
-            assert isinstance(joint.pinocchio_joint(), JOINT_MODELS[joint_code(joint)])
+            code = joint_code(joint)
+            assert code is not None
+            assert isinstance(joint.pinocchio_joint(), JOINT_MODELS[code])
+            joints = tuple(VirtualJoint(f"j{k}", kind, axis) for k in range(6))
+            assert np.all(CompiledChain(ChainDefinition("c", joints)).geometry[:6, 3, 3] == code)
 
 
 def test_chain_pose_and_jacobians_are_pinocchios() -> None:
