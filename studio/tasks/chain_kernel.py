@@ -8,14 +8,20 @@ in the tick at all (docs/architecture.md, "The tick must give the same bits"): t
 pinocchio is SSE2 code without fused multiply-add, whose packet operations are per-lane IEEE
 operations, numba without ``fastmath`` contracts nothing, and both call glibc's ``sin``,
 ``cos``, ``acos``, ``atan2``. What differs from one expression to another is only how Eigen
-sums the three products of a 3 × 3 product:
+sums three terms (found by reading pinocchio's sources, then by trying each association
+against pinocchio on random inputs until every entry was equal):
 
 * ``R x`` (a column-major 3 × 3 times a 3-vector or a matrix's column): rows 0 and 1 are a
   packet, accumulated column by column, ``(r₀x₀ + r₁x₁) + r₂x₂``; row 2 is a scalar
   reduction halved, ``r₀x₀ + (r₁x₁ + r₂x₂)`` (:func:`rotate_row`);
-* ``Rᵀ x`` (a transposed, so row-major, lhs): every row is a packet dot product of two
-  columns, ``(r₀x₀ + r₁x₁) + r₂x₂`` (:func:`dot3`);
+* ``Rᵀ x`` (a transposed, so row-major, lhs), a dot product and the squared norm of a
+  3-vector or of a matrix's column: a packet reduction, ``(a₀b₀ + a₁b₁) + a₂b₂``
+  (:func:`dot3`);
+* a trace (a diagonal: no packets) ``d₀ + (d₁ + d₂)``;
 * cross products are Eigen's ``(a₁b₂ − a₂b₁, a₂b₀ − a₀b₂, a₀b₁ − a₁b₀)``.
+
+Where one of pinocchio's expressions has a zero term (a unit axis, a cross product with a
+basis vector), the same zero is added here, so that even the signs of zeros agree.
 
 Poses are held as (3 × 4) arrays ``[R | p]``. A chain is one array, ``geometry``
 (n + 1, 4, 4): its slice ``[i, :3, :]`` is joint i's fixed ``T_before``, ``[i, 3, :3]`` its

@@ -1,5 +1,6 @@
 """The compiled VKC tick (:mod:`studio.tasks.chain_kernel`, :mod:`studio.tasks.compiled_chain`)
-against pinocchio, bit for bit: every comparison is ``np.array_equal``, never a tolerance.
+against pinocchio, bit for bit: every comparison is of the entries' bits (:func:`same_bits`),
+never a tolerance.
 
 The tick must give the same bits as the pinocchio path (docs/architecture.md): one ULP in a
 VKC's ``H`` moves a weighted-QP run by ~3e-5. So each piece of the kernel (joint placements,
@@ -38,6 +39,13 @@ JOINT_MODELS = {
 }
 
 
+def same_bits(a: object, b: object) -> bool:
+    """Equal shapes and equal bits in every entry (stricter than ``np.array_equal``: the
+    signs of zeros and the payloads of NaNs count too)."""
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return x.shape == y.shape and np.array_equal(x.view(np.int64), y.view(np.int64))
+
+
 def pose_array(T: pin.SE3) -> FloatArray:
     return np.hstack([T.rotation, T.translation[:, None]])
 
@@ -59,11 +67,11 @@ def test_compose_act_inverse_and_action_matrix_are_pinocchios() -> None:
     for _ in range(10_000):
         A, B = random_pose(rng), random_pose(rng)
         chain_kernel.compose(pose_array(A), pose_array(B), out)
-        assert np.array_equal(out, pose_array(A * B))
+        assert same_bits(out, pose_array(A * B))
         chain_kernel.act_inverse(pose_array(A), pose_array(B), out)
-        assert np.array_equal(out, pose_array(A.actInv(B)))
+        assert same_bits(out, pose_array(A.actInv(B)))
         chain_kernel.action_matrix_inverse(pose_array(A), ad)
-        assert np.array_equal(ad, A.toActionMatrixInverse())
+        assert same_bits(ad, A.toActionMatrixInverse())
 
 
 # ------------------------------------------------------------------------------ log3, log6
@@ -107,9 +115,9 @@ def test_log3_and_log6_are_pinocchios_in_each_branch(expected: str) -> None:
         T = pin.SE3(R, p)
         hits += branch(R) == expected
         chain_kernel.log6(pose_array(T), out)
-        assert np.array_equal(out, pin.log6(T).vector), (expected, np.trace(R))
+        assert same_bits(out, pin.log6(T).vector), (expected, np.trace(R))
         chain_kernel.log3(np.ascontiguousarray(R), w)
-        assert np.array_equal(w, pin.log3(R)), (expected, np.trace(R))
+        assert same_bits(w, pin.log3(R)), (expected, np.trace(R))
     assert hits > 0.8 * samples  # the samples do exercise the branch
 
 
@@ -168,11 +176,11 @@ def test_chain_pose_and_jacobians_are_pinocchios() -> None:
             for i in range(n):
                 chain_kernel.joint_transform(kinds[i], geometry[i, 3, :3], chi[i],
                                              geometry[i, :3, :], local)
-                assert np.array_equal(local, pose_array(data.liMi[i + 1])), kinds[i]
-                assert np.array_equal(poses[i], pose_array(data.oMi[i + 1])), kinds[i]
-            assert np.array_equal(J_world, np.asarray(data.J).reshape(6, n))
-            assert np.array_equal(T_chain, pose_array(T_frame))
-            assert np.array_equal(Jf, J_local)
+                assert same_bits(local, pose_array(data.liMi[i + 1])), kinds[i]
+                assert same_bits(poses[i], pose_array(data.oMi[i + 1])), kinds[i]
+            assert same_bits(J_world, np.asarray(data.J).reshape(6, n))
+            assert same_bits(T_chain, pose_array(T_frame))
+            assert same_bits(Jf, J_local)
 
 
 def test_numpy_ddot_is_ndarray_dot() -> None:
@@ -182,7 +190,7 @@ def test_numpy_ddot_is_ndarray_dot() -> None:
         n = 6 if rng.random() < 0.7 else int(rng.integers(1, 40))
         x = rng.standard_normal(n) * 10 ** rng.uniform(-10, 3, n)
         y = x if rng.random() < 0.5 else rng.standard_normal(n)
-        assert numpy_blas.ddot(x, y) == x.dot(y)
+        assert same_bits(numpy_blas.ddot(x, y), x.dot(y))
 
 
 # ------------------------------------------------------------------------- whole VKC ticks
@@ -233,10 +241,10 @@ def twin_vkcs(chain: ChainDefinition, rng: np.random.Generator) -> list[VirtualK
 
 def assert_same_state(a: VirtualKinematicChain, b: VirtualKinematicChain) -> None:
     for name in ("feature_coordinates", "Jf", "Jf_inv", "J_rel", "H"):
-        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        assert same_bits(getattr(a, name), getattr(b, name)), name
     assert (a.residual, a.iterations, a.rcond, a.near_singular) == (
         b.residual, b.iterations, b.rcond, b.near_singular)
-    assert np.array_equal(a.T_o1_o2.homogeneous, b.T_o1_o2.homogeneous)
+    assert same_bits(a.T_o1_o2.homogeneous, b.T_o1_o2.homogeneous)
 
 
 @pytest.mark.parametrize("name", list(CHAIN_CASES))
@@ -297,7 +305,7 @@ def test_an_exactly_singular_newton_step_leaves_the_state_to_the_damped_path() -
     before = chi.copy()
     assert not compiled.correct(vkcs[0].o1.T_world_frame, vkcs[0].o2.T_world_frame, before,
                                 np.zeros(6), DT, 1e-10, 10, np.zeros((6, 6), order="F").T)
-    assert np.array_equal(before, chi)
+    assert same_bits(before, chi)
     for vkc in vkcs:
         vkc.update(DT)
     assert_same_state(*vkcs)
