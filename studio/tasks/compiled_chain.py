@@ -71,14 +71,24 @@ class CompiledChain:
         self.geometry[n, :3, :] = pose_array(chain.T_tip)
         self.n = n
         self.outputs = np.zeros(6 * n + 36 + 12)
-        self.Jf: FloatArray = self.outputs[:6 * n].reshape(6, n)
-        self.Ad_o2_world: FloatArray = self.outputs[6 * n:6 * n + 36].reshape(6, 6)
-        self.T_o1_o2: FloatArray = self.outputs[6 * n + 36:].reshape(3, 4)
+        self.Jf, self.Ad_o2_world, self.T_o1_o2 = self._views()
         self.iterations = 0
         self.residual = 0.0
         self.rcond = 1.0
         #: calls of :meth:`correct` that completed (the tick took the kernel)
         self.ticks = 0
+
+    def _views(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``Jf``, ``Ad_o2_world`` and ``T_o1_o2``: views of the kernel's output buffer."""
+        n = self.n
+        outputs = self.outputs
+        return (outputs[:6 * n].reshape(6, n), outputs[6 * n:6 * n + 36].reshape(6, 6),
+                outputs[6 * n + 36:].reshape(3, 4))
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        """Unpickled: the views made again (pickle copies a view apart from its buffer)."""
+        self.__dict__.update(state)
+        self.Jf, self.Ad_o2_world, self.T_o1_o2 = self._views()
 
     @staticmethod
     def covers(chain: ChainDefinition) -> bool:

@@ -143,6 +143,15 @@ class VirtualKinematicChain:
         self.near_singular = False
         self.initialized = False
 
+    def __setstate__(self, state: dict[str, object]) -> None:
+        """Unpickled (perhaps in another process): its kernels load there now, not in a tick,
+        and ``Jf⁻¹``'s kernel view is made again (pickle copies a view apart from its buffer)."""
+        self.__dict__.update(state)
+        self._Jf_inv_columns = self._Jf_inv_buffer.T
+        lapack_kernels.warm_up()
+        if self._compiled is not None:
+            compiled_chain.warm_up()
+
     # ------------------------------------------------------------------------ chain model
     def pose(self, chi: FloatArray) -> pin.SE3:
         """``T_o1_o2`` of the chain at feature coordinates ``chi``."""

@@ -13,6 +13,7 @@ unaligned axes) with and without the kernel.
 from __future__ import annotations
 
 import math
+import pickle
 from collections.abc import Callable
 
 import numpy as np
@@ -333,3 +334,15 @@ def test_one_compilation_serves_every_chain() -> None:
         vkc.update(DT)
         vkc.update(np.float64(DT))
     assert len(chain_kernel.correct_and_invert.signatures) == 1
+
+
+def test_a_pickled_vkc_ticks_the_same_bits() -> None:
+    vkcs = twin_vkcs(CHAIN_CASES["laser_on_plane"](), np.random.default_rng(14))
+    vkcs[0].initialize()
+    vkcs[1] = pickle.loads(pickle.dumps(vkcs[0]))
+    for _ in range(3):
+        for vkc in vkcs:
+            vkc.o2.T_world_frame = vkc.o2.T_world_frame * pin.exp6(pin.Motion(np.full(6, 1e-3)))
+            vkc.update(DT)
+        assert_same_state(*vkcs)
+    assert [vkc.compiled.ticks for vkc in vkcs if vkc.compiled is not None] == [3, 3]
