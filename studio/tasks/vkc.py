@@ -3,7 +3,8 @@
 A VKC is an ordered list of 1-DOF virtual joints from object frame ``o1`` to object frame
 ``o2``; the joint values are the feature coordinates ``χf``. The chain is held as a small
 pinocchio model whose "world" is ``o1``, so its pose ``T_o1_o2(χf)`` and its Jacobian come
-from pinocchio.
+from pinocchio; a square chain's tick runs the same operations in one numba call
+(:mod:`studio.tasks.compiled_chain`, bit for bit the pinocchio path's results).
 
 Conventions (all exact, all tested against finite differences):
 
@@ -73,6 +74,9 @@ class VirtualKinematicChain:
         max_iterations: Newton iterations per tick at most.
         singular_rcond: ``rcond`` below which the chain counts as near a singularity; ``Jf⁻¹``
             is then damped so that the engine keeps running.
+        initial: initial feature coordinates (otherwise the chain's guess, or zeros).
+        compiled: whether the tick may take the compiled chain (the same bits; False: the
+            pinocchio path always, e.g. to compare the two).
     """
 
     def __init__(
