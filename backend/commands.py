@@ -67,6 +67,22 @@ class Command:
     action: Action
     future: Future[Any] = field(default_factory=Future)
 
+    def execute(self, runner: Runner, then: Callable[[], None]) -> None:
+        """Run the action on ``runner`` (unless the future was cancelled), call ``then``
+        (the runner publishes: the caller reads the new state from the latest frame),
+        and give the future the result or the exception."""
+        future = self.future
+        if not future.set_running_or_notify_cancel():
+            return
+        try:
+            result: Any = self.action(runner)
+        except BaseException as error:  # the future carries it to the caller
+            then()
+            future.set_exception(error)
+        else:
+            then()
+            future.set_result(result)
+
 
 def submit_prepared(
     commands: CommandQueue, name: str, action: Callable[[Runner, Any], Any], prepare: Prepare,
@@ -126,6 +142,11 @@ class CommandQueue:
             return self._queue.get_nowait()
         except queue.Empty:
             return None
+
+    def refuse_waiting(self, error: BaseException) -> None:
+        """Fail every waiting command's future with ``error`` (a shutdown)."""
+        while (command := self.get_nowait()) is not None:
+            command.future.set_exception(error)
 
     def __len__(self) -> int:
         return self._queue.qsize()

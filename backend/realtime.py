@@ -139,6 +139,23 @@ def lift_python_threads(priority: int = WEB_PRIORITY, *, skip: int | None = None
     return lifted
 
 
+def take_control_thread_realtime(*, pin_cpu: bool = True, lift_others: bool = True
+                                 ) -> tuple[bool, int | None]:
+    """In the control thread: ``SCHED_FIFO`` for it (:func:`make_thread_realtime`),
+    pinned to a CPU of its own with ``pin_cpu`` (:func:`control_cpu`), and with
+    ``lift_others`` a lower ``SCHED_FIFO`` priority for the process's other Python threads
+    (:func:`lift_python_threads`), so that a thread holding the GIL is not preempted by
+    other processes while the control thread waits for the lock. Returns whether the OS
+    granted it and the CPU the thread is pinned to (None: none)."""
+    if not make_thread_realtime():
+        return False, None
+    cpu = control_cpu() if pin_cpu else None
+    pinned = cpu if pin_control_thread(cpu) else None
+    if lift_others:
+        lift_python_threads(skip=threading.get_native_id())
+    return True, pinned
+
+
 def other_cpus(cpu: int) -> set[int]:
     """The CPUs the process started with, but ``cpu`` (all of them if that leaves none)."""
     others = set(_START_CPUS) - {cpu}

@@ -1,11 +1,10 @@
 """The real-time runner: one thread that owns an application and ticks it on deadlines.
 
-The thread sleeps until shortly before each tick's start slot (``t0 + k · dt``), waits out
-the last ``wake_margin_s`` holding the interpreter (so that no other thread takes the GIL
-at the slot), drains the command queue, ticks, and records how late the tick finished
-against its deadline (``t0 + (k + 1) · dt``). Every few ticks (about 125 Hz) it publishes a
-:class:`~backend.state.LiveFrame` by swapping one reference: readers take the latest frame
-and never block the thread.
+The thread waits for each tick's slot (:class:`~backend.tick_pacing.TickPacer`: the slot
+grid, the deadlines), drains the command queue, ticks, and records how late the tick
+finished. Every few ticks (:class:`~backend.publish_schedule.PublishSchedule`) it
+publishes a :class:`~backend.state.LiveFrame` by swapping one reference: readers take the
+latest frame and never block the thread. Events go to an :class:`~backend.event_log.EventLog`.
 
 Threads that do much Python work (the 3D view, the live stream's encoding) ask
 :meth:`Runner.idle_wait` before each piece of it, and so run while the control thread
@@ -20,7 +19,6 @@ the runner in ``error`` until it is given a new application (reset).
 
 from __future__ import annotations
 
-import collections
 import logging
 import math
 import threading
@@ -31,21 +29,21 @@ from typing import Any
 
 import numpy as np
 
-from backend.commands import Command, CommandError, CommandQueue, Prepare, submit_prepared
+from backend.commands import CommandError, CommandQueue, Prepare, submit_prepared
+from backend.event_log import EVENT_LOG_SIZE, EventLog
+from backend.publish_schedule import PUBLISH_HZ, PublishSchedule
 from backend.realtime import (
     SWITCH_INTERVAL_S,
     TIMER_SLACK_NS,
-    control_cpu,
     favour_control_thread,
     freeze_long_lived_objects,
-    lift_python_threads,
     make_thread_realtime,
-    pin_control_thread,
+    take_control_thread_realtime,
     tighten_timer_slack,
 )
-from backend.record_period import recording_bucket
 from backend.runner_hooks import IdleWork, SkillsHook
 from backend.state import ErrorInfo, EventRecord, LiveFrame, RunState, TickStatistics
+from backend.tick_pacing import IDLE_GUARD_S, WAKE_MARGIN_S, TickPacer, sleep_until_idle
 from studio.application import Application
 from studio.project.schema import ProjectSpec
 from studio.snapshot import SnapshotTaker
@@ -53,28 +51,13 @@ from studio.spatial import FloatArray
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["IDLE_GUARD_S", "SWITCH_INTERVAL_S", "TIMER_SLACK_NS", "WAKE_MARGIN_S", "IdleWork",
-           "Runner", "SkillsHook", "favour_control_thread", "freeze_long_lived_objects",
-           "make_thread_realtime", "tighten_timer_slack"]
+__all__ = ["EVENT_LOG_SIZE", "IDLE_GUARD_S", "PUBLISH_HZ", "SWITCH_INTERVAL_S",
+           "TIMER_SLACK_NS", "WAKE_MARGIN_S", "IdleWork", "Runner", "SkillsHook",
+           "favour_control_thread", "freeze_long_lived_objects", "make_thread_realtime",
+           "tighten_timer_slack"]
 
-#: Frames are published at about this rate [Hz] (the stream's maximum is 120 Hz).
-PUBLISH_HZ = 125.0
-#: Falling this many periods behind makes the runner skip slots instead of catching up.
-RESYNC_PERIODS = 10
-#: Events kept in the log.
-EVENT_LOG_SIZE = 500
-#: Events carried in every live frame.
-EVENTS_PER_FRAME = 20
 #: Ticks one ``step`` command may ask for.
 MAX_STEPS = 1000
-
-
-#: The runner wakes this long [s] before a tick's slot and waits out the rest holding the
-#: GIL (a wake-up from ``sleep`` is 50-150 µs late on a loaded VM, and the GIL may be busy).
-WAKE_MARGIN_S = 0.00015
-#: Extra time [s] after a tick's slot that :meth:`Runner.idle_wait` adds to the mean tick
-#: time before it looks again (the wake-up and the publication after a tick).
-IDLE_GUARD_S = 0.0002
 
 
 class Runner:
@@ -106,28 +89,22 @@ class Runner:
         wake_margin_s: float = WAKE_MARGIN_S,
     ) -> None:
         self.commands = CommandQueue()
-        self.wake_margin_s = wake_margin_s
+        #: the slot grid of the run and the waits around it
+        self.pacer = TickPacer(clock, sleep, wake_margin_s)
         self.realtime = realtime
         #: whether the OS granted real-time scheduling to the runner thread
         self.realtime_active = False
-        #: with ``realtime``: pin the runner thread to a CPU of its own (when the process
-        #: has more than one) and lift the process's other threads to a real-time priority
-        #: below the runner's (:meth:`_take_realtime`); the CPU it got, if any
+        #: with ``realtime``: pin the runner thread to a CPU of its own and lift the other
+        #: threads below it (:func:`~backend.realtime.take_control_thread_realtime`)
         self.pin_cpu = True
         self.lift_web_threads = True
-        self.control_cpu: int | None = None
-        self.clock = clock
-        self.sleep = sleep
+        self.control_cpu: int | None = None  # the CPU it got, if any
         self.skills: SkillsHook | None = skills
         self._skills_started = False
         self.state = RunState.IDLE
         self.error: ErrorInfo | None = None
         self.stats = TickStatistics()
-        self.events: collections.deque[EventRecord] = collections.deque(maxlen=EVENT_LOG_SIZE)
-        #: an immutable copy of the log, replaced on every event (for readers in other threads)
-        self.event_log: tuple[EventRecord, ...] = ()
-        self._event_seq = 0
-        self._events_tail: tuple[EventRecord, ...] = ()
+        self.events = EventLog()
         self.scene_version = 0
         self._frame_seq = 0
         self.latest: LiveFrame | None = None
@@ -145,12 +122,28 @@ class Runner:
         self.scheduling_done = threading.Event()
         self._shutdown = threading.Event()
         self._thread: threading.Thread | None = None
-        self._next_start = 0.0
         self.app = app
         self.spec = spec
         self.taker = SnapshotTaker(app)
-        self._publish_every = 1
+        self.publish_schedule = PublishSchedule()
         self.install(app, spec, skills=skills)
+
+    @property
+    def wake_margin_s(self) -> float:
+        """The runner wakes this long [s] before each slot and waits out the rest holding
+        the GIL."""
+        return self.pacer.wake_margin_s
+
+    @property
+    def _next_start(self) -> float:
+        """The slot of the tick under way (or of the next one between ticks)."""
+        return self.pacer.next_start
+
+    @property
+    def event_log(self) -> tuple[EventRecord, ...]:
+        """An immutable copy of the event log, replaced on every event (for readers in
+        other threads)."""
+        return self.events.records
 
     # ------------------------------------------------------------------------ lifecycle
     def start_thread(self) -> None:
@@ -167,9 +160,8 @@ class Runner:
         if self._thread is not None:
             self._thread.join(timeout)
             self._thread = None
-        while (command := self.commands.get_nowait()) is not None:
-            command.future.set_exception(CommandError("the session is shutting down",
-                                                      code="unavailable"))
+        self.commands.refuse_waiting(CommandError("the session is shutting down",
+                                                  code="unavailable"))
 
     def submit(
         self, name: str, action: Callable[..., Any], prepare: Prepare | None = None
@@ -201,7 +193,7 @@ class Runner:
         self.skills = skills
         self._skills_started = False
         self.taker = SnapshotTaker(app)
-        self._publish_every = max(1, round(app.rate_hz / PUBLISH_HZ))
+        self.publish_schedule.set_rate(app.rate_hz)
         self.scene_version += 1
         self.publish()
 
@@ -244,7 +236,7 @@ class Runner:
         if self.state is not RunState.RUNNING:
             freeze_long_lived_objects()
             self.state = RunState.RUNNING
-            self._next_start = self.clock()
+            self.pacer.restart()
 
     def _start_skills(self) -> None:
         """Configure and start the FSMs before the first tick of a run."""
@@ -256,6 +248,10 @@ class Runner:
             raise CommandError(f"the skills did not start: {error}", code="conflict") from error
         self._skills_started = True
 
+    def _refuse_in_error(self) -> None:
+        if self.state is RunState.ERROR:
+            raise CommandError("the session is in error; reset it first", code="conflict")
+
     def stop(self) -> None:
         """Stop running (``idle``); the robots stand still where they are."""
         if self.state is RunState.ERROR:
@@ -265,15 +261,13 @@ class Runner:
 
     def pause(self) -> None:
         """Halt a run (``paused``); ``start`` resumes it."""
-        if self.state is RunState.ERROR:
-            raise CommandError("the session is in error; reset it first", code="conflict")
+        self._refuse_in_error()
         self.state = RunState.PAUSED
         self._hold_still()
 
     def step(self, count: int = 1) -> None:
         """Run ``count`` ticks at once (not in real time) and stay ``paused``."""
-        if self.state is RunState.ERROR:
-            raise CommandError("the session is in error; reset it first", code="conflict")
+        self._refuse_in_error()
         if not 1 <= count <= MAX_STEPS:
             raise CommandError(f"count must be 1 to {MAX_STEPS}", path="count")
         self._start_skills()
@@ -291,14 +285,7 @@ class Runner:
                 self.skills.post_event(name, source)
             except ValueError as error:  # SkillError: e.g. e_done from outside
                 raise CommandError(str(error), path="name") from error
-        self._event_seq += 1
-        record = EventRecord(
-            self._event_seq, name, self.app.time, self.app.steps, time.time(), source
-        )
-        self.events.append(record)
-        self.event_log = tuple(self.events)
-        self._events_tail = self.event_log[-EVENTS_PER_FRAME:]
-        return record
+        return self.events.add(name, self.app.time, self.app.steps, source)
 
     def publish(self) -> None:
         """Publish a new live frame (a reference swap; readers never block); its cost (the
@@ -314,7 +301,7 @@ class Runner:
             rate_hz=self.app.rate_hz,
             stats=self.stats.copy(),
             snapshot=self.taker.take(links=True, chains=self.draw_chains),
-            events=self._events_tail,
+            events=self.events.tail,
             fsm_states=self.skills.active_states() if self.skills is not None else (),
             scene_version=self.scene_version,
         )
@@ -326,56 +313,32 @@ class Runner:
     # ------------------------------------------------------- other threads: idle windows
     def idle_wait(self, needed_s: float) -> float:
         """How long [s] a thread should sleep before doing ``needed_s`` of GIL-holding work,
-        so that the work falls in the control thread's sleep (0: now is fine).
-
-        Safe from any thread (reads two floats). While running, the window before the next
-        slot ``t_slot`` is ``t_slot − now``; when it is shorter than ``needed_s`` (or the
-        tick is under way) the answer is the rest of that window plus the mean tick time
-        plus :data:`IDLE_GUARD_S`, after which the caller asks again. Not running: 0.
-        """
+        so that the work falls in the control thread's sleep (0: now is fine; always when
+        not running): :meth:`TickPacer.idle_wait` with the mean tick time (after which
+        the caller asks again). Safe from any thread."""
         if self.state is not RunState.RUNNING:
             return 0.0
-        window = self._next_start - self.clock()
-        if window >= needed_s:
-            return 0.0
-        return max(window, 0.0) + self.stats.tick_time_mean_s + IDLE_GUARD_S
+        return self.pacer.idle_wait(needed_s, self.stats.tick_time_mean_s)
 
     def wait_for_idle(self, needed_s: float, *, limit_s: float = 0.01) -> None:
         """Sleep (without the GIL) until :meth:`idle_wait` says ``needed_s`` of work fits
         before the next tick, or ``limit_s`` has passed; for threads, not coroutines."""
-        waited = 0.0
-        while waited < limit_s and (delay := self.idle_wait(needed_s)) > 0.0:
-            delay = min(delay, limit_s - waited)
-            time.sleep(delay)
-            waited += delay
+        sleep_until_idle(self.idle_wait, needed_s, limit_s)
 
     def time_left(self) -> float:
         """Control thread: the time [s] until it must wait for its next slot (the slot
         less the wake margin; infinite when not running)."""
         if self.state is not RunState.RUNNING:
             return math.inf
-        return self._next_start - self.wake_margin_s - self.clock()
+        return self.pacer.time_left()
 
-    def _publish_now(self, due: bool) -> bool:
-        """After a tick while running: publish if a publication is due and there is time
-        for it before the next slot's wake-up; returns whether one is still due.
-
-        Publications fall due every ``_publish_every`` ticks (on multiples of it, so that
-        they stay on a grid) and on the first tick of each recording period
-        (:func:`~backend.record_period.recording_bucket`). A due publication that would
-        push the next tick past its slot (the time left is shorter than the mean
-        publication: the tick ran long) waits for a tick that leaves the time, except on
-        a recording period's first tick, which is always published (the run's recording
-        keeps that frame)."""
-        steps, rate = self.app.steps, self.app.rate_hz
-        first_of_period = recording_bucket(steps, rate) != recording_bucket(steps - 1, rate)
-        due = due or steps % self._publish_every == 0 or first_of_period
-        if not due:
-            return False
-        if first_of_period or self.time_left() >= self.stats.publish_time_mean_s:
+    def _publish_if_due(self) -> None:
+        """After a tick while running: publish if the schedule says so
+        (:class:`PublishSchedule`: due, and time for it before the next wake-up)."""
+        if self.publish_schedule.publish_now(self.app.steps, self.app.rate_hz,
+                                             self.time_left,
+                                             self.stats.publish_time_mean_s):
             self.publish()
-            return False
-        return True
 
     def _do_idle_work(self) -> None:
         for work in self.idle_work:
@@ -402,97 +365,42 @@ class Runner:
             logger.exception("tick %d failed", self.app.steps)
             self._hold_still()
             self.state = RunState.ERROR
-            self.error = ErrorInfo(
-                message=str(error) or type(error).__name__,
-                tick=self.app.steps,
-                time=self.app.time,
-                kind=type(error).__name__,
-            )
+            self.error = ErrorInfo.of(error, self.app.steps, self.app.time)
             self.publish()
             return False
         return True
 
-    def _wait_out_margin(self) -> None:
-        """Wait, holding the GIL, until the tick's slot; never longer than twice the margin
-        of real time (a clock that only moves with ``sleep`` cannot hang the loop)."""
-        if self.wake_margin_s <= 0.0:
-            return
-        give_up = time.perf_counter() + 2.0 * self.wake_margin_s
-        clock = self.clock
-        slot = self._next_start
-        while clock() < slot and time.perf_counter() < give_up:
-            pass
-
-    def _execute(self, command: Command) -> None:
-        future = command.future
-        if not future.set_running_or_notify_cancel():
-            return
-        try:
-            result: Any = command.action(self)
-        except BaseException as error:  # the future carries it to the caller
-            self.publish()
-            future.set_exception(error)
-        else:
-            self.publish()  # the caller reads the new state from the latest frame
-            future.set_result(result)
-
     def _drain(self) -> bool:
-        """Execute every waiting command; whether there was any."""
+        """Execute every waiting command (each followed by a publication); whether there
+        was any."""
         any_command = False
         while (command := self.commands.get_nowait()) is not None:
-            self._execute(command)
+            command.execute(self, self.publish)
             any_command = True
         return any_command
 
-    def _take_realtime(self) -> None:
-        """In the runner thread, with ``realtime``: ``SCHED_FIFO`` for it, pinned to one
-        CPU, and a lower ``SCHED_FIFO`` priority for the process's other Python threads, so
-        that a web thread holding the GIL is not preempted by other processes while the
-        control thread waits for the lock (:mod:`backend.realtime`)."""
-        self.realtime_active = make_thread_realtime()
-        if not self.realtime_active:
-            return
-        cpu = control_cpu() if self.pin_cpu else None
-        self.control_cpu = cpu if pin_control_thread(cpu) else None
-        if self.lift_web_threads:
-            lift_python_threads(skip=threading.get_native_id())
-
     def _loop(self) -> None:
-        if self.realtime:
-            self._take_realtime()
+        if self.realtime:  # backend.realtime: why
+            self.realtime_active, self.control_cpu = take_control_thread_realtime(
+                pin_cpu=self.pin_cpu, lift_others=self.lift_web_threads)
         self.scheduling_done.set()
         tighten_timer_slack()
-        publish_due = False
-        clock = self.clock
+        pacer = self.pacer
         while not self._shutdown.is_set():
             if self.state is not RunState.RUNNING:
                 self._do_idle_work()
                 command = self.commands.get(timeout=0.05)
                 if command is not None:
-                    self._execute(command)
+                    command.execute(self, self.publish)
                     self._drain()
                 continue
             period = self.app.dt
-            wait = self._next_start - clock()
-            if wait > self.wake_margin_s:
-                self.sleep(wait - self.wake_margin_s)
-            self._wait_out_margin()
+            pacer.wait_for_slot()
             if self._drain() and self.state is not RunState.RUNNING:
                 continue
-            started = clock()
-            cpu_started = time.thread_time()
-            deadline = self._next_start + period
-            behind = started - self._next_start
+            pacer.start_tick()
             if not self._tick():
                 continue
-            finished = clock()
-            self.stats.record(finished - started, finished - deadline,
-                              time.thread_time() - cpu_started)
-            if behind > RESYNC_PERIODS * period:
-                # a stall: the slots it swallowed are skipped, the grid restarts here
-                self.stats.skipped_periods += math.floor(behind / period)
-                self._next_start = started + period
-            else:
-                self._next_start = deadline
-            publish_due = self._publish_now(publish_due)
+            pacer.finish_tick(self.stats, period)
+            self._publish_if_due()
             self._do_idle_work()

@@ -31,6 +31,12 @@ class ErrorInfo:
     time: float
     kind: str
 
+    @classmethod
+    def of(cls, error: BaseException, tick: int, time: float) -> ErrorInfo:
+        """The error state ``error`` left after ``tick`` ticks, at simulated ``time`` [s]."""
+        kind = type(error).__name__
+        return cls(message=str(error) or kind, tick=tick, time=time, kind=kind)
+
 
 @dataclass(frozen=True, slots=True)
 class EventRecord:
