@@ -237,8 +237,8 @@ def run_live_benchmark(
     are the loop's own, carried in its frames.
     ``rate_hz`` overrides the project's control rate [Hz]. With ``realtime``,
     ``lift_web_threads`` and ``pin_cpu`` switch the runner's two measures besides its own
-    ``SCHED_FIFO`` (:func:`backend.realtime.take_control_thread_realtime`) for comparison. The headless
-    tick of the same project is measured first (:func:`headless_tick_median`)."""
+    ``SCHED_FIFO`` (:func:`backend.realtime.take_control_thread_realtime`) for comparison.
+    The headless tick of the same project is measured first (:func:`headless_tick_median`)."""
     from backend.app import create_app
     from backend.runner import favour_control_thread
     from backend.server import ServerThread, free_port
