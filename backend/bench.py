@@ -324,6 +324,9 @@ def _figures(session: Any, status: dict[str, Any], results: list[dict[str, Any]]
         "frame_encoding_us": 1e6 * getattr(session.runner, "link_figures", {}).get(
             "encode_mean_s", float("nan")),
         "frames_dropped": getattr(session.runner, "link_figures", {}).get("dropped_frames"),
+        # of them: live frames that waited too long for the control thread's idle time
+        "frames_dropped_overdue": getattr(session.runner, "link_figures", {}).get(
+            "dropped_overdue"),
         # frames that found no idle time in the control thread: the sender encoded them
         "frames_encoded_by_sender": getattr(session.runner, "link_figures", {}).get(
             "encoded_by_sender"),
@@ -384,7 +387,8 @@ def format_live_benchmark(figures: dict[str, Any]) -> str:
                if figures.get("control_cpu") is not None else "")
             + f"; publication (snapshot, listeners) mean {figures.get('publish_mean_us', 0):.0f} us"
             + (f"; frame encoding in the loop process {figures['frame_encoding_us']:.0f} us, "
-               f"{figures['frames_dropped']} frames dropped, "
+               f"{figures['frames_dropped']} frames dropped "
+               f"({figures.get('frames_dropped_overdue')} of them live and overdue), "
                f"{figures.get('frames_encoded_by_sender')} encoded by the sender (overdue)"
                if figures.get("frames_dropped") is not None else "")
             + f"; the host took {figures.get('steal_percent', float('nan')):.1f} % of the "

@@ -30,11 +30,16 @@ MAX_PENDING_FRAMES = 4
 #: Recording frames that may wait besides (64 × 40 ms: 2.5 s of simulated time); beyond,
 #: the oldest is dropped too (a loop that cannot send for that long loses recording).
 MAX_PENDING_RECORDED = 64
-#: A frame that waited this long [s] for the control thread's idle time is encoded by the
-#: sender thread instead (a loop whose ticks leave no window must still have frames sent),
-#: which then waits at most this long again for the loop's idle time
-#: (:meth:`Runner.wait_for_idle`).
-IDLE_WAIT_LIMIT_S = 0.010
+#: A frame that waited this long [s of the runner's clock] for the control thread's idle
+#: time is *overdue*: a recording frame (or the newest) is then encoded by the sender
+#: thread instead (a loop whose ticks leave no window must still have frames sent), which
+#: waits at most this long again for the loop's idle time (:meth:`Runner.wait_for_idle`);
+#: an overdue live frame with a newer one behind it is dropped (the newer one shows more,
+#: and encoding it late would take the GIL from due ticks).
+IDLE_WAIT_LIMIT_S = 0.045
+#: A command's unpickling and a result's encoding wait at most this long [s] for the
+#: loop's idle time.
+COMMAND_IDLE_WAIT_S = 0.010
 #: Put on the sender's queue by the control thread when a frame is overdue.
 OVERDUE = b""
 #: First guess [s] of a frame's encoding, before one was measured.
@@ -77,7 +82,7 @@ class _Waiting:
     frame: LiveFrame
     #: whether the run's recording keeps it (the first of its recording period)
     recorded: bool
-    #: when it was published [s] (``time.perf_counter``)
+    #: when it was published [s] (the runner's clock)
     queued_s: float
     #: its message, as far as it is encoded
     encoding: FrameEncoding
@@ -112,8 +117,10 @@ class ChildLink:
     thread of the child then holds the GIL while a tick is due. The sender thread only
     writes encoded messages to the pipe (the write releases the GIL), woken by the control
     thread just before it sleeps. A frame that waited :data:`IDLE_WAIT_LIMIT_S` (ticks that
-    leave no window) is encoded by the sender thread instead, in the loop's idle time as
-    far as :meth:`Runner.wait_for_idle` finds it.
+    leave no window) is overdue: a live frame with a newer one behind it is dropped
+    (counted in :attr:`dropped_overdue` and :attr:`dropped_frames`), a recording frame or
+    the newest is encoded by the sender thread instead, in the loop's idle time as far as
+    :meth:`Runner.wait_for_idle` finds it.
 
     At most :data:`MAX_PENDING_FRAMES` frames wait: the oldest are dropped (the stream
     stays fresh), except the first frame of each recording period (:func:`~backend.
@@ -136,7 +143,11 @@ class ChildLink:
         #: frames encoded by the control thread and not written yet
         self._queued_frames = 0
         self._sent_spec: ProjectSpec = runner.spec
+        #: the runner's clock [s]: a frame's wait is measured on it
+        self.clock = runner.clock
+        #: frames dropped (all reasons), and of them the overdue live frames
         self.dropped_frames = 0
+        self.dropped_overdue = 0
         #: running mean [s] of a frame's encoding (all its pieces), frames encoded by the
         #: sender thread
         self.encode_mean_s = ENCODE_GUESS_S
@@ -168,7 +179,7 @@ class ChildLink:
         recorded = bucket != self._last_bucket
         self._last_bucket = bucket
         with self._lock:
-            self._frames.append(_Waiting(frame, recorded, time.perf_counter(),
+            self._frames.append(_Waiting(frame, recorded, self.clock(),
                                          FrameEncoding(frame)))
             self._drop_over_limits()
 
@@ -182,12 +193,16 @@ class ChildLink:
         time (:class:`FrameEncoding`) while ``time_left()`` holds :data:`PIECE_FACTOR` ×
         the running mean of such pieces and fewer than :data:`MAX_QUEUED_FRAMES` encoded
         frames wait for the sender (a sender that cannot write leaves the frames in the
-        ring, where the oldest are dropped); ask the sender thread to take over a frame
-        that waited :data:`IDLE_WAIT_LIMIT_S`. Never blocks."""
+        ring, where the oldest are dropped); drop the overdue live frames
+        (:meth:`_drop_overdue_live`) and ask the sender thread to take over a frame that
+        waited :data:`IDLE_WAIT_LIMIT_S` (a recording frame, or the newest). Never
+        blocks."""
         if not self._lock.acquire(blocking=False):
             return
         try:
             frames = self._frames
+            if frames:
+                self._drop_overdue_live()
             while frames and self._queued_frames < MAX_QUEUED_FRAMES:
                 encoding = frames[0].encoding
                 kind = 1 if encoding.next_is_envelope else 0
@@ -202,7 +217,7 @@ class ChildLink:
                     self._queued_frames += 1
                     self._outbox.put(_Encoded(message))
             if frames and not self._overdue_asked \
-                    and time.perf_counter() - frames[0].queued_s >= IDLE_WAIT_LIMIT_S:
+                    and self.clock() - frames[0].queued_s >= IDLE_WAIT_LIMIT_S:
                 self._overdue_asked = True
                 self._outbox.put(OVERDUE)
         finally:
@@ -222,6 +237,20 @@ class ChildLink:
         if len(frames) > MAX_PENDING_RECORDED:
             frames.popleft()
             self.dropped_frames += 1
+
+    def _drop_overdue_live(self) -> None:
+        """Drop every live frame that waited :data:`IDLE_WAIT_LIMIT_S` and has a newer
+        frame behind it (the lock held; the frames wait oldest first)."""
+        frames = self._frames
+        overdue = self.clock() - IDLE_WAIT_LIMIT_S
+        index = 0
+        while index < len(frames) - 1 and frames[index].queued_s <= overdue:
+            if frames[index].recorded:
+                index += 1
+            else:
+                del frames[index]
+                self.dropped_frames += 1
+                self.dropped_overdue += 1
 
     def _claim_for_result(self) -> tuple[FrameEncoding, ...]:
         """Every waiting recording frame and the newest one (the lock held; the others
@@ -254,13 +283,16 @@ class ChildLink:
     # ------------------------------------------------------------------- sender thread
     def _take_overdue(self, *, every: bool) -> FrameEncoding | None:
         """The oldest waiting frame if it waited :data:`IDLE_WAIT_LIMIT_S` (``every``:
-        any) and no encoded message waits before it; the sender encodes it."""
+        any) and no encoded message waits before it; the sender encodes it. Overdue live
+        frames with a newer one behind them are dropped first: what the sender takes over
+        is a recording frame or the newest."""
         with self._lock:
             if not self._frames or not self._outbox.empty():
                 return None
-            if not every and time.perf_counter() - self._frames[0].queued_s \
-                    < IDLE_WAIT_LIMIT_S:
-                return None
+            if not every:
+                self._drop_overdue_live()
+                if self.clock() - self._frames[0].queued_s < IDLE_WAIT_LIMIT_S:
+                    return None
             return self._frames.popleft().encoding
 
     def _send_overdue(self, *, every: bool = False) -> None:
@@ -280,16 +312,17 @@ class ChildLink:
             self.conn.send_bytes(pickle.dumps(("link", self.figures()), protocol=PROTOCOL))
 
     def figures(self) -> dict[str, float]:
-        """The link's own figures: frames sent, dropped and encoded by the sender thread
-        (overdue), the encoding's mean [s]."""
+        """The link's own figures: frames sent, dropped (all, and the overdue live ones)
+        and encoded by the sender thread (overdue), the encoding's mean [s]."""
         return {"frames_sent": self.frames_sent, "dropped_frames": self.dropped_frames,
+                "dropped_overdue": self.dropped_overdue,
                 "encoded_by_sender": self.encoded_by_sender,
                 "encode_mean_s": self.encode_mean_s}
 
     def _send_result(self, result: _Result) -> None:
         for frame in result.frames:
             self._send_bytes(self._encode(frame))
-        self.runner.wait_for_idle(1.5 * self.encode_mean_s, limit_s=IDLE_WAIT_LIMIT_S)
+        self.runner.wait_for_idle(1.5 * self.encode_mean_s, limit_s=COMMAND_IDLE_WAIT_S)
         self.conn.send_bytes(encode_result(result))
 
     def _send_loop(self) -> None:
@@ -320,8 +353,9 @@ class ChildLink:
     # --------------------------------------------------------------------- commands
     def execute(self, command_id: int, name: str, payload: bytes) -> None:
         """Hand a command to the runner; its result goes back when it is done. The
-        command is unpickled in the loop's idle time (1.5 × the running mean)."""
-        self.runner.wait_for_idle(1.5 * self.load_mean_s, limit_s=IDLE_WAIT_LIMIT_S)
+        command is unpickled in the loop's idle time (1.5 × the running mean; waiting at
+        most :data:`COMMAND_IDLE_WAIT_S`)."""
+        self.runner.wait_for_idle(1.5 * self.load_mean_s, limit_s=COMMAND_IDLE_WAIT_S)
         started = time.perf_counter()
         try:
             action, prepare = pickle.loads(payload)

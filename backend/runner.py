@@ -129,6 +129,11 @@ class Runner:
         self.install(app, spec, skills=skills)
 
     @property
+    def clock(self) -> Callable[[], float]:
+        """The runner's monotonic clock [s] (``time.perf_counter`` unless a test's)."""
+        return self.pacer.clock
+
+    @property
     def wake_margin_s(self) -> float:
         """The runner wakes this long [s] before each slot and waits out the rest holding
         the GIL."""

@@ -235,3 +235,109 @@ def test_the_control_thread_encodes_ahead_of_a_busy_sender_but_only_so_far(
     assert link.waiting_frames == 0 and link.encoded_by_sender == 0
     link.close()
     assert reader.steps == sorted(reader.steps)
+
+
+class _PublishingAt:
+    """A runner that is not started, on a fake clock, with a child link whose sender is not
+    started yet: frames are published by hand at chosen times (the link measures their
+    wait on the runner's clock)."""
+
+    def __init__(self) -> None:
+        spec = load_project(TRACE_LINE)
+        self.now = 0.0
+        self.runner = Runner(build_application(spec, TRACE_LINE), spec,
+                             clock=lambda: self.now)
+        self.web_end, child_end = multiprocessing.Pipe(duplex=False)
+        self.link = ChildLink(child_end, self.runner)
+        self.runner.publish_listeners.append(self.link.frame_published)
+        self.published: list[int] = []
+
+    def publish(self, at_s: float, ticks: int) -> int:
+        """Tick ``ticks`` times, then publish at ``at_s`` [s]; the frame's steps."""
+        for _ in range(ticks):
+            self.runner.app.tick()
+        self.now = at_s
+        self.runner.publish()
+        self.published.append(self.runner.app.steps)
+        return self.runner.app.steps
+
+
+def _encoded_steps(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """The steps of the frame behind every piece encoded from now on (any thread)."""
+    encoded: list[int] = []
+    original = FrameEncoding.step
+
+    def step(encoding: FrameEncoding) -> bytes | None:
+        encoded.append(encoding.frame.snapshot.steps)
+        return original(encoding)
+
+    monkeypatch.setattr(FrameEncoding, "step", step)
+    return encoded
+
+
+def test_an_overdue_live_frame_is_dropped_unencoded_while_the_recording_s_and_the_newest_are_sent(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Ticks that leave no time (``time_left`` 0): a live frame that waited
+    ``IDLE_WAIT_LIMIT_S`` with a newer one behind it is dropped (counted among the
+    stream's drops) and never encoded, not a piece of it; the recording period's first
+    frame and the newest frame wait however long, and the sender thread sends them."""
+    limit = loop_link.IDLE_WAIT_LIMIT_S
+    rig = _PublishingAt()
+    period_ticks = round(rig.runner.app.rate_hz * 0.04)
+    recorded = rig.publish(0.0, period_ticks)  # the first frame of a recording period
+    stale = rig.publish(0.2 * limit, 2)
+    younger = rig.publish(0.4 * limit, 2)
+    newest = rig.publish(1.1 * limit, 2)
+    assert recording_bucket(newest, rig.runner.app.rate_hz) == recording_bucket(
+        recorded, rig.runner.app.rate_hz)  # one recorded frame, three live ones
+    assert rig.link.waiting_frames == 4 and rig.link.dropped_frames == 0
+    encoded = _encoded_steps(monkeypatch)
+    rig.now = 1.3 * limit  # ``stale`` waited 1.1 limits, ``younger`` 0.9
+    rig.link.do_idle_work(lambda: 0.0)
+    assert (rig.link.dropped_overdue, rig.link.dropped_frames) == (1, 1)
+    assert rig.link.waiting_frames == 3 and not encoded
+    rig.now = 3.0 * limit  # every frame overdue now: only the newest live one stays
+    rig.link.do_idle_work(lambda: 0.0)
+    assert (rig.link.dropped_overdue, rig.link.dropped_frames) == (2, 2)
+    assert rig.link.waiting_frames == 2 and not encoded
+    reader = _Reader(rig.web_end)
+    rig.link.start()  # the sender takes the overdue frames over (asked by the first call)
+    wait_for(lambda: len(reader.steps) == 2)
+    rig.link.close()
+    assert reader.steps == [recorded, newest]
+    assert stale not in encoded and younger not in encoded
+    assert set(encoded) == {recorded, newest} and rig.link.encoded_by_sender == 2
+
+
+def test_recording_frames_are_never_dropped_for_waiting_and_arrive_in_order(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Twelve recording periods published while the ticks leave no time, each first
+    frame followed by live ones, all of them overdue by the end (the ring's limit drops
+    live frames too): every recording frame reaches the web side, in order, and the
+    newest frame last; what is dropped is live, and not a piece of it was encoded."""
+    limit = loop_link.IDLE_WAIT_LIMIT_S
+    rig = _PublishingAt()
+    rate = rig.runner.app.rate_hz
+    period_ticks = round(rate * 0.04)
+    at = 0.0
+    for period in range(1, 13):  # the period's first frame, then two live ones
+        for ticks in (period * period_ticks - rig.runner.app.steps, 4, 4):
+            rig.publish(at, ticks)
+            at += 0.3 * limit
+            rig.link.do_idle_work(lambda: 0.0)
+    firsts = _first_of_each_period(rig.published, rate)
+    assert len(firsts) == 12
+    encoded = _encoded_steps(monkeypatch)
+    rig.now = at + 2.0 * limit
+    rig.link.do_idle_work(lambda: 0.0)
+    assert rig.link.dropped_frames > 0 and not encoded  # live frames: ring and overdue
+    reader = _Reader(rig.web_end)
+    rig.link.start()
+    wait_for(lambda: len(reader.steps) == len(firsts) + 1)
+    rig.link.close()
+    reader.join()
+    assert reader.steps == [*sorted(firsts), rig.published[-1]]
+    assert set(encoded) == set(reader.steps)  # no piece of a dropped frame was encoded
+    assert rig.link.dropped_frames == len(rig.published) - len(reader.steps)
