@@ -71,12 +71,18 @@ def test_a_plugin_registered_by_entry_point_drives_a_robot(fake_arm_plugin: str)
     assert type(driver).__name__ == "FakeArmDriver" and driver.type_name == "fake_arm"
     try:
         q0 = app.robots.q.copy()
-        deadline = time.monotonic() + 10.0  # the arm's servo thread moves it on its own clock
-        while not any(entry[1] for entry in driver.log) and time.monotonic() < deadline:  # type: ignore[attr-defined]
+        # The arm's servo thread moves it on its own wall clock, by one servo period of the
+        # last command at a time. Ticked until the arm has *measurably* moved (what is
+        # asserted below), not until its first moving servo tick: on a loaded machine that
+        # tick can follow the engine's first tick, whose command (the trajectory's start)
+        # moves the arm by ~1e-6 rad, within np.allclose of q0.
+        deadline = time.monotonic() + 60.0  # generous: only a broken driver waits it out
+        while np.allclose(driver.read().q, q0) and time.monotonic() < deadline:
             app.tick()
             time.sleep(0.002)
     finally:
         app.robots.stop()  # the arm holds, its servo thread ends
+    assert any(entry[1] for entry in driver.log)  # type: ignore[attr-defined]  # servo moved
     assert driver.options.servo_period == 0.005  # type: ignore[attr-defined]
     app.robots.read()
     np.testing.assert_array_equal(app.robots.q, driver.read().q)  # the engine's q is read()
