@@ -32,14 +32,16 @@ MAX_PENDING_FRAMES = 4
 MAX_PENDING_RECORDED = 64
 #: A frame that waited this long [s of the runner's clock] for the control thread's idle
 #: time is *overdue*: a recording frame (or the newest) is then encoded by the sender
-#: thread instead (a loop whose ticks leave no window must still have frames sent), which
-#: waits at most this long again for the loop's idle time (:meth:`Runner.wait_for_idle`);
-#: an overdue live frame with a newer one behind it is dropped (the newer one shows more,
+#: thread instead (a loop whose ticks leave no window must still have frames sent); an
+#: overdue live frame with a newer one behind it is dropped (the newer one shows more,
 #: and encoding it late would take the GIL from due ticks).
 IDLE_WAIT_LIMIT_S = 0.045
-#: A command's unpickling and a result's encoding wait at most this long [s] for the
-#: loop's idle time.
-COMMAND_IDLE_WAIT_S = 0.010
+#: The work of the sender and of the command reader (an overdue frame's pieces, a
+#: result, a command's unpickling) waits at most this long [s] for the loop's idle time
+#: (:meth:`Runner.wait_for_idle`), then is done anyway. Longer, a starved loop's sender
+#: falls behind the recording (a frame every 40 ms) and the stream, which waits behind
+#: it, grows seconds old (measured with 45 ms: docs/backend.md).
+SENDER_IDLE_WAIT_S = 0.010
 #: Put on the sender's queue by the control thread when a frame is overdue.
 OVERDUE = b""
 #: First guess [s] of a frame's encoding, before one was measured.
@@ -265,8 +267,8 @@ class ChildLink:
     def _encode(self, encoding: FrameEncoding) -> bytes:
         """The rest of a frame's message (sender thread), each piece in the loop's idle
         time as far as :meth:`Runner.wait_for_idle` finds it within
-        :data:`IDLE_WAIT_LIMIT_S` for the whole."""
-        give_up = time.perf_counter() + IDLE_WAIT_LIMIT_S
+        :data:`SENDER_IDLE_WAIT_S` for the whole."""
+        give_up = time.perf_counter() + SENDER_IDLE_WAIT_S
         while True:
             kind = 1 if encoding.next_is_envelope else 0
             self.runner.wait_for_idle(PIECE_FACTOR * self.piece_mean_s[kind],
@@ -297,7 +299,8 @@ class ChildLink:
 
     def _send_overdue(self, *, every: bool = False) -> None:
         """Encode and send the overdue frames (sender thread), in the loop's idle time as
-        far as :meth:`Runner.wait_for_idle` finds it within :data:`IDLE_WAIT_LIMIT_S`."""
+        far as :meth:`Runner.wait_for_idle` finds it within :data:`SENDER_IDLE_WAIT_S`
+        per frame."""
         self._overdue_asked = False
         while (frame := self._take_overdue(every=every)) is not None:
             self.encoded_by_sender += 1
@@ -322,7 +325,7 @@ class ChildLink:
     def _send_result(self, result: _Result) -> None:
         for frame in result.frames:
             self._send_bytes(self._encode(frame))
-        self.runner.wait_for_idle(1.5 * self.encode_mean_s, limit_s=COMMAND_IDLE_WAIT_S)
+        self.runner.wait_for_idle(1.5 * self.encode_mean_s, limit_s=SENDER_IDLE_WAIT_S)
         self.conn.send_bytes(encode_result(result))
 
     def _send_loop(self) -> None:
@@ -354,8 +357,8 @@ class ChildLink:
     def execute(self, command_id: int, name: str, payload: bytes) -> None:
         """Hand a command to the runner; its result goes back when it is done. The
         command is unpickled in the loop's idle time (1.5 × the running mean; waiting at
-        most :data:`COMMAND_IDLE_WAIT_S`)."""
-        self.runner.wait_for_idle(1.5 * self.load_mean_s, limit_s=COMMAND_IDLE_WAIT_S)
+        most :data:`SENDER_IDLE_WAIT_S`)."""
+        self.runner.wait_for_idle(1.5 * self.load_mean_s, limit_s=SENDER_IDLE_WAIT_S)
         started = time.perf_counter()
         try:
             action, prepare = pickle.loads(payload)
