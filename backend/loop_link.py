@@ -1,6 +1,7 @@
-"""The loop process's end of the pipe (:class:`ChildLink`): how frames and results are
-encoded, the ring where published frames wait, and the sender thread that alone writes to
-the pipe (the wire: :mod:`backend.loop_process`)."""
+"""The loop process's end of the pipe (:class:`ChildLink`): the ring where published
+frames wait, their encoding in the control thread's idle time, and the sender thread that
+alone writes to the pipe (the wire: :mod:`backend.loop_process`; a frame's message:
+:mod:`backend.frame_wire`; a command's result: :mod:`backend.result_wire`)."""
 
 from __future__ import annotations
 
@@ -15,11 +16,10 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any
 
-import cloudpickle  # type: ignore[import-untyped]
-
-from backend.commands import CommandError, wire_safe
+from backend.commands import CommandError
 from backend.frame_wire import PROTOCOL, FrameEncoding
 from backend.record_period import recording_bucket
+from backend.result_wire import CommandResult, encode_result
 from backend.runner import Runner
 from backend.state import LiveFrame
 from studio.project.schema import ProjectSpec
@@ -58,19 +58,6 @@ MAX_QUEUED_FRAMES = 2
 LINK_REPORT_EVERY = 125
 
 @dataclass(frozen=True)
-class _Result:
-    """A command's outcome on its way to the web process, after ``frames`` (the frames
-    published before it that were still waiting)."""
-
-    command_id: int
-    ok: bool
-    value: Any
-    spec: ProjectSpec | None
-    seconds: float
-    frames: tuple[FrameEncoding, ...] = ()
-
-
-@dataclass(frozen=True)
 class _Encoded:
     """A frame's message, encoded by the control thread."""
 
@@ -88,24 +75,6 @@ class _Waiting:
     queued_s: float
     #: its message, as far as it is encoded
     encoding: FrameEncoding
-
-
-def encode_result(result: _Result) -> bytes:
-    """The ``("result", id, seconds, payload)`` message; ``payload`` is ``(ok, value,
-    spec)`` pickled apart, so that the web side can refuse a value it cannot load (as a
-    :class:`CommandError`) and still know whose it was. A value or exception that cannot
-    be pickled becomes a :class:`CommandError` with its message here."""
-    value = result.value if result.ok else wire_safe(result.value)
-    try:
-        payload: bytes = cloudpickle.dumps((result.ok, value, result.spec), protocol=PROTOCOL)
-    except Exception as error:
-        kind = "result" if result.ok else "error"
-        payload = cloudpickle.dumps((False, CommandError(
-            f"the command's {kind} cannot be sent from the control loop "
-            f"({type(error).__name__}: {error}): {value!r:.200}"), result.spec),
-            protocol=PROTOCOL)
-    return pickle.dumps(("result", result.command_id, result.seconds, payload),
-                        protocol=PROTOCOL)
 
 
 # ------------------------------------------------------------------------ the child side
@@ -136,7 +105,8 @@ class ChildLink:
     def __init__(self, conn: Connection, runner: Runner) -> None:
         self.conn = conn
         self.runner = runner
-        self._outbox: queue.SimpleQueue[bytes | _Encoded | _Result | None] = queue.SimpleQueue()
+        self._outbox: queue.SimpleQueue[bytes | _Encoded | CommandResult | None] = \
+            queue.SimpleQueue()
         #: waiting frames, oldest first
         self._frames: collections.deque[_Waiting] = collections.deque()
         self._last_bucket = -1
@@ -322,7 +292,7 @@ class ChildLink:
                 "encoded_by_sender": self.encoded_by_sender,
                 "encode_mean_s": self.encode_mean_s}
 
-    def _send_result(self, result: _Result) -> None:
+    def _send_result(self, result: CommandResult) -> None:
         for frame in result.frames:
             self._send_bytes(self._encode(frame))
         self.runner.wait_for_idle(1.5 * self.encode_mean_s, limit_s=SENDER_IDLE_WAIT_S)
@@ -335,7 +305,7 @@ class ChildLink:
                     self._send_bytes(item.data)
                     with self._lock:
                         self._queued_frames -= 1
-                elif isinstance(item, _Result):
+                elif isinstance(item, CommandResult):
                     self._send_result(item)
                 elif item is OVERDUE:
                     self._send_overdue()
@@ -345,7 +315,7 @@ class ChildLink:
                 item = self._outbox.get()
                 if isinstance(item, _Encoded):
                     self._send_bytes(item.data)
-                elif isinstance(item, _Result):
+                elif isinstance(item, CommandResult):
                     self._send_result(item)
                 elif item and item is not OVERDUE:
                     self.conn.send_bytes(item)
@@ -393,7 +363,7 @@ class ChildLink:
         changed = spec if spec is not self._sent_spec else None
         self._sent_spec = spec
         with self._lock:
-            self._outbox.put(_Result(command_id, ok, value, changed, seconds,
+            self._outbox.put(CommandResult(command_id, ok, value, changed, seconds,
                                      self._claim_for_result()))
 
     def serve(self) -> None:
