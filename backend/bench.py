@@ -237,8 +237,8 @@ def run_live_benchmark(
     are the loop's own, carried in its frames.
     ``rate_hz`` overrides the project's control rate [Hz]. With ``realtime``,
     ``lift_web_threads`` and ``pin_cpu`` switch the runner's two measures besides its own
-    ``SCHED_FIFO`` (:meth:`backend.runner.Runner._take_realtime`) for comparison. The headless
-    tick of the same project is measured first (:func:`headless_tick_median`)."""
+    ``SCHED_FIFO`` (:func:`backend.realtime.take_control_thread_realtime`) for comparison.
+    The headless tick of the same project is measured first (:func:`headless_tick_median`)."""
     from backend.app import create_app
     from backend.runner import favour_control_thread
     from backend.server import ServerThread, free_port
@@ -324,6 +324,9 @@ def _figures(session: Any, status: dict[str, Any], results: list[dict[str, Any]]
         "frame_encoding_us": 1e6 * getattr(session.runner, "link_figures", {}).get(
             "encode_mean_s", float("nan")),
         "frames_dropped": getattr(session.runner, "link_figures", {}).get("dropped_frames"),
+        # of them: live frames that waited too long for the control thread's idle time
+        "frames_dropped_overdue": getattr(session.runner, "link_figures", {}).get(
+            "dropped_overdue"),
         # frames that found no idle time in the control thread: the sender encoded them
         "frames_encoded_by_sender": getattr(session.runner, "link_figures", {}).get(
             "encoded_by_sender"),
@@ -384,7 +387,8 @@ def format_live_benchmark(figures: dict[str, Any]) -> str:
                if figures.get("control_cpu") is not None else "")
             + f"; publication (snapshot, listeners) mean {figures.get('publish_mean_us', 0):.0f} us"
             + (f"; frame encoding in the loop process {figures['frame_encoding_us']:.0f} us, "
-               f"{figures['frames_dropped']} frames dropped, "
+               f"{figures['frames_dropped']} frames dropped "
+               f"({figures.get('frames_dropped_overdue')} of them live and overdue), "
                f"{figures.get('frames_encoded_by_sender')} encoded by the sender (overdue)"
                if figures.get("frames_dropped") is not None else "")
             + f"; the host took {figures.get('steal_percent', float('nan')):.1f} % of the "

@@ -1,6 +1,7 @@
-"""The loop process's end of the pipe (:class:`ChildLink`): how frames and results are
-encoded, the ring where published frames wait, and the sender thread that alone writes to
-the pipe (the wire: :mod:`backend.loop_process`)."""
+"""The loop process's end of the pipe (:class:`ChildLink`): the ring where published
+frames wait, their encoding in the control thread's idle time, and the sender thread that
+alone writes to the pipe (the wire: :mod:`backend.loop_process`; a frame's message:
+:mod:`backend.frame_wire`; a command's result: :mod:`backend.result_wire`)."""
 
 from __future__ import annotations
 
@@ -15,11 +16,10 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any
 
-import cloudpickle  # type: ignore[import-untyped]
-
-from backend.commands import CommandError, wire_safe
+from backend.commands import CommandError
 from backend.frame_wire import PROTOCOL, FrameEncoding
 from backend.record_period import recording_bucket
+from backend.result_wire import CommandResult, encode_result
 from backend.runner import Runner
 from backend.state import LiveFrame
 from studio.project.schema import ProjectSpec
@@ -30,11 +30,18 @@ MAX_PENDING_FRAMES = 4
 #: Recording frames that may wait besides (64 × 40 ms: 2.5 s of simulated time); beyond,
 #: the oldest is dropped too (a loop that cannot send for that long loses recording).
 MAX_PENDING_RECORDED = 64
-#: A frame that waited this long [s] for the control thread's idle time is encoded by the
-#: sender thread instead (a loop whose ticks leave no window must still have frames sent),
-#: which then waits at most this long again for the loop's idle time
-#: (:meth:`Runner.wait_for_idle`).
-IDLE_WAIT_LIMIT_S = 0.010
+#: A frame that waited this long [s of the runner's clock] for the control thread's idle
+#: time is *overdue*: a recording frame (or the newest) is then encoded by the sender
+#: thread instead (a loop whose ticks leave no window must still have frames sent); an
+#: overdue live frame with a newer one behind it is dropped (the newer one shows more,
+#: and encoding it late would take the GIL from due ticks).
+IDLE_WAIT_LIMIT_S = 0.045
+#: The work of the sender and of the command reader (an overdue frame's pieces, a
+#: result, a command's unpickling) waits at most this long [s] for the loop's idle time
+#: (:meth:`Runner.wait_for_idle`), then is done anyway. Longer, a starved loop's sender
+#: falls behind the recording (a frame every 40 ms) and the stream, which waits behind
+#: it, grows seconds old (measured with 45 ms: docs/backend.md).
+SENDER_IDLE_WAIT_S = 0.010
 #: Put on the sender's queue by the control thread when a frame is overdue.
 OVERDUE = b""
 #: First guess [s] of a frame's encoding, before one was measured.
@@ -51,19 +58,6 @@ MAX_QUEUED_FRAMES = 2
 LINK_REPORT_EVERY = 125
 
 @dataclass(frozen=True)
-class _Result:
-    """A command's outcome on its way to the web process, after ``frames`` (the frames
-    published before it that were still waiting)."""
-
-    command_id: int
-    ok: bool
-    value: Any
-    spec: ProjectSpec | None
-    seconds: float
-    frames: tuple[FrameEncoding, ...] = ()
-
-
-@dataclass(frozen=True)
 class _Encoded:
     """A frame's message, encoded by the control thread."""
 
@@ -77,28 +71,10 @@ class _Waiting:
     frame: LiveFrame
     #: whether the run's recording keeps it (the first of its recording period)
     recorded: bool
-    #: when it was published [s] (``time.perf_counter``)
+    #: when it was published [s] (the runner's clock)
     queued_s: float
     #: its message, as far as it is encoded
     encoding: FrameEncoding
-
-
-def encode_result(result: _Result) -> bytes:
-    """The ``("result", id, seconds, payload)`` message; ``payload`` is ``(ok, value,
-    spec)`` pickled apart, so that the web side can refuse a value it cannot load (as a
-    :class:`CommandError`) and still know whose it was. A value or exception that cannot
-    be pickled becomes a :class:`CommandError` with its message here."""
-    value = result.value if result.ok else wire_safe(result.value)
-    try:
-        payload: bytes = cloudpickle.dumps((result.ok, value, result.spec), protocol=PROTOCOL)
-    except Exception as error:
-        kind = "result" if result.ok else "error"
-        payload = cloudpickle.dumps((False, CommandError(
-            f"the command's {kind} cannot be sent from the control loop "
-            f"({type(error).__name__}: {error}): {value!r:.200}"), result.spec),
-            protocol=PROTOCOL)
-    return pickle.dumps(("result", result.command_id, result.seconds, payload),
-                        protocol=PROTOCOL)
 
 
 # ------------------------------------------------------------------------ the child side
@@ -112,8 +88,10 @@ class ChildLink:
     thread of the child then holds the GIL while a tick is due. The sender thread only
     writes encoded messages to the pipe (the write releases the GIL), woken by the control
     thread just before it sleeps. A frame that waited :data:`IDLE_WAIT_LIMIT_S` (ticks that
-    leave no window) is encoded by the sender thread instead, in the loop's idle time as
-    far as :meth:`Runner.wait_for_idle` finds it.
+    leave no window) is overdue: a live frame with a newer one behind it is dropped
+    (counted in :attr:`dropped_overdue` and :attr:`dropped_frames`), a recording frame or
+    the newest is encoded by the sender thread instead, in the loop's idle time as far as
+    :meth:`Runner.wait_for_idle` finds it.
 
     At most :data:`MAX_PENDING_FRAMES` frames wait: the oldest are dropped (the stream
     stays fresh), except the first frame of each recording period (:func:`~backend.
@@ -127,7 +105,8 @@ class ChildLink:
     def __init__(self, conn: Connection, runner: Runner) -> None:
         self.conn = conn
         self.runner = runner
-        self._outbox: queue.SimpleQueue[bytes | _Encoded | _Result | None] = queue.SimpleQueue()
+        self._outbox: queue.SimpleQueue[bytes | _Encoded | CommandResult | None] = \
+            queue.SimpleQueue()
         #: waiting frames, oldest first
         self._frames: collections.deque[_Waiting] = collections.deque()
         self._last_bucket = -1
@@ -136,7 +115,11 @@ class ChildLink:
         #: frames encoded by the control thread and not written yet
         self._queued_frames = 0
         self._sent_spec: ProjectSpec = runner.spec
+        #: the runner's clock [s]: a frame's wait is measured on it
+        self.clock = runner.clock
+        #: frames dropped (all reasons), and of them the overdue live frames
         self.dropped_frames = 0
+        self.dropped_overdue = 0
         #: running mean [s] of a frame's encoding (all its pieces), frames encoded by the
         #: sender thread
         self.encode_mean_s = ENCODE_GUESS_S
@@ -168,7 +151,7 @@ class ChildLink:
         recorded = bucket != self._last_bucket
         self._last_bucket = bucket
         with self._lock:
-            self._frames.append(_Waiting(frame, recorded, time.perf_counter(),
+            self._frames.append(_Waiting(frame, recorded, self.clock(),
                                          FrameEncoding(frame)))
             self._drop_over_limits()
 
@@ -182,12 +165,16 @@ class ChildLink:
         time (:class:`FrameEncoding`) while ``time_left()`` holds :data:`PIECE_FACTOR` ×
         the running mean of such pieces and fewer than :data:`MAX_QUEUED_FRAMES` encoded
         frames wait for the sender (a sender that cannot write leaves the frames in the
-        ring, where the oldest are dropped); ask the sender thread to take over a frame
-        that waited :data:`IDLE_WAIT_LIMIT_S`. Never blocks."""
+        ring, where the oldest are dropped); drop the overdue live frames
+        (:meth:`_drop_overdue_live`) and ask the sender thread to take over a frame that
+        waited :data:`IDLE_WAIT_LIMIT_S` (a recording frame, or the newest). Never
+        blocks."""
         if not self._lock.acquire(blocking=False):
             return
         try:
             frames = self._frames
+            if frames:
+                self._drop_overdue_live()
             while frames and self._queued_frames < MAX_QUEUED_FRAMES:
                 encoding = frames[0].encoding
                 kind = 1 if encoding.next_is_envelope else 0
@@ -202,7 +189,7 @@ class ChildLink:
                     self._queued_frames += 1
                     self._outbox.put(_Encoded(message))
             if frames and not self._overdue_asked \
-                    and time.perf_counter() - frames[0].queued_s >= IDLE_WAIT_LIMIT_S:
+                    and self.clock() - frames[0].queued_s >= IDLE_WAIT_LIMIT_S:
                 self._overdue_asked = True
                 self._outbox.put(OVERDUE)
         finally:
@@ -223,6 +210,20 @@ class ChildLink:
             frames.popleft()
             self.dropped_frames += 1
 
+    def _drop_overdue_live(self) -> None:
+        """Drop every live frame that waited :data:`IDLE_WAIT_LIMIT_S` and has a newer
+        frame behind it (the lock held; the frames wait oldest first)."""
+        frames = self._frames
+        overdue = self.clock() - IDLE_WAIT_LIMIT_S
+        index = 0
+        while index < len(frames) - 1 and frames[index].queued_s <= overdue:
+            if frames[index].recorded:
+                index += 1
+            else:
+                del frames[index]
+                self.dropped_frames += 1
+                self.dropped_overdue += 1
+
     def _claim_for_result(self) -> tuple[FrameEncoding, ...]:
         """Every waiting recording frame and the newest one (the lock held; the others
         are dropped): they go before a command's result."""
@@ -236,8 +237,8 @@ class ChildLink:
     def _encode(self, encoding: FrameEncoding) -> bytes:
         """The rest of a frame's message (sender thread), each piece in the loop's idle
         time as far as :meth:`Runner.wait_for_idle` finds it within
-        :data:`IDLE_WAIT_LIMIT_S` for the whole."""
-        give_up = time.perf_counter() + IDLE_WAIT_LIMIT_S
+        :data:`SENDER_IDLE_WAIT_S` for the whole."""
+        give_up = time.perf_counter() + SENDER_IDLE_WAIT_S
         while True:
             kind = 1 if encoding.next_is_envelope else 0
             self.runner.wait_for_idle(PIECE_FACTOR * self.piece_mean_s[kind],
@@ -254,18 +255,22 @@ class ChildLink:
     # ------------------------------------------------------------------- sender thread
     def _take_overdue(self, *, every: bool) -> FrameEncoding | None:
         """The oldest waiting frame if it waited :data:`IDLE_WAIT_LIMIT_S` (``every``:
-        any) and no encoded message waits before it; the sender encodes it."""
+        any) and no encoded message waits before it; the sender encodes it. Overdue live
+        frames with a newer one behind them are dropped first: what the sender takes over
+        is a recording frame or the newest."""
         with self._lock:
             if not self._frames or not self._outbox.empty():
                 return None
-            if not every and time.perf_counter() - self._frames[0].queued_s \
-                    < IDLE_WAIT_LIMIT_S:
-                return None
+            if not every:
+                self._drop_overdue_live()
+                if self.clock() - self._frames[0].queued_s < IDLE_WAIT_LIMIT_S:
+                    return None
             return self._frames.popleft().encoding
 
     def _send_overdue(self, *, every: bool = False) -> None:
         """Encode and send the overdue frames (sender thread), in the loop's idle time as
-        far as :meth:`Runner.wait_for_idle` finds it within :data:`IDLE_WAIT_LIMIT_S`."""
+        far as :meth:`Runner.wait_for_idle` finds it within :data:`SENDER_IDLE_WAIT_S`
+        per frame."""
         self._overdue_asked = False
         while (frame := self._take_overdue(every=every)) is not None:
             self.encoded_by_sender += 1
@@ -280,16 +285,17 @@ class ChildLink:
             self.conn.send_bytes(pickle.dumps(("link", self.figures()), protocol=PROTOCOL))
 
     def figures(self) -> dict[str, float]:
-        """The link's own figures: frames sent, dropped and encoded by the sender thread
-        (overdue), the encoding's mean [s]."""
+        """The link's own figures: frames sent, dropped (all, and the overdue live ones)
+        and encoded by the sender thread (overdue), the encoding's mean [s]."""
         return {"frames_sent": self.frames_sent, "dropped_frames": self.dropped_frames,
+                "dropped_overdue": self.dropped_overdue,
                 "encoded_by_sender": self.encoded_by_sender,
                 "encode_mean_s": self.encode_mean_s}
 
-    def _send_result(self, result: _Result) -> None:
+    def _send_result(self, result: CommandResult) -> None:
         for frame in result.frames:
             self._send_bytes(self._encode(frame))
-        self.runner.wait_for_idle(1.5 * self.encode_mean_s, limit_s=IDLE_WAIT_LIMIT_S)
+        self.runner.wait_for_idle(1.5 * self.encode_mean_s, limit_s=SENDER_IDLE_WAIT_S)
         self.conn.send_bytes(encode_result(result))
 
     def _send_loop(self) -> None:
@@ -299,7 +305,7 @@ class ChildLink:
                     self._send_bytes(item.data)
                     with self._lock:
                         self._queued_frames -= 1
-                elif isinstance(item, _Result):
+                elif isinstance(item, CommandResult):
                     self._send_result(item)
                 elif item is OVERDUE:
                     self._send_overdue()
@@ -309,7 +315,7 @@ class ChildLink:
                 item = self._outbox.get()
                 if isinstance(item, _Encoded):
                     self._send_bytes(item.data)
-                elif isinstance(item, _Result):
+                elif isinstance(item, CommandResult):
                     self._send_result(item)
                 elif item and item is not OVERDUE:
                     self.conn.send_bytes(item)
@@ -320,8 +326,9 @@ class ChildLink:
     # --------------------------------------------------------------------- commands
     def execute(self, command_id: int, name: str, payload: bytes) -> None:
         """Hand a command to the runner; its result goes back when it is done. The
-        command is unpickled in the loop's idle time (1.5 × the running mean)."""
-        self.runner.wait_for_idle(1.5 * self.load_mean_s, limit_s=IDLE_WAIT_LIMIT_S)
+        command is unpickled in the loop's idle time (1.5 × the running mean; waiting at
+        most :data:`SENDER_IDLE_WAIT_S`)."""
+        self.runner.wait_for_idle(1.5 * self.load_mean_s, limit_s=SENDER_IDLE_WAIT_S)
         started = time.perf_counter()
         try:
             action, prepare = pickle.loads(payload)
@@ -356,7 +363,7 @@ class ChildLink:
         changed = spec if spec is not self._sent_spec else None
         self._sent_spec = spec
         with self._lock:
-            self._outbox.put(_Result(command_id, ok, value, changed, seconds,
+            self._outbox.put(CommandResult(command_id, ok, value, changed, seconds,
                                      self._claim_for_result()))
 
     def serve(self) -> None:
