@@ -193,7 +193,12 @@ def expand_task(
     """The VKC (None: a joint-only task) and CCs of a project's ``tasks:`` entry, from its
     package folder."""
     folder = package_folder(task, project_dir)
-    if not folder.is_dir():
+    try:
+        found = folder.is_dir()
+    except OSError as error:  # e.g. a name longer than the file system allows
+        raise PackageError(f"package folder {task.package!r}: {error.strerror}",
+                           ("package",)) from None
+    if not found:
         raise PackageError(f"package folder not found: {folder}", ("package",))
     try:
         package = read_package_dir(folder)

@@ -45,6 +45,10 @@ INDENTATIONS: tuple[tuple[int, int, int], ...] = (
 )
 #: Largest text whose indentation is probed by dumping it again (each try costs a parse) [B].
 INDENT_PROBE_BYTES = 64 << 10
+#: characters of a project file re-parsed for edits made in its text, at most, between two
+#: reads or saves (ruamel parses some 40-100 kB/s here: about a second or two; 30-50 edits of
+#: a usual project, a few of a 1000-CC one): the edits past it go to the parsed data
+TEXT_EDIT_BUDGET_CHARS = 100_000
 
 
 def make_yaml(indentation: tuple[int, int, int] = INDENTATIONS[0]) -> YAML:
@@ -210,6 +214,8 @@ class ProjectDocument:
             ) from None
         #: the current content as text while all edits were made in the text (None: dump)
         self._text: str | None = None if self.migrations else text
+        #: characters re-parsed for edits made in the text since the document was read
+        self._reparsed_chars = 0
 
     # -------------------------------------------------------------------------- loading
     @classmethod
@@ -332,6 +338,19 @@ class ProjectDocument:
         self.data = data
         self._text = text
 
+    def _text_edit(self) -> str | None:
+        """The text to splice the next edit into, or None: edit the parsed data instead.
+
+        An edit made in the text re-parses the whole file (the next edit needs the new
+        positions), so a save of many edits to a large file would cost edits × size; past
+        :data:`TEXT_EDIT_BUDGET_CHARS` re-parsed characters the remaining edits go to the
+        round-trip data, whose dump keeps comments and key order (not every spacing).
+        """
+        if self._text is None or self._reparsed_chars >= TEXT_EDIT_BUDGET_CHARS:
+            return None
+        self._reparsed_chars += len(self._text)
+        return self._text
+
     def set(self, path: Sequence[str | int], value: Any) -> None:
         """Set the value at ``path`` (e.g. ``("constraint_controllers", "CC_TraceLine", "kp")``).
 
@@ -347,8 +366,9 @@ class ProjectDocument:
             old = to_plain(container[key])
             if old == value and type(old) is type(value):
                 return
-            if self._text is not None:
-                spliced = splice_value(self._text, indexed, value)
+            text = self._text_edit()
+            if text is not None:
+                spliced = splice_value(text, indexed, value)
                 if spliced is not None:
                     self._reload(spliced)
                     return
@@ -359,12 +379,13 @@ class ProjectDocument:
         """Append ``item`` to the list at ``path``; a missing top-level list is created (as
         text at the end of the file, or after the key ``after``)."""
         top_level = len(path) == 1 and isinstance(path[0], str)
-        if top_level and self._text is not None and isinstance(item, dict):
+        text = self._text_edit() if top_level and isinstance(item, dict) else None
+        if text is not None:
             name = str(path[0])
             if name in self.data:
-                appended = append_item(self._text, name, item)
+                appended = append_item(text, name, item)
             else:
-                appended = append_block(self._text, name, [item])
+                appended = append_block(text, name, [item])
             if appended is not None:
                 self._reload(appended)
                 return
@@ -405,4 +426,5 @@ class ProjectDocument:
         if target == self.path:
             self.text = text
             self._reload(text)
+            self._reparsed_chars = 0
         return target

@@ -304,3 +304,17 @@ def test_a_second_task_is_appended_as_text(package: Path, fresh: Path) -> None:
     assert (fresh / "project.yaml.bak").read_text() == first
     app = open_project(fresh)
     assert app.ccs["CC_Other"].priority == 2
+
+
+def test_a_package_folder_name_the_file_system_refuses_is_a_package_error(
+    package: Path, fresh: Path
+) -> None:
+    """A name longer than the file system allows (found by the API's property test: a
+    500 from ``Path.is_dir``) is reported at its line like a missing folder."""
+    import_task(fresh, package, "Line", {"o1": "tool", "o2": "desk_top"})
+    path = fresh / "project.yaml"
+    path.write_text(path.read_text().replace("package: packages/Line",
+                                             "package: packages/" + "L" * 300))
+    issues = validate_document(ProjectDocument.load(fresh))
+    assert any("package folder" in i.message and "too long" in i.message.lower()
+               for i in issues), [i.message for i in issues]

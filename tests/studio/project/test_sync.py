@@ -5,7 +5,11 @@ from __future__ import annotations
 import difflib
 import shutil
 from pathlib import Path
+from typing import Any
 
+import pytest
+
+from studio.project import yaml_io
 from studio.project.schema import ObjectFrameSpec, Pose
 from studio.project.sync import apply_spec
 from studio.project.yaml_io import ProjectDocument
@@ -124,3 +128,36 @@ def test_an_edit_whose_text_splice_breaks_the_file_falls_back(tmp_path: Path) ->
     apply_spec(document, edited)
     document.save()
     assert ProjectDocument.load(project).spec == edited
+
+
+def test_many_edits_of_a_large_project_re_parse_it_a_bounded_number_of_times(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Each edit made in the text re-parses the file; past TEXT_EDIT_BUDGET_CHARS the edits
+    go to the parsed data, so 300 gains of a 300-CC project cost a few parses, not 300
+    (the save took 77 s before), and the file still says exactly what was asked, its
+    comments kept."""
+    project = _copy(tmp_path)
+    document = ProjectDocument.load(project)
+    spec = document.spec
+    template = spec.constraint_controllers[0]
+    many = [template.model_copy(update={"name": f"CC_{i}"}) for i in range(300)]
+    document.save()  # (the budget starts again at a save)
+    assert apply_spec(document, spec.model_copy(update={"constraint_controllers": many}))
+    document.save()
+    parses: list[int] = []
+    original = yaml_io.load_yaml_text
+
+    def counted(text: str, file: str) -> Any:
+        parses.append(len(text))
+        return original(text, file)
+
+    monkeypatch.setattr(yaml_io, "load_yaml_text", counted)
+    edited = [cc.model_copy(update={"kp": 1.0 + i}) for i, cc in enumerate(many)]
+    target = spec.model_copy(update={"constraint_controllers": edited})
+    assert apply_spec(document, target)
+    size = len(document.dumps())
+    assert len(parses) <= yaml_io.TEXT_EDIT_BUDGET_CHARS // size + 3, (len(parses), size)
+    assert document.spec == target
+    # the comments survive the edits made in the data
+    assert document.dumps().startswith("# trace_line: the example configuration")
