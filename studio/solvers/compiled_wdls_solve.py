@@ -67,17 +67,25 @@ class CompiledWDLS:
         if q.size != n:
             q = self._q = np.zeros(n)
             self._M = np.zeros((n, n))
-        if self._diagnostics.shape[0] < count:
-            self._diagnostics = np.zeros((count, 3))
         diagnostics = self._diagnostics
+        if diagnostics.shape[0] < count:
+            diagnostics = self._diagnostics = np.zeros((count, 3))
         kernel = self._kernel
         M = self._M
         ctx = self._ctx
         weights = self._no_wq if wq is None else wq
-        last = count - 1
-        none = self._no_wq
-        no_flags = self._no_flags
         try:
+            if count == 1:  # the usual case: one call, no loop
+                level = levels[0]
+                flags, low, high = kernel_range_arrays(level, self._no_flags, self._no_wq)
+                if kernel(level.A, level.ydot, level.wy, flags, low, high, weights, q, M, ctx,
+                          diagnostics, 0, True):
+                    return None
+                damping, sigma_min, rank = diagnostics[0].tolist()
+                return q.copy(), [damping], [sigma_min], [int(rank)]
+            last = count - 1
+            none = self._no_wq
+            no_flags = self._no_flags
             for i, level in enumerate(levels):
                 flags, low, high = kernel_range_arrays(level, no_flags, none)
                 if kernel(
@@ -87,5 +95,5 @@ class CompiledWDLS:
                     return None
         except TypeError:  # arrays of another dtype or dimension than the signature's
             return None
-        damping, sigma_min, ranks = diagnostics[:count].T.tolist()
-        return q.copy(), damping, sigma_min, list(map(int, ranks))
+        dampings, sigmas, ranks = diagnostics[:count].T.tolist()
+        return q.copy(), dampings, sigmas, list(map(int, ranks))
