@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from studio.scene.scene import joint_column
 from studio.spatial import FloatArray, wrap_angle
-from studio.tasks.control_laws import ControlLaw
+from studio.tasks.control_laws import ControlLaw, tracking_rates
 from studio.tasks.trajectories import Setpoint, TrajectoryGenerator
 from studio.tasks.vkc import VirtualKinematicChain
 
@@ -334,6 +334,22 @@ class ConstraintController:
             self.yd, self.yd_dot = self._held.sample(0.0)
         if self.has_ranges:
             self._update_ranges()
+        if self.max_error is None and self.control_law is None:
+            y = self.y
+            rates = np.empty((2, y.shape[0]))  # new arrays each tick: e, ẏ°d
+            try:  # the default law in one call (the same operations as below)
+                done = tracking_rates(y, self.yd, self.yd_dot, self.kp, self._has_angles,
+                                      rates)
+            except TypeError:  # another dtype or layout: the NumPy expressions below
+                done = False
+            if done:  # (else declined, e.g. angles to wrap)
+                self.error = rates[0]
+                self.ydot_desired = rates[1]
+                return
+        self._apply_law(t)
+
+    def _apply_law(self, t: float) -> None:
+        """``e = yd − y`` (angles wrapped), clipped by ``max_error``, and ``ẏ°d``."""
         error = self.yd - self.y
         if self._has_angles and max(map(abs, error.tolist())) > math.pi:  # (no NumPy reduction)
             error = error + self.angular * (wrap_angle(error) - error)

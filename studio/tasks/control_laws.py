@@ -30,11 +30,47 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numba
 import numpy as np
 
 from studio.spatial import FloatArray
 
-__all__ = ["CONTROL_LAWS", "ControlLaw", "PDOnOutput", "control_law_from_spec"]
+__all__ = [
+    "CONTROL_LAWS", "ControlLaw", "PDOnOutput", "control_law_from_spec", "tracking_rates",
+]
+
+
+@numba.njit(
+    "boolean(float64[::1], float64[::1], float64[::1], float64[::1], boolean, float64[:, ::1])",
+    cache=True,
+)
+def tracking_rates(
+    y: FloatArray, yd: FloatArray, yd_dot: FloatArray, kp: FloatArray, check_angles: bool,
+    out: FloatArray,
+) -> bool:  # pragma: no cover - compiled (tested against the NumPy expressions)
+    """The default law in one call: ``out[0] = e = yd − y`` and ``out[1] = ẏ°d = ẏd + Kp e``
+    (``out`` 2 × m), the IEEE operations of the NumPy expressions in their order (numba
+    contracts no multiply-add); True. False (declined: the caller runs the NumPy
+    expressions) for no outputs, sizes that disagree, or, with ``check_angles``,
+    ``max |e| > π`` (the largest as Python's ``max`` finds it, NaN included): angles to
+    wrap. Arrays of another dtype or layout than the signature's raise TypeError."""
+    m = y.shape[0]
+    if (m == 0 or yd.shape[0] != m or yd_dot.shape[0] != m or kp.shape[0] != m
+            or out.shape[0] != 2 or out.shape[1] != m):
+        return False
+    for i in range(m):
+        out[0, i] = yd[i] - y[i]
+    if check_angles:
+        largest = abs(out[0, 0])
+        for i in range(1, m):
+            value = abs(out[0, i])
+            if value > largest:
+                largest = value
+        if largest > math.pi:
+            return False
+    for i in range(m):
+        out[1, i] = yd_dot[i] + kp[i] * out[0, i]
+    return True
 
 
 class ControlLaw(ABC):

@@ -16,6 +16,7 @@ from studio.tasks.trajectories.base import (
     as_vector,
     check_time,
 )
+from studio.tasks.trajectories.line_kernel import line_point
 
 __all__ = ["Line", "Setpoint", "TrapezoidalPointToPoint"]
 
@@ -150,7 +151,9 @@ class TrapezoidalPointToPoint(TrajectoryGenerator):
         if t >= self._profile.duration:
             return self._goal.copy(), np.zeros_like(self._goal)
         s, sd = self._profile.evaluate(t)
-        return self._start + s * self._direction, sd * self._direction
+        point = np.empty((2, self._direction.shape[0]))  # new arrays each tick: yd, ẏd
+        line_point(self._start, self._direction, s, sd, point)  # the same bits, one call
+        return point[0], point[1]
 
 
 class Line(TrajectoryGenerator):
@@ -237,4 +240,6 @@ class Line(TrajectoryGenerator):
             else:
                 s, sd = self._profile.evaluate(tau - leg)
                 s, sd = self.length - s, -sd
-        return self._start + s * self._direction, sd * self._direction
+        point = np.empty((2, self._direction.shape[0]))  # new arrays each tick: yd, ẏd
+        line_point(self._start, self._direction, s, sd, point)  # the same bits, one call
+        return point[0], point[1]
