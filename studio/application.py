@@ -272,13 +272,10 @@ class Application(ConfigurationCalls):
     def _assemble_levels(self, feed_forward: bool) -> None:
         """Write each CC's ``A``, ``ẏ°d``, ``Wy`` (and range bounds) into its level's rows;
         with ``feed_forward``, ``ẏ°d − Cf Hu χ̂̇u`` for CCs on uncertain loops."""
-        multiply = np.multiply
         estimator = self.estimator
         for slot in self._layout.slots:
             cc = slot.cc
-            cc.write_jacobian(slot.A)
-            slot.ydot[...] = cc.ydot_desired  # ([...] =: the fast path of a copy)
-            multiply(cc.wy_local, cc.wy_global, out=slot.wy)
+            cc.write_level_rows(slot.A, slot.ydot, slot.wy)
             if slot.ydot_min is not None and slot.ydot_max is not None:
                 slot.ydot_min[...] = cc.ydot_min
                 slot.ydot_max[...] = cc.ydot_max

@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 
 from studio.scene.scene import joint_column
 from studio.spatial import FloatArray, wrap_angle
+from studio.tasks.cc_rows import gather_rows
 from studio.tasks.control_laws import ControlLaw, tracking_rates
 from studio.tasks.trajectories import Setpoint, TrajectoryGenerator
 from studio.tasks.vkc import VirtualKinematicChain
@@ -403,6 +404,22 @@ class ConstraintController:
                 out += self.Cq
         else:
             out[...] = self.Cq
+
+    def write_level_rows(self, A: FloatArray, ydot: FloatArray, wy: FloatArray) -> None:
+        """Write the CC's rows of its level: ``A = Cq + Cf H`` (:meth:`write_jacobian`),
+        ``ẏ°d`` and ``Wy = Wy_local · Wy_global`` into ``A`` (m × n), ``ydot``, ``wy`` (m,);
+        for outputs that are feature coordinates only, in one call (:mod:`.cc_rows`)."""
+        vkc = self.vkc
+        if self._uses_features and vkc is not None and not self._uses_joints:
+            try:
+                if gather_rows(vkc.H, self._feature_index, self.ydot_desired, self.wy_local,
+                               self.wy_global, A, ydot, wy):
+                    return
+            except TypeError:  # another dtype: the NumPy operations below
+                pass
+        self.write_jacobian(A)
+        ydot[...] = self.ydot_desired  # ([...] =: the fast path of a copy)
+        np.multiply(self.wy_local, self.wy_global, out=wy)
 
     @property
     def output_units(self) -> list[str]:

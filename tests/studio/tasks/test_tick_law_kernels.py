@@ -1,5 +1,6 @@
-"""The compiled default law and line point give the bits of the NumPy expressions they
-replace (tests/studio/tick_bits.py checks whole runs; here each kernel on its own)."""
+"""The compiled default law, line point and level rows of a CC give the bits of the NumPy
+expressions they replace (tests/studio/tick_bits.py checks whole runs; here each kernel on
+its own)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from studio.tasks.cc_rows import gather_rows
 from studio.tasks.control_laws import tracking_rates
 from studio.tasks.trajectories.generators import Line
 from studio.tasks.trajectories.line_kernel import line_point
@@ -121,3 +123,29 @@ def test_line_samples_the_numpy_expressions() -> None:
         if tau >= line.leg_duration:
             s, s_dot = length - s, -s_dot
         assert same_bits(yd, start + s * direction) and same_bits(yd_dot, s_dot * direction)
+
+
+@pytest.mark.parametrize(("m", "n"), [(1, 7), (3, 7), (6, 14), (2, 1)])
+def test_gather_rows_bits_of_numpy(m: int, n: int) -> None:
+    rng = np.random.default_rng(10 * m + n)
+    for _ in range(2000):
+        H = random_vectors(rng, 6 * n, 1)[0].reshape(6, n)
+        index = rng.integers(-2, 8, m).astype(np.intp)  # out of range: clipped, as take's
+        ydot_desired, wy_local = random_vectors(rng, m, 2)
+        wy_global = float(rng.choice([0.0, 1.0, 0.37, 1e300]))
+        A, ydot, wy = np.full((m, n), 7.0), np.full(m, 7.0), np.full(m, 7.0)
+        assert gather_rows(H, index, ydot_desired, wy_local, wy_global, A, ydot, wy)
+        with np.errstate(all="ignore"):
+            wy_numpy = np.multiply(wy_local, wy_global)
+        assert same_bits(A, H.take(index, axis=0, mode="clip"))
+        assert same_bits(ydot, ydot_desired) and same_bits(wy, wy_numpy)
+
+
+def test_gather_rows_declines_sizes_that_disagree() -> None:
+    H, index = np.ones((6, 7)), np.arange(3, dtype=np.intp)
+    three, A = np.ones(3), np.full((3, 7), 7.0)
+    assert not gather_rows(H, index, np.ones(2), three, 1.0, A, three.copy(), three.copy())
+    assert not gather_rows(H, index, three, three, 1.0, np.ones((3, 6)), three.copy(),
+                           three.copy())
+    assert not gather_rows(H, index, three, three, 1.0, A, np.ones(4), three.copy())
+    assert (A == 7.0).all()  # nothing written
