@@ -36,7 +36,8 @@ from numpy.typing import NDArray
 
 from studio.scene.scene import joint_column
 from studio.spatial import FloatArray, wrap_angle
-from studio.tasks.control_laws import ControlLaw
+from studio.tasks.cc_rows import gather_rows
+from studio.tasks.control_laws import ControlLaw, tracking_rates
 from studio.tasks.trajectories import Setpoint, TrajectoryGenerator
 from studio.tasks.vkc import VirtualKinematicChain
 
@@ -334,6 +335,22 @@ class ConstraintController:
             self.yd, self.yd_dot = self._held.sample(0.0)
         if self.has_ranges:
             self._update_ranges()
+        if self.max_error is None and self.control_law is None:
+            y = self.y
+            rates = np.empty((2, y.shape[0]))  # new arrays each tick: e, ẏ°d
+            try:  # the default law in one call (the same operations as below)
+                done = tracking_rates(y, self.yd, self.yd_dot, self.kp, self._has_angles,
+                                      rates)
+            except TypeError:  # another dtype or layout: the NumPy expressions below
+                done = False
+            if done:  # (else declined, e.g. angles to wrap)
+                self.error = rates[0]
+                self.ydot_desired = rates[1]
+                return
+        self._apply_law(t)
+
+    def _apply_law(self, t: float) -> None:
+        """``e = yd − y`` (angles wrapped), clipped by ``max_error``, and ``ẏ°d``."""
         error = self.yd - self.y
         if self._has_angles and max(map(abs, error.tolist())) > math.pi:  # (no NumPy reduction)
             error = error + self.angular * (wrap_angle(error) - error)
@@ -387,6 +404,22 @@ class ConstraintController:
                 out += self.Cq
         else:
             out[...] = self.Cq
+
+    def write_level_rows(self, A: FloatArray, ydot: FloatArray, wy: FloatArray) -> None:
+        """Write the CC's rows of its level: ``A = Cq + Cf H`` (:meth:`write_jacobian`),
+        ``ẏ°d`` and ``Wy = Wy_local · Wy_global`` into ``A`` (m × n), ``ydot``, ``wy`` (m,);
+        for outputs that are feature coordinates only, in one call (:mod:`.cc_rows`)."""
+        vkc = self.vkc
+        if self._uses_features and vkc is not None and not self._uses_joints:
+            try:
+                if gather_rows(vkc.H, self._feature_index, self.ydot_desired, self.wy_local,
+                               self.wy_global, A, ydot, wy):
+                    return
+            except TypeError:  # another dtype: the NumPy operations below
+                pass
+        self.write_jacobian(A)
+        ydot[...] = self.ydot_desired  # ([...] =: the fast path of a copy)
+        np.multiply(self.wy_local, self.wy_global, out=wy)
 
     @property
     def output_units(self) -> list[str]:
