@@ -69,14 +69,20 @@ def test_growth_exponent_is_the_slope_in_log_log() -> None:
     assert growth_exponent(sizes, [7.0 for _ in sizes]) == pytest.approx(0.0, abs=1e-12)
 
 
-def test_pink_is_measured_in_turns_with_the_other_ticks() -> None:
-    """With ``against``, pink's rounds of 50 steps alternate with each other tick's rounds
-    (round-robin, after all warmed up), and each ratio is that of the two medians over all
-    rounds."""
+def _benchmarking_with_pink() -> tuple[Any, str]:
+    """studio.solvers.benchmarking and pink's backend (the test skips without pink)."""
     benchmarking = pytest.importorskip("studio.solvers.benchmarking")
     backend = benchmarking.pink_backend()
     if backend is None:
         pytest.skip("pink (the bench extra) is not installed")
+    return benchmarking, str(backend)
+
+
+def test_pink_is_measured_in_turns_with_the_other_ticks() -> None:
+    """With ``against``, pink's rounds of 50 steps alternate with each other tick's rounds
+    (round-robin, after all warmed up), and each ratio is that of the two medians over all
+    rounds."""
+    benchmarking, backend = _benchmarking_with_pink()
     order: list[tuple[str, int]] = []
     run_pink = benchmarking.PinkStepper.run
 
@@ -131,10 +137,7 @@ def test_pink_ratios_come_from_rounds_in_turns_with_the_weighted_qp() -> None:
     is pink's median over the weighted QP's *interleaved* median, not over the separate
     ``panda_frame/weighted_qp`` entry (here the steppers' times are replaced: 1 µs in the
     separate runs, 3 µs in the rounds, 2 µs for the other tick)."""
-    benchmarking = pytest.importorskip("studio.solvers.benchmarking")
-    backend = benchmarking.pink_backend()
-    if backend is None:
-        pytest.skip("pink (the bench extra) is not installed")
+    benchmarking, _ = _benchmarking_with_pink()
     order: list[tuple[str, int]] = []
     run_pink = benchmarking.PinkStepper.run
     run_solver = benchmarking.SolverStepper.run
