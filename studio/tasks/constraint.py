@@ -29,13 +29,14 @@ bound outside.)
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 from studio.scene.scene import joint_column
 from studio.spatial import FloatArray, wrap_angle
+from studio.tasks.cc_ranges import OutputRanges, Ranges
 from studio.tasks.cc_rows import gather_rows
 from studio.tasks.control_laws import ControlLaw, tracking_rates
 from studio.tasks.trajectories import Setpoint, TrajectoryGenerator
@@ -94,7 +95,7 @@ class ConstraintController:
         active: bool = False,
         trajectory: TrajectoryGenerator | None = None,
         max_error: float | Sequence[float] | None = None,
-        ranges: Mapping[str, tuple[float | None, float | None]] | None = None,
+        ranges: Ranges | None = None,
     ) -> None:
         if not isinstance(priority, int) or priority < 1:
             raise ValueError(f"CC {name!r}: priority must be an integer ≥ 1, got {priority!r}")
@@ -169,68 +170,21 @@ class ConstraintController:
         joints = np.argmax(self.Cq, axis=1) if self.Cq.shape[1] else empty
         return features, joints
 
-    def _set_ranges(self, ranges: Mapping[str, tuple[float | None, float | None]]) -> None:
-        """Validate the range outputs and precompute what the tick needs for them."""
+    def _set_ranges(self, ranges: Ranges) -> None:
+        """Validate the range outputs (:class:`~studio.tasks.cc_ranges.OutputRanges`)."""
         m = self.dimension
-        #: ``equality`` or ``range`` per output.
-        self.kinds: list[str] = ["equality"] * m
-        self.ymin: FloatArray = np.full(m, -np.inf)
-        self.ymax: FloatArray = np.full(m, np.inf)
-        for output, bounds in ranges.items():
-            if output not in self.output_names:
-                raise ValueError(
-                    f"CC {self.name!r}: range for unknown output {output!r} (outputs: "
-                    f"{', '.join(self.output_names)})"
-                )
-            try:
-                low, high = bounds
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"CC {self.name!r}: range of {output!r} must be [ymin, ymax], got {bounds!r}"
-                ) from None
-            low_f = -math.inf if low is None else float(low)
-            high_f = math.inf if high is None else float(high)
-            if math.isnan(low_f) or math.isnan(high_f) or low_f == math.inf or high_f == -math.inf:
-                raise ValueError(f"CC {self.name!r}: range of {output!r} is invalid: {bounds!r}")
-            if low_f > high_f:
-                raise ValueError(
-                    f"CC {self.name!r}: range of {output!r} has ymin {low_f} > ymax {high_f}"
-                )
-            if math.isinf(low_f) and math.isinf(high_f):
-                raise ValueError(f"CC {self.name!r}: range of {output!r} is open on both sides")
-            row = self.output_names.index(output)
-            if self.kp[row] <= 0.0:
-                raise ValueError(
-                    f"CC {self.name!r}: range output {output!r} needs a gain kp > 0 (its "
-                    "velocity bounds are K (ymin − y) ≤ ẏ ≤ K (ymax − y))"
-                )
-            self.kinds[row] = "range"
-            self.ymin[row] = low_f
-            self.ymax[row] = high_f
-        is_range: NDArray[np.bool_] = np.array([k == "range" for k in self.kinds], dtype=bool)
-        #: Which outputs are range outputs (m,).
-        self.is_range = is_range
-        self.has_ranges = bool(is_range.any())
+        self.output_ranges = OutputRanges(self.name, self.output_names, self.kp, self.angular,
+                                          ranges)
+        #: ``equality`` or ``range`` per output; the bounds; which outputs are ranges (m,)
+        self.kinds: list[str] = self.output_ranges.kinds
+        self.ymin: FloatArray = self.output_ranges.ymin
+        self.ymax: FloatArray = self.output_ranges.ymax
+        self.is_range = self.output_ranges.is_range
+        self.has_ranges = self.output_ranges.any
         #: Velocity bounds ``K (ymin − y)``, ``K (ymax − y)`` after update() (−inf/+inf on
         #: equality outputs and open sides).
         self.ydot_min: FloatArray = np.full(m, -np.inf)
         self.ydot_max: FloatArray = np.full(m, np.inf)
-        # finite stand-ins of the open sides (so that any kp ≥ 0 gives no inf·0), and masks
-        self._ymin_finite = np.where(np.isfinite(self.ymin), self.ymin, 0.0)
-        self._ymax_finite = np.where(np.isfinite(self.ymax), self.ymax, 0.0)
-        self._no_min = ~np.isfinite(self.ymin)
-        self._no_max = ~np.isfinite(self.ymax)
-        self._any_no_min = bool(self._no_min.any())
-        self._any_no_max = bool(self._no_max.any())
-        self._all_ranges = bool(is_range.all())
-        self._zero_rates = np.zeros(m)
-        self._equality_mask = np.where(is_range, 0.0, 1.0)
-        # angular ranges closed on both sides: the angle is read within ±π of the range's
-        # centre, so that a turn of 2π does not count as leaving the range
-        wrapped = is_range & (self.angular > 0) & ~self._no_min & ~self._no_max
-        self._range_wrap = np.where(wrapped, 1.0, 0.0)
-        self._range_centre = np.where(wrapped, 0.5 * (self._ymin_finite + self._ymax_finite), 0.0)
-        self._has_wrapped_ranges = bool(wrapped.any())
 
     # ---------------------------------------------------------------------------- skills API
     @property
@@ -367,31 +321,8 @@ class ConstraintController:
 
     def _update_ranges(self) -> None:
         """Range outputs: ``yd = clip(y, ymin, ymax)``, ``ẏd = 0`` and the velocity bounds."""
-        y = self.y
-        if self._has_wrapped_ranges:
-            centre = self._range_centre
-            y = y + self._range_wrap * (centre + wrap_angle(y - centre) - y)
-        # nearest point of the range (equality rows: ymin = −inf, ymax = inf leave y as is)
-        nearest = np.minimum(np.maximum(y, self.ymin), self.ymax)
-        if self._all_ranges:
-            self.yd = nearest
-            self.yd_dot = self._zero_rates
-        else:
-            self.yd = np.where(self.is_range, nearest, self.yd)
-            self.yd_dot = self.yd_dot * self._equality_mask
-        low = self._ymin_finite - y
-        high = self._ymax_finite - y
-        if self.max_error is not None:
-            np.minimum(low, self.max_error, out=low)
-            np.maximum(high, -self.max_error, out=high)
-        ydot_min = np.multiply(self.kp, low, out=low)
-        ydot_max = np.multiply(self.kp, high, out=high)
-        if self._any_no_min:
-            np.copyto(ydot_min, -np.inf, where=self._no_min)
-        if self._any_no_max:
-            np.copyto(ydot_max, np.inf, where=self._no_max)
-        self.ydot_min = ydot_min
-        self.ydot_max = ydot_max
+        self.yd, self.yd_dot, self.ydot_min, self.ydot_max = self.output_ranges.rates(
+            self.y, self.yd, self.yd_dot, self.kp, self.max_error)
 
     def write_jacobian(self, out: FloatArray) -> None:
         """Write the CC's rows ``A = Cq + Cf H`` into ``out`` (m × n)."""
